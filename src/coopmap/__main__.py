@@ -1,0 +1,3 @@
+from coopmap.cli import main
+
+main()
