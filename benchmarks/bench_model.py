@@ -1,0 +1,100 @@
+"""CPU latency of the whole per-scan detection step (filter + BEV + network + decode).
+
+For each preset (fast, paper) and backend (torch, onnxruntime), a randomly initialised
+network (latency does not depend on the weights) runs on a synthetic XT-32-sized scan
+(64,000 points over 360 degrees); prints the median and best time per step in ms.
+
+    .venv/bin/python benchmarks/bench_model.py                 # 2 threads, both presets
+    .venv/bin/python benchmarks/bench_model.py --presets fast --repeats 30
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rich.console import Console
+from rich.table import Table
+
+from coopmap.detect import Detector
+from coopmap.model import build_model, save_checkpoint
+
+STEPS = ("filter", "bev", "network", "decode")
+
+
+def synthetic_scan(seed: int = 0, n: int = 64_000) -> np.ndarray:
+    """(n, 4) float32 ring-like scan: floor at -0.5 m, walls at 12 m, a few box clusters."""
+    rng = np.random.default_rng(seed)
+    az = rng.uniform(-np.pi, np.pi, n)
+    elev = np.deg2rad(rng.uniform(-16, 15, n))
+    rng_floor = np.where(elev < 0, 0.5 / np.tan(-np.minimum(elev, -1e-3)), 30.0)
+    r = np.minimum(rng_floor, 12.0)
+    boxes = rng.random(n) < 0.15
+    r[boxes] = rng.uniform(2, 9, boxes.sum())
+    pts = np.column_stack(
+        [r * np.cos(az), r * np.sin(az), np.maximum(-0.5, r * np.tan(elev)), rng.random(n)]
+    )
+    return pts.astype(np.float32)
+
+
+def bench(detector: Detector, scan: np.ndarray, repeats: int) -> dict[str, list[float]]:
+    for _ in range(2):
+        detector(scan)
+    times: dict[str, list[float]] = {k: [] for k in (*STEPS, "total")}
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        det = detector(scan if i % 2 == 0 else scan[::-1])
+        times["total"].append(time.perf_counter() - t0)
+        for k in STEPS:
+            times[k].append(det.timings[k])
+    return times
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", nargs="+", default=["fast", "paper"])
+    ap.add_argument("--backends", nargs="+", default=["torch", "onnx"], choices=["torch", "onnx"])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=10)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    scan = synthetic_scan()
+    load = os.getloadavg()[0]
+    table = Table(
+        title=f"detection step on CPU, {args.threads} threads, ms "
+        f"(median of {args.repeats}; load average {load:.1f} on {os.cpu_count()} cores)"
+    )
+    for col in ("preset", "grid", "backend", *STEPS, "total", "best total", "Hz (median)"):
+        table.add_column(col, justify="right")
+    with tempfile.TemporaryDirectory() as tmp:
+        for preset in args.presets:
+            model = build_model(preset).eval()
+            ckpt = Path(tmp) / f"{preset}.pt"
+            save_checkpoint(ckpt, model)
+            grid = "x".join(map(str, model.config.geometry.shape))
+            for backend in args.backends:
+                det = Detector(ckpt, backend=backend, threads=args.threads)
+                reps = args.repeats if preset != "paper" else max(3, args.repeats // 3)
+                t = bench(det, scan, reps)
+                med = {k: 1000 * statistics.median(v) for k, v in t.items()}
+                best = 1000 * min(t["total"])
+                table.add_row(
+                    preset,
+                    grid,
+                    backend,
+                    *(f"{med[k]:.1f}" for k in STEPS),
+                    f"{med['total']:.1f}",
+                    f"{best:.1f}",
+                    f"{1000 / med['total']:.1f}",
+                )
+    Console(width=130).print(table)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,283 @@
+"""``coopmap detect``: run the detector on point-cloud files; write boxes and a picture per scan.
+
+The command body is split so that any scan source can reuse it: a source is an iterable
+of ``(name, points)`` pairs ((N, 4) float32, sensor frame, m), and :func:`detect_scans`
+runs one :class:`coopmap.detect.Detector` over it and writes ``<name>.txt`` and
+``<name>.png`` per scan. :func:`file_scans` is the source for files; a rosbag source
+(``--bag B --topic T``) plugs in the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import typer
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from coopmap.detect import Detection
+
+__all__ = [
+    "SCAN_SUFFIXES",
+    "detect_scans",
+    "file_scans",
+    "register",
+    "render_detection",
+    "scan_files",
+]
+
+SCAN_SUFFIXES: tuple[str, ...] = (".bin", ".pcd", ".npy")
+"""Point-cloud files ``coopmap detect`` reads (via :func:`coopmap.io.read_points`)."""
+
+EPILOG = """Examples:
+
+  coopmap detect ../shared/data/real/xt32_office.pcd --out runs/detect      # a real scan
+
+  coopmap detect data/test/lidar --out runs/detect_test --score-threshold 0.4
+
+  coopmap detect --bag r2b_hallway --topic /pandar_xt_32_0_lidar --out runs/r2b   # a rosbag2
+
+Writes OUT/<stem>.txt (class_id x y z w l h yaw score per line, sensor frame, m / rad)
+and OUT/<stem>.png (BEV with the boxes | segmentation with the boxes, class legend below).
+"""
+
+
+# --------------------------------------------------------------------------- sources
+def scan_files(path: Path) -> list[Path]:
+    """The scans named by ``path``: the file itself, or the .bin/.pcd/.npy files in a
+    directory (sorted; a dataset split's ``lidar/`` folder when the directory has none).
+
+    Raises:
+        PointCloudError: the path does not exist, has another suffix, or holds no scans.
+    """
+    from coopmap.errors import PointCloudError
+
+    if path.is_file():
+        if path.suffix.lower() not in SCAN_SUFFIXES:
+            raise PointCloudError(
+                f"{path}: unknown point-cloud format {path.suffix!r}; expected one of {SCAN_SUFFIXES}"
+            )
+        return [path]
+    if not path.is_dir():
+        raise PointCloudError(f"{path} does not exist")
+    for folder in (path, path / "lidar"):
+        files = sorted(
+            p for p in folder.glob("*") if p.is_file() and p.suffix.lower() in SCAN_SUFFIXES
+        )
+        if files:
+            return files
+    raise PointCloudError(f"{path} holds no {'/'.join(SCAN_SUFFIXES)} scans")
+
+
+def file_scans(paths: Iterable[Path]) -> Iterator[tuple[str, np.ndarray]]:
+    """Yield ``(stem, points)`` for each file, read with :func:`coopmap.io.read_points`."""
+    from coopmap.io import read_points
+
+    for p in paths:
+        yield p.stem, read_points(p)
+
+
+# --------------------------------------------------------------------------- output
+def _legend(width: int) -> np.ndarray:
+    """(h, width, 3) uint8 strip of class colour swatches with their names."""
+    import numpy as np
+    from PIL import Image, ImageDraw, ImageFont
+
+    from coopmap.classes import CLASSES
+
+    font = ImageFont.load_default(size=12)
+    per_row = max(1, width // 120)
+    rows = -(-len(CLASSES) // per_row)
+    img = Image.new("RGB", (width, 8 + 18 * rows), (20, 20, 20))
+    draw = ImageDraw.Draw(img)
+    for k, c in enumerate(CLASSES):
+        x, y = 6 + (k % per_row) * 120, 5 + (k // per_row) * 18
+        draw.rectangle([x, y + 2, x + 11, y + 13], fill=c.color)
+        draw.text((x + 16, y), c.name, fill=(230, 230, 230), font=font)
+    return np.asarray(img).copy()
+
+
+def render_detection(detection: Detection, geometry: Any, panel: int = 608) -> np.ndarray:
+    """One picture of a detection: BEV with boxes | segmentation with boxes, legend below.
+
+    Args:
+        detection: the result; its ``bev`` (3, H, W) must be kept.
+        geometry: the BEV input grid (:attr:`coopmap.detect.Detector.geometry`).
+        panel: approximate side of each panel, pixels (grids are scaled up by an integer).
+
+    Returns:
+        (H', W', 3) uint8 display image (+x up, +y left).
+    """
+    import numpy as np
+
+    from coopmap.viz import bev_to_rgb, draw_boxes, hstack_images, seg_to_rgb, to_display
+
+    if detection.bev is None:
+        raise ValueError("the detection has no BEV image (build the Detector with keep_bev=True)")
+    bev = bev_to_rgb(detection.bev)
+    k = max(1, round(panel / bev.shape[0]))
+    bev = np.repeat(np.repeat(bev, k, axis=0), k, axis=1)
+    seg = seg_to_rgb(np.asarray(detection.class_map))
+    ks = max(1, round(bev.shape[0] / seg.shape[0]))
+    seg = np.repeat(np.repeat(seg, ks, axis=0), ks, axis=1)
+    left = to_display(draw_boxes(bev, detection.boxes, geometry))
+    right = to_display(draw_boxes(seg, detection.boxes, geometry, color=(255, 255, 255)))
+    n = len(detection.boxes)
+    top = hstack_images(
+        [left, right],
+        titles=[
+            f"BEV + {n} boxes (x up, y left)",
+            f"segmentation {seg.shape[0] // ks}x{seg.shape[1] // ks}",
+        ],
+    )
+    return np.concatenate([top, _legend(top.shape[1])], axis=0)
+
+
+def detect_scans(
+    scans: Iterable[tuple[str, np.ndarray]],
+    detector: Any,
+    out: Path,
+    pictures: bool = True,
+    progress: bool = True,
+) -> list[tuple[str, int, Detection]]:
+    """Run ``detector`` on each ``(name, points)`` scan; write OUT/<name>.txt and .png.
+
+    Returns ``(name, number of points, detection)`` per scan, in order.
+    """
+    from tqdm import tqdm
+
+    from coopmap.evaluate import write_detections
+    from coopmap.viz import save_png
+
+    out.mkdir(parents=True, exist_ok=True)
+    results: list[tuple[str, int, Detection]] = []
+    for name, points in tqdm(scans, desc="detect", unit="scan", disable=not progress):
+        det = detector(points)
+        write_detections(out / f"{name}.txt", det.boxes)
+        if pictures:
+            save_png(out / f"{name}.png", render_detection(det, detector.geometry))
+        results.append((name, len(points), det))
+    return results
+
+
+def _summary_table(results: list[tuple[str, int, Detection]], modes: dict[str, bool]) -> Any:
+    from collections import Counter
+
+    from rich.table import Table
+
+    from coopmap.classes import CLASS_NAMES
+
+    table = Table(title="coopmap detect")
+    for col in ("scan", "points", "ground-rel.", "boxes", "classes (count, best score)", "ms"):
+        table.add_column(
+            col, justify="left" if col in ("scan", "classes (count, best score)") else "right"
+        )
+    for name, n_points, det in results:
+        counts = Counter(int(c) for c in det.boxes.cls)
+        best = {c: float(det.boxes.score[det.boxes.cls == c].max()) for c in counts}
+        classes = ", ".join(
+            f"{CLASS_NAMES[c]} x{k} ({best[c]:.2f})" for c, k in sorted(counts.items())
+        )
+        ms = 1000.0 * sum(det.timings.values())
+        table.add_row(
+            name,
+            str(n_points),
+            "yes" if modes[name] else "no",
+            str(len(det.boxes)),
+            classes or "-",
+            f"{ms:.0f}",
+        )
+    return table
+
+
+# --------------------------------------------------------------------------- command
+def detect(
+    scan_or_dir: Path | None = typer.Argument(
+        None, help="A .bin, .pcd or .npy scan, or a folder of them (or use --bag)."
+    ),
+    out: Path = typer.Option(..., "--out", help="Output folder for <stem>.txt and <stem>.png."),
+    weights: Path | None = typer.Option(
+        None,
+        "--weights",
+        help="Model checkpoint (.pt) or exported .onnx; default: the shipped model.",
+    ),
+    ground_relative: bool | None = typer.Option(
+        None,
+        "--ground-relative/--no-ground-relative",
+        help="Take the cloud's lowest point as the floor for the BEV z window. "
+        "Default: on for .pcd files (real scans), off for .bin/.npy (simulated, floor at z = -0.5 m).",
+    ),
+    score_threshold: float = typer.Option(
+        0.3,
+        "--score-threshold",
+        min=0.0,
+        max=1.0,
+        help="Drop boxes with a lower confidence (the paper's 0.3).",
+    ),
+    device: str = typer.Option("cpu", "--device", help="torch device, e.g. cpu or cuda."),
+    backend: str = typer.Option("torch", "--backend", help="torch or onnx (onnxruntime)."),
+    pictures: bool = typer.Option(True, "--png/--no-png", help="Write a PNG per scan."),
+    bag: Path | None = typer.Option(
+        None, "--bag", help="A rosbag2 bag (sqlite3 or MCAP): detect on its PointCloud2 topic."
+    ),
+    topic: str | None = typer.Option(
+        None, "--topic", help="The bag's PointCloud2 topic (default: its only one)."
+    ),
+) -> None:
+    """Detect and segment movable objects in LiDAR scans with the trained network."""
+    from coopmap.errors import ModelError, PointCloudError
+
+    if (scan_or_dir is None) == (bag is None):
+        raise PointCloudError("give either SCAN_OR_DIR or --bag BAG (one of them)")
+    files = scan_files(scan_or_dir) if scan_or_dir is not None else []
+    if weights is not None and not weights.is_file():
+        raise ModelError(f"--weights {weights} does not exist")
+    if backend not in ("torch", "onnx"):
+        raise ModelError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
+
+    from rich.console import Console
+
+    from coopmap.detect import Detector
+
+    def make_detector(mode: bool) -> Detector:
+        return Detector(
+            weights=weights,
+            device=device,
+            score_threshold=score_threshold,
+            ground_relative=mode,
+            backend="onnx" if backend == "onnx" else "torch",
+        )
+
+    results: list[tuple[str, int, Detection]] = []
+    if bag is not None:  # a bag holds real scans: ground-relative unless told otherwise
+        from coopmap.ros.bag import bag_scans
+
+        mode = True if ground_relative is None else ground_relative
+        results = detect_scans(bag_scans(bag, topic), make_detector(mode), out, pictures=pictures)
+        modes = {name: mode for name, _, _ in results}
+    else:
+        modes = {
+            p.stem: (p.suffix.lower() == ".pcd") if ground_relative is None else ground_relative
+            for p in files
+        }
+        for mode in (False, True):
+            group = [p for p in files if modes[p.stem] == mode]
+            if group:
+                results += detect_scans(
+                    file_scans(group), make_detector(mode), out, pictures=pictures
+                )
+        order = {p.stem: i for i, p in enumerate(files)}
+        results.sort(key=lambda r: order[r[0]])
+    console = Console()
+    console.print(_summary_table(results, modes))
+    console.print(
+        f"wrote {len(results)} detection files{' and pictures' if pictures else ''} to {out}/"
+    )
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``coopmap detect`` to ``app``."""
+    app.command("detect", epilog=EPILOG)(detect)

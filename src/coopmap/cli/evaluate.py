@@ -1,0 +1,107 @@
+"""``coopmap evaluate``: score a model on a dataset split (the paper's Table 1 and more)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+__all__ = ["register"]
+
+EPILOG = """Examples:
+
+  coopmap evaluate --data data/test --out runs/eval            # the shipped model
+
+  coopmap evaluate --data data/test --weights runs/fast/best.pt --out runs/eval_best --max-samples 200
+
+Writes OUT/metrics.json (AP per class and mAPs by the paper's and the standard protocol,
+per-pixel precision / recall / IoU), OUT/report.md (the paper's Table 1 layout with the
+paper's figures beside ours) and OUT/detections/NNNNNN.txt (class_id x y z w l h yaw
+score per line, sensor frame).
+"""
+
+
+def evaluate(
+    data: Path = typer.Option(
+        ..., "--data", help="Split directory, e.g. DIR/test (coopmap or the authors' layout)."
+    ),
+    out: Path = typer.Option(..., "--out", help="Output directory (created)."),
+    weights: Path | None = typer.Option(
+        None,
+        "--weights",
+        help="Model checkpoint; default: the shipped model (models/coopmap_fast.pt).",
+    ),
+    max_samples: int | None = typer.Option(
+        None, "--max-samples", min=1, help="Evaluate only the first M samples."
+    ),
+    score_threshold: float = typer.Option(
+        0.3,
+        "--score-threshold",
+        min=0.0,
+        max=1.0,
+        help="Detection confidence threshold (the paper's 0.3).",
+    ),
+    device: str = typer.Option("cpu", "--device", help="torch device, e.g. cpu or cuda."),
+    all_gt: bool = typer.Option(
+        False,
+        "--all-gt",
+        help="Also score ground-truth boxes whose centre lies outside the BEV region.",
+    ),
+) -> None:
+    """Run the detector on every sample of a split and score boxes and segmentation.
+
+    The BEV is encoded from each sample's points as they are (not ground-relative: the
+    simulator's floor is at z = -0.5 m in the sensor frame).
+    """
+    from coopmap.errors import DatasetError, ModelError
+
+    if not data.is_dir():
+        raise DatasetError(f"--data {data} is not a directory")
+    if weights is not None and not weights.is_file():
+        raise ModelError(f"--weights {weights} does not exist")
+
+    from rich.console import Console
+
+    from coopmap.dataset import DatasetSplit
+    from coopmap.detect import Detector
+    from coopmap.evaluate import evaluate_split, results_table
+
+    split = DatasetSplit(data)
+    if len(split) == 0:
+        raise DatasetError(f"{data} holds no samples (no label/*.txt)")
+    detector = Detector(
+        weights=weights, device=device, score_threshold=score_threshold, ground_relative=False
+    )
+    result = evaluate_split(
+        split,
+        detector,
+        max_samples=max_samples,
+        detections_dir=out / "detections",
+        gt_centre_in_region=not all_gt,
+        info={
+            "data": str(data),
+            "weights": str(weights) if weights else "shipped model",
+            "score_threshold": score_threshold,
+            "device": device,
+        },
+    )
+    result.write(out)
+
+    console = Console()
+    console.print(results_table(result))
+    for proto in ("paper", "standard"):
+        s = result.detection.summary(proto)
+        console.print(
+            f"{proto:>8}: mAP@0.5 {100 * s['map@0.5']:.1f} %  "
+            f"mAP@0.1:0.9 {100 * s['map@0.1:0.9']:.1f} %  "
+            f"mAP@0.5:0.95 {100 * s['map@0.5:0.95']:.1f} %"
+        )
+    ms = result.timings.get("total")
+    if ms is not None:
+        console.print(f"mean detector time {ms:.1f} ms per scan")
+    console.print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, {out / 'detections'}/")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``coopmap evaluate`` to ``app``."""
+    app.command("evaluate", epilog=EPILOG)(evaluate)

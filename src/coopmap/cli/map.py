@@ -1,0 +1,107 @@
+"""``coopmap map``: run a multi-robot scenario through a detection source and the map
+builder, and write the fused maps, the tracks and the paper's Table 3."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+__all__ = ["register"]
+
+DETECTORS = ("oracle", "cnn")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("map")
+    def map_command(
+        scenario: str = typer.Option(
+            "paper1", "--scenario", "-s", help="paper1, paper2, reid, or a scenario YAML file."
+        ),
+        detector: str = typer.Option(
+            "oracle",
+            "--detector",
+            "-d",
+            help="Detection source: oracle (ground truth + noise) or cnn.",
+        ),
+        out: Path = typer.Option(..., "--out", "-o", help="Output folder."),
+        duration: float | None = typer.Option(
+            None, "--duration", help="Simulated seconds (default: the scenario's)."
+        ),
+        seed: int | None = typer.Option(
+            None, "--seed", help="World and oracle seed (default: the scenario's)."
+        ),
+        gif: bool = typer.Option(
+            True, "--gif/--no-gif", help="Write run.gif (the fused map with ids over time)."
+        ),
+        weights: Path | None = typer.Option(
+            None,
+            "--weights",
+            help="cnn: checkpoint or ONNX file (default: models/coopmap_fast.pt).",
+        ),
+        backend: str = typer.Option("torch", "--backend", help="cnn: torch or onnx."),
+        device: str = typer.Option("cpu", "--device", help="cnn: torch device, e.g. cpu or cuda."),
+        oracle_config: str = typer.Option(
+            "default", "--oracle-config", help="oracle: preset name (configs/oracle) or YAML file."
+        ),
+        mapping_config: str = typer.Option(
+            "default", "--mapping-config", help="Map builder preset (configs/mapping) or YAML file."
+        ),
+        threads: int = typer.Option(2, "--threads", help="CPU threads for torch / the network."),
+    ) -> None:
+        """Simulate a scenario, detect in every robot's scans, fuse them into one map, score it.
+
+        Writes OUT/metrics.json, OUT/report.md (the paper's Table 3 with its figures
+        beside ours), OUT/map_instance.png, OUT/map_semantic.png (and _gt), OUT/map_occupancy.png,
+        OUT/tracks.csv, OUT/static_map.yaml/.pgm and OUT/run.gif.
+
+        Examples:
+
+            coopmap map --scenario paper1 --detector oracle --out out/paper1
+
+            coopmap map --scenario reid --duration 12 --no-gif --out out/reid
+
+            coopmap map --scenario my_hall.yaml --detector cnn --weights models/coopmap_fast.pt --out out/cnn
+        """
+        from coopmap.errors import ScenarioError
+
+        if detector not in DETECTORS:
+            raise ScenarioError(
+                f"unknown detector {detector!r}; expected one of {', '.join(DETECTORS)}"
+            )
+        if duration is not None and duration <= 0:
+            raise ScenarioError(f"--duration must be > 0 s, got {duration}")
+
+        import torch
+        from rich.console import Console
+
+        from coopmap.mapping import load_mapping_config
+        from coopmap.scenario import (
+            load_oracle_config,
+            load_scenario,
+            make_source,
+            run_scenario,
+            summary_table,
+        )
+
+        torch.set_num_threads(threads)
+        console = Console(width=max(Console().width, 120))
+        mcfg = load_mapping_config(mapping_config)
+        if detector == "oracle":
+            ocfg = load_oracle_config(oracle_config)
+            if seed is not None:
+                ocfg = ocfg.model_copy(update={"seed": seed})
+            source = make_source("oracle", config=ocfg)
+        else:
+            source = make_source(
+                "cnn", weights=weights, backend=backend, device=device, threads=threads
+            )
+        world = load_scenario(scenario, seed=seed, duration=duration)
+        result = run_scenario(world, source, out, mapping_config=mcfg, gif=gif)
+        console.print(summary_table(result.metrics))
+        for goal, g in result.metrics["goals"].items():
+            mark = "[green]met[/]" if g["met"] else "[red]not met[/]"
+            console.print(f"  {goal}: {g['value']:.4g} {mark}", highlight=False)
+        console.print(
+            f"outputs in [bold]{out}[/]: " + ", ".join(sorted(result.files)), highlight=False
+        )

@@ -1,0 +1,236 @@
+"""``coopmap ros``: run the ROS 2 nodes (all at once with ``launch``, or one each)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from coopmap.errors import CoopmapError
+
+ros_app = typer.Typer(
+    name="ros",
+    help="Run coopmap's ROS 2 nodes: the scenario player, per-robot detectors, the map builder.",
+    no_args_is_help=True,
+)
+
+
+def _need_ros() -> None:
+    from coopmap.ros import ros_available
+
+    if not ros_available():
+        raise CoopmapError(
+            "the ROS 2 wheels (rclpy, message packages) are not installed: pip install -e '.[ros]'"
+        )
+
+
+def _ros_args(params: dict[str, object], namespace: str = "") -> list[str]:
+    from coopmap.ros.launch import ros_arguments
+
+    return ros_arguments(params, namespace)
+
+
+@ros_app.command()
+def launch(
+    scenario: str = typer.Option("paper1", help="Scenario name, YAML file, or a .npz tick file."),
+    duration: float = typer.Option(
+        0.0, help="Stop after this many seconds of wall time (0: when the scenario ends)."
+    ),
+    detector: str = typer.Option(
+        "oracle", help="oracle: the player's ground truth, forwarded; cnn: the network."
+    ),
+    weights: str = typer.Option("", help="Checkpoint for --detector cnn ('' = the shipped model)."),
+    rate: float = typer.Option(1.0, help="Playback speed factor of the scenario."),
+    static_map: str = typer.Option(
+        "", help="map_server yaml of the static map ('' = an empty hall)."
+    ),
+    log_dir: Path | None = typer.Option(
+        None, help="Write each process's output to LOG_DIR/<name>.log."
+    ),
+    domain_id: int | None = typer.Option(None, help="ROS_DOMAIN_ID for every process."),
+) -> None:
+    """Start the scenario player, one detector per robot and the map builder as processes.
+
+    Stops all of them on Ctrl-C, after --duration seconds, or when the scenario ends.
+
+    Example: coopmap ros launch --scenario paper1 --duration 30 --detector oracle
+    """
+    if detector not in ("oracle", "cnn"):
+        raise CoopmapError(f"--detector must be 'oracle' or 'cnn', got {detector!r}")
+    if duration < 0 or rate <= 0:
+        raise CoopmapError(f"--duration must be >= 0 and --rate > 0, got {duration} and {rate}")
+    _need_ros()
+    if detector == "cnn" and weights != "random":
+        from coopmap.errors import ModelError
+        from coopmap.model import default_weights_path
+
+        path = Path(weights) if weights else default_weights_path()
+        if not path.is_file():
+            raise ModelError(f"weights {path} do not exist (train a model or pass --weights)")
+    import tempfile
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from coopmap.ros.launch import ProcessGroup, system_processes
+    from coopmap.ros.player_node import scenario_robots, scenario_static_map
+
+    robots, seg_size = scenario_robots(scenario)
+    work = Path(tempfile.mkdtemp(prefix="coopmap_launch_")) if log_dir is None else log_dir
+    if not static_map:  # the map builder gets the scenario's hall, as map_server would
+        hall = scenario_static_map(scenario)
+        if hall is not None:
+            work.mkdir(parents=True, exist_ok=True)
+            hall.save(work / "static_map.yaml")
+            static_map = str(work / "static_map.yaml")
+    specs = system_processes(
+        robots,
+        scenario,
+        detector,  # type: ignore[arg-type]
+        rate=rate,
+        weights=weights,
+        static_map=static_map,
+        segmentation_size=seg_size if detector == "oracle" else (0, 0),
+    )
+    env = {"ROS_DOMAIN_ID": str(domain_id)} if domain_id is not None else {}
+    console = Console()
+    console.print(f"starting {len(specs)} processes for robots {robots} (Ctrl-C stops them)")
+    with ProcessGroup(specs, log_dir=log_dir) as group:
+        group.start(env)
+        group.wait(
+            duration if duration > 0 else None,
+            until_exit=None if duration > 0 else "scenario_player",
+        )
+        if group.poll()["scenario_player"] is not None:
+            group.wait(2.0)  # let the detectors and the map builder finish the last frames
+        codes = group.stop()
+    table = Table(title="coopmap ros launch")
+    table.add_column("process")
+    table.add_column("exit code", justify="right")
+    for name, code in codes.items():
+        table.add_row(name, str(code))
+    console.print(table)
+
+
+@ros_app.command("ticks")
+def ticks_cmd(
+    out: Path = typer.Option(..., "--out", help="The .npz tick file to write."),
+    scenario: str = typer.Option("paper1", help="Scenario name or YAML file."),
+    duration: float = typer.Option(5.0, help="Seconds of simulated time."),
+    seed: int = typer.Option(0, help="Random seed of the scenario."),
+) -> None:
+    """Simulate a scenario ahead of time into a tick file that `ros play` plays at 10 Hz.
+
+    Holds every robot's scan, pose and oracle detections and the hall's static map.
+    Example: coopmap ros ticks --scenario paper1 --duration 10 --out paper1.npz
+    """
+    if duration <= 0:
+        raise CoopmapError(f"--duration must be > 0, got {duration}")
+    if out.suffix != ".npz":
+        raise CoopmapError(f"--out must end in .npz, got {out}")
+    from tqdm import tqdm
+
+    from coopmap.ros.player_node import save_ticks, scenario_static_map, scenario_ticks
+
+    robots, dt, ticks = scenario_ticks(scenario, duration, oracle=True, seed=seed)
+    frames = list(tqdm(ticks, total=round(duration / dt), desc=f"simulate {scenario}", unit="tick"))
+    save_ticks(out, robots, dt, frames, scenario_static_map(scenario, seed))
+    typer.echo(
+        f"wrote {len(frames)} ticks of {robots} to {out} ({out.stat().st_size / 1e6:.1f} MB)"
+    )
+
+
+@ros_app.command("detector")
+def detector_cmd(
+    robot: str = typer.Option(..., help="Robot name: the node's namespace (/ROBOT/points ...)."),
+    source: str = typer.Option(
+        "cnn", help="cnn (the network) or oracle (forward /ROBOT/oracle/*)."
+    ),
+    weights: str = typer.Option(
+        "", help="Checkpoint ('' = the shipped model, 'random' = untrained --preset)."
+    ),
+    preset: str = typer.Option("fast", help="Model preset for --weights random."),
+    score_threshold: float = typer.Option(0.3, help="Drop detections below this score."),
+    ground_relative: bool = typer.Option(
+        False, help="Take the cloud's lowest point as the ground."
+    ),
+    use_sim_time: bool = typer.Option(False, help="Follow /clock."),
+) -> None:
+    """Run one robot's detector node: /ROBOT/points + /ROBOT/pose in, detections out."""
+    if source not in ("cnn", "oracle"):
+        raise CoopmapError(f"--source must be 'cnn' or 'oracle', got {source!r}")
+    _need_ros()
+    from coopmap.ros.detector_node import main
+
+    params = {
+        "source": source,
+        "weights": weights,
+        "preset": preset,
+        "score_threshold": score_threshold,
+        "ground_relative": ground_relative,
+        "use_sim_time": use_sim_time,
+    }
+    main(["coopmap", *_ros_args(params, robot)])
+
+
+@ros_app.command("mapper")
+def mapper_cmd(
+    robots: list[str] = typer.Option(
+        ..., "--robot", help="A robot to listen to (repeat the option)."
+    ),
+    static_map: str = typer.Option(
+        "", help="map_server yaml of the static map ('' = an empty hall)."
+    ),
+    slop: float = typer.Option(
+        0.05, help="Largest stamp difference of a detections/segmentation pair, s."
+    ),
+    rate: float = typer.Option(10.0, help="Map publishing rate, Hz."),
+    mapping: str = typer.Option("default", help="Mapping preset or YAML file."),
+    use_sim_time: bool = typer.Option(False, help="Follow /clock."),
+) -> None:
+    """Run the central map builder: /ROBOT/detections + /ROBOT/segmentation in, /map out."""
+    if rate <= 0 or slop < 0:
+        raise CoopmapError(f"--rate must be > 0 and --slop >= 0, got {rate} and {slop}")
+    _need_ros()
+    from coopmap.ros.mapper_node import main
+
+    params = {
+        "robots": list(robots),
+        "static_map": static_map,
+        "slop": slop,
+        "rate": rate,
+        "mapping": mapping,
+        "use_sim_time": use_sim_time,
+    }
+    main(["coopmap", *_ros_args(params)])
+
+
+@ros_app.command("play")
+def play_cmd(
+    scenario: str = typer.Option("paper1", help="Scenario name, YAML file, or a .npz tick file."),
+    rate: float = typer.Option(1.0, help="Speed factor."),
+    duration: float = typer.Option(0.0, help="Seconds of simulated time (0 = the scenario's)."),
+    oracle: bool = typer.Option(
+        False, help="Also publish /ROBOT/oracle/detections and /segmentation."
+    ),
+    seed: int = typer.Option(0, help="Random seed of the scenario."),
+) -> None:
+    """Play a scenario: /ROBOT/points, /ROBOT/pose (and oracle detections) at 10 Hz, /clock."""
+    if rate <= 0 or duration < 0:
+        raise CoopmapError(f"--rate must be > 0 and --duration >= 0, got {rate} and {duration}")
+    _need_ros()
+    from coopmap.ros.player_node import main
+
+    params = {
+        "scenario": scenario,
+        "rate": rate,
+        "duration": duration,
+        "oracle": oracle,
+        "seed": seed,
+    }
+    main(["coopmap", *_ros_args(params)])
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``coopmap ros`` to the command line."""
+    app.add_typer(ros_app, name="ros")

@@ -1,0 +1,273 @@
+"""The builder's inputs and its instance table.
+
+:class:`RobotFrame` is one robot's message for one cycle (the paper's PoseArray + Image);
+:class:`Instance` is one row of the instance table as the builder hands it out. Inside
+the builder the table is kept column-wise in :class:`InstanceStore` (numpy arrays over
+slots) so that gating, filtering and painting run vectorised over all instances.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from coopmap.bev.geometry import BEVGeometry
+from coopmap.boxes import Boxes
+from coopmap.classes import CLASS_NAMES, NUM_SEG_CLASSES
+from coopmap.errors import MappingError
+from coopmap.geometry import Pose2D
+
+__all__ = ["Instance", "InstanceState", "InstanceStore", "RobotFrame", "instances_to_boxes"]
+
+InstanceState = Literal["tracked", "coasting", "lost", "stale"]
+"""tracked: seen within ``reid_timeout``... see :class:`Instance`."""
+
+_DEFAULT_GEOMETRY = BEVGeometry().downsampled(4)
+
+
+@dataclass(eq=False)
+class RobotFrame:
+    """One robot's input to the builder for one cycle.
+
+    Attributes:
+        robot: the robot's name (its key in the instance table).
+        stamp: acquisition time of the scan, s.
+        pose: the robot's sensor frame in the map frame (x, y, yaw); the robot's own
+            instance is placed here.
+        detections: boxes in the sensor frame with class and score (z, h unused).
+        class_map: (rows, cols) uint8 segmentation values (0 background, id + 1) on
+            ``geometry``, sensor frame.
+        geometry: the grid of ``class_map`` (default 152 x 152 over x [0, 10), y [-5, 5)).
+        robot_class: the robot's own class id (9, rbkairos).
+        robot_dims: the robot's footprint (w, l), m.
+    """
+
+    robot: str
+    stamp: float
+    pose: Pose2D
+    detections: Boxes
+    class_map: np.ndarray
+    geometry: BEVGeometry = field(default_factory=lambda: _DEFAULT_GEOMETRY)
+    robot_class: int = 9
+    robot_dims: tuple[float, float] = (0.67, 0.76)
+
+    def validate(self) -> None:
+        """Raise MappingError naming the bad field and value."""
+        if not self.robot:
+            raise MappingError("RobotFrame.robot must be a non-empty name")
+        if not math.isfinite(self.stamp):
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: stamp must be finite, got {self.stamp!r}"
+            )
+        if not all(math.isfinite(v) for v in self.pose.as_tuple()):
+            raise MappingError(f"RobotFrame {self.robot!r}: pose must be finite, got {self.pose}")
+        if self.detections.frame != "sensor":
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: detections must be in the sensor frame, got {self.detections.frame!r}"
+            )
+        cm = np.asarray(self.class_map)
+        if cm.shape != self.geometry.shape:
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: class_map shape {cm.shape} != geometry {self.geometry.shape}"
+            )
+        if cm.dtype != np.uint8:
+            if not np.issubdtype(cm.dtype, np.integer):
+                raise MappingError(
+                    f"RobotFrame {self.robot!r}: class_map must be integer, got {cm.dtype}"
+                )
+            cm = cm.astype(np.uint8)
+        if cm.size and int(cm.max()) >= NUM_SEG_CLASSES:
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: class_map values must be 0..{NUM_SEG_CLASSES - 1}, got {int(cm.max())}"
+            )
+        self.class_map = cm
+        if not 0 <= int(self.robot_class) < len(CLASS_NAMES):
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: robot_class {self.robot_class!r} is not a class id"
+            )
+        if len(self.robot_dims) != 2 or min(self.robot_dims) <= 0:
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: robot_dims must be (w, l) > 0, got {self.robot_dims!r}"
+            )
+
+
+@dataclass
+class Instance:
+    """One row of the instance table, map frame.
+
+    Attributes:
+        id: instance id (>= 1, never reused).
+        cls: class id.
+        x, y: centre, m. yaw: heading, rad in [-pi, pi).
+        vx, vy: velocity, m/s. yaw_rate: rad/s.
+        w, l: footprint across / along the heading, m.
+        confidence: running average of the matched detections' scores (1 for a robot's
+            own pose).
+        last_seen: stamp of the last detection (or own pose report), s.
+        first_seen: stamp of the first one, s.
+        seen_by: names of the robots that detected it (a robot's own name for its pose).
+        is_robot: the instance is a detection robot placed by its own pose.
+        robot: that robot's name, else None.
+        hits: number of detections fused into it.
+        state: "tracked" (seen within ``reid_timeout``), "coasting" (within the filter's
+            ``coast_time``, predicted), "lost" (waiting for re-identification), "stale"
+            (a robot that stopped reporting).
+    """
+
+    id: int
+    cls: int
+    x: float
+    y: float
+    yaw: float
+    vx: float
+    vy: float
+    w: float
+    l: float  # noqa: E741
+    confidence: float
+    last_seen: float
+    seen_by: set[str]
+    is_robot: bool
+    robot: str | None = None
+    first_seen: float = 0.0
+    hits: int = 0
+    yaw_rate: float = 0.0
+    state: InstanceState = "tracked"
+
+    @property
+    def class_name(self) -> str:
+        return CLASS_NAMES[self.cls]
+
+    @property
+    def ray(self) -> float:
+        """The paper's matching radius (w + l) / 2, m."""
+        return (self.w + self.l) / 2
+
+    @property
+    def speed(self) -> float:
+        """|v|, m/s."""
+        return math.hypot(self.vx, self.vy)
+
+
+def instances_to_boxes(instances: list[Instance], z: float = 0.0, h: float = 1.0) -> Boxes:
+    """The instances as map-frame :class:`Boxes` (ids set, score = confidence)."""
+    if not instances:
+        return Boxes.empty(frame="map")
+    params = np.array([[i.x, i.y, z, i.w, i.l, h, i.yaw] for i in instances])
+    return Boxes(
+        np.array([i.cls for i in instances]),
+        params,
+        np.array([i.confidence for i in instances]),
+        np.array([i.id for i in instances]),
+        frame="map",
+    )
+
+
+class InstanceStore:
+    """The instance table, column-wise over ``capacity`` slots (grown by doubling).
+
+    Position filter ``kx`` (N, 2, 2): axis (x, y) x (position, velocity), shared
+    covariance ``kP`` (N, 2, 2); heading filter ``ky`` (N, 1, 2) (yaw, yaw rate) with
+    ``yP`` (N, 2, 2). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+    (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
+    u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
+    """
+
+    def __init__(self, patch_cells: int, capacity: int = 64) -> None:
+        self.patch_cells = patch_cells
+        self.capacity = 0
+        self.seen_by: list[set[str]] = []
+        self.robot: list[str | None] = []
+        self._active: np.ndarray | None = None
+        self._alloc(capacity)
+
+    _FLOAT = ("t_state", "w", "l", "conf", "last_seen", "first_seen", "q", "q_min", "q_yaw", "nis")
+    _INT = ("ids", "cls", "hits", "flips", "vote_cls", "votes")
+    _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
+
+    def _alloc(self, capacity: int) -> None:
+        old = self.capacity
+        p = self.patch_cells
+
+        def grow(name: str, shape: tuple[int, ...], dtype: type, fill: float = 0) -> None:
+            arr: np.ndarray = np.full((capacity, *shape), fill, dtype)
+            if old:
+                arr[:old] = getattr(self, name)
+            setattr(self, name, arr)
+
+        for name in self._FLOAT:
+            grow(name, (), np.float64)
+        for name in self._INT:
+            grow(name, (), np.int64)
+        for name in self._BOOL:
+            grow(name, (), np.bool_)
+        grow("kx", (2, 2), np.float64)
+        grow("kP", (2, 2), np.float64)
+        grow("ky", (1, 2), np.float64)
+        grow("yP", (2, 2), np.float64)
+        grow("patch_hits", (p, p), np.float32)
+        grow("patch_obs", (p, p), np.float32)
+        self.seen_by.extend(set() for _ in range(capacity - old))
+        self.robot.extend(None for _ in range(capacity - old))
+        self.capacity = capacity
+
+    # declared for type checkers; created in _alloc
+    t_state: np.ndarray
+    w: np.ndarray
+    l: np.ndarray  # noqa: E741
+    conf: np.ndarray
+    last_seen: np.ndarray
+    first_seen: np.ndarray
+    q: np.ndarray
+    q_min: np.ndarray
+    nis: np.ndarray
+    q_yaw: np.ndarray
+    ids: np.ndarray
+    cls: np.ndarray
+    hits: np.ndarray
+    flips: np.ndarray
+    vote_cls: np.ndarray
+    votes: np.ndarray
+    alive: np.ndarray
+    is_robot: np.ndarray
+    has_patch: np.ndarray
+    confirmed: np.ndarray
+    kx: np.ndarray
+    kP: np.ndarray
+    ky: np.ndarray
+    yP: np.ndarray
+    patch_hits: np.ndarray
+    patch_obs: np.ndarray
+
+    def new_slots(self, n: int) -> np.ndarray:
+        """(n,) int64 free slots (growing the arrays if needed), cleared and alive."""
+        free = np.flatnonzero(~self.alive)
+        if len(free) < n:
+            self._alloc(max(2 * self.capacity, self.capacity + n))
+            free = np.flatnonzero(~self.alive)
+        slots = free[:n]
+        for name in (*self._FLOAT, *self._INT, *self._BOOL):
+            getattr(self, name)[slots] = 0
+        for name in ("kx", "kP", "ky", "yP", "patch_hits", "patch_obs"):
+            getattr(self, name)[slots] = 0
+        self.vote_cls[slots] = -1
+        self.alive[slots] = True
+        for s in slots.tolist():
+            self.seen_by[s] = set()
+            self.robot[s] = None
+        self._active = None
+        return slots
+
+    def remove(self, slots: np.ndarray) -> None:
+        """Free ``slots``."""
+        self.alive[slots] = False
+        self._active = None
+
+    def active(self) -> np.ndarray:
+        """(M,) int64 slots in use, in id order (cached; do not modify)."""
+        if self._active is None:
+            slots = np.flatnonzero(self.alive)
+            self._active = slots[np.argsort(self.ids[slots], kind="stable")]
+        return self._active

@@ -1,0 +1,85 @@
+"""Constant-velocity Kalman filters, vectorised over instances.
+
+Each instance carries two filters of the same form, a position filter (state x, y, vx,
+vy) and a heading filter (state yaw, yaw rate). Both are written as per-axis filters of
+state ``(p, v)`` with the white-noise-acceleration model::
+
+    F = [[1, dt], [0, 1]]      Q = q [[dt^3/3, dt^2/2], [dt^2/2, dt]]      H = [1, 0]
+
+The x and y axes have the same model and the same (isotropic) measurement noise, so they
+share one 2 x 2 covariance: ``state`` is (N, A, 2) for A axes and ``cov`` is (N, 2, 2).
+The heading filter wraps its innovation and its state to [-pi, pi).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["cv_init", "cv_predict", "cv_update"]
+
+
+def cv_init(n: int, pos_var: np.ndarray | float, vel_var: np.ndarray | float) -> np.ndarray:
+    """(n, 2, 2) float64 diagonal covariances diag(pos_var, vel_var)."""
+    cov = np.zeros((n, 2, 2))
+    cov[:, 0, 0] = pos_var
+    cov[:, 1, 1] = vel_var
+    return cov
+
+
+def cv_predict(
+    state: np.ndarray, cov: np.ndarray, dt: np.ndarray, q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Predict N filters ``dt`` seconds ahead.
+
+    Args:
+        state: (N, A, 2) float64 per-axis (position, velocity).
+        cov: (N, 2, 2) float64 shared per-axis covariance.
+        dt: (N,) float64 seconds (>= 0).
+        q: (N,) float64 acceleration noise spectral density.
+
+    Returns:
+        The predicted (state, cov), new arrays.
+    """
+    dt = np.asarray(dt, dtype=np.float64)
+    out = state.copy()
+    out[..., 0] += dt[:, None] * state[..., 1]
+    p00, p01, p11 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    dt2, dt3 = dt * dt, dt * dt * dt
+    new = np.empty_like(cov)
+    new[:, 0, 0] = p00 + 2 * dt * p01 + dt2 * p11 + q * dt3 / 3
+    new[:, 0, 1] = new[:, 1, 0] = p01 + dt * p11 + q * dt2 / 2
+    new[:, 1, 1] = p11 + q * dt
+    return out, new
+
+
+def cv_update(
+    state: np.ndarray, cov: np.ndarray, z: np.ndarray, r: np.ndarray | float, wrap: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fuse a position measurement into N filters.
+
+    Args:
+        state: (N, A, 2) float64 per-axis (position, velocity).
+        cov: (N, 2, 2) float64 shared per-axis covariance.
+        z: (N, A) float64 measured positions (m, or rad for the heading).
+        r: (N,) float64 (or one float) measurement variance.
+        wrap: treat positions as angles (innovation and result wrapped to [-pi, pi)).
+
+    Returns:
+        The updated (state, cov), new arrays.
+    """
+    innov = z - state[..., 0]
+    if wrap:
+        innov = (innov + np.pi) % (2 * np.pi) - np.pi
+    s = cov[:, 0, 0] + r  # (N,)
+    k0, k1 = cov[:, 0, 0] / s, cov[:, 1, 0] / s
+    out = state.copy()
+    out[..., 0] += k0[:, None] * innov
+    out[..., 1] += k1[:, None] * innov
+    if wrap:
+        out[..., 0] = (out[..., 0] + np.pi) % (2 * np.pi) - np.pi
+    p00, p01, p11 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    new = np.empty_like(cov)
+    new[:, 0, 0] = (1 - k0) * p00
+    new[:, 0, 1] = new[:, 1, 0] = (1 - k0) * p01
+    new[:, 1, 1] = p11 - k1 * p01
+    return out, new

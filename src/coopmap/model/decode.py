@@ -1,0 +1,99 @@
+"""From network outputs to boxes and class maps: peaks, top-K, threshold, metres.
+
+Per sample: sigmoid of the heatmap logits; a cell is a peak if it equals the maximum
+of its 3x3 neighbourhood; the K best peaks over all classes are kept if their score
+exceeds the threshold; at each peak the centre is (row + offset_row, col + offset_col)
+output cells, yaw = atan2(sin, cos), dims = exp(log dims) in metres, z read directly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from coopmap.bev.geometry import BEVGeometry
+from coopmap.boxes import Boxes
+from coopmap.errors import ModelError
+from coopmap.model.losses import gather_at
+
+__all__ = ["decode", "decode_tensors"]
+
+
+def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str, torch.Tensor]:
+    """Batched top-K peak extraction, all in torch.
+
+    Returns ``score`` (B, K), ``cls`` (B, K) int64, ``rc`` (B, K, 2) continuous
+    (row, col) output cells, ``z`` (B, K), ``dims`` (B, K, 3) metres (w, l, h),
+    ``yaw`` (B, K) rad, ``class_map`` (B, h, w) uint8 argmax of ``seg``.
+    """
+    hm = torch.sigmoid(outputs["hm_cen"].float())  # [B, C, h, w]
+    b, c, h, w = hm.shape
+    peaks = hm * (F.max_pool2d(hm, 3, stride=1, padding=1) == hm)
+    k = min(k, c * h * w)
+    score, flat = peaks.reshape(b, -1).topk(k)  # [B, K]
+    cls = torch.div(flat, h * w, rounding_mode="floor")
+    cell = flat % (h * w)
+    row = torch.div(cell, w, rounding_mode="floor")
+    col = cell % w
+    offset = gather_at(outputs["cen_offset"].float(), cell)  # [B, K, 2]
+    direction = gather_at(outputs["direction"].float(), cell)
+    z = gather_at(outputs["z_coor"].float(), cell)[..., 0]
+    dims = gather_at(outputs["dim"].float(), cell).clamp(max=5.0).exp()  # [B, K, 3]
+    rc = torch.stack([row.float(), col.float()], dim=-1) + offset
+    yaw = torch.atan2(direction[..., 0], direction[..., 1])
+    class_map = outputs["seg"].argmax(dim=1).to(torch.uint8)
+    return {
+        "score": score,
+        "cls": cls,
+        "rc": rc,
+        "z": z,
+        "dims": dims,
+        "yaw": yaw,
+        "class_map": class_map,
+    }
+
+
+def decode(
+    outputs: Mapping[str, torch.Tensor | np.ndarray],
+    geometry: BEVGeometry,
+    k: int = 50,
+    score_threshold: float = 0.3,
+) -> list[tuple[Boxes, np.ndarray]]:
+    """Decode a batch of network outputs into per-sample boxes and class maps.
+
+    Args:
+        outputs: the model's dict (torch tensors or numpy arrays, e.g. from ONNX):
+            ``hm_cen`` logits (B, 14, h, w), ``cen_offset``, ``direction``, ``z_coor``,
+            ``dim`` (log metres), ``seg`` logits (B, 15, h, w).
+        geometry: the BEV region; its input or output grid (only the region is used,
+            the cells are those of the outputs).
+        k: peaks kept per sample before thresholding.
+        score_threshold: boxes with score <= it are dropped.
+
+    Returns:
+        Per sample ``(boxes, class_map)``: boxes in the sensor frame (metres, radians,
+        sorted by descending score) and the (h, w) uint8 argmax seg values.
+    """
+    tensors = {
+        name: torch.as_tensor(v)
+        for name, v in outputs.items()
+        if name in ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg")
+    }
+    if len(tensors) != 6:
+        raise ModelError(f"decode needs the six model outputs, got {sorted(outputs)}")
+    h, w = tensors["hm_cen"].shape[-2:]
+    out_geo = geometry.scaled(int(h), int(w))
+    with torch.no_grad():
+        d = {key: v.cpu().numpy() for key, v in decode_tensors(tensors, k).items()}
+    results = []
+    for i in range(len(d["score"])):
+        keep = d["score"][i] > score_threshold
+        xy = out_geo.pixels_to_metres(d["rc"][i][keep])
+        dims = d["dims"][i][keep]
+        params = np.column_stack([xy, d["z"][i][keep], dims, d["yaw"][i][keep]])
+        boxes = Boxes(d["cls"][i][keep], params, d["score"][i][keep], frame="sensor")
+        results.append((boxes, d["class_map"][i]))
+    return results

@@ -1,0 +1,116 @@
+"""ONNX export of :class:`CoopNet` and an onnxruntime model with the same call interface."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from coopmap.config import config_from_dict
+from coopmap.errors import ModelError
+from coopmap.model.config import ModelConfig
+from coopmap.model.net import OUTPUT_NAMES, CoopNet
+
+__all__ = ["OnnxModel", "export_onnx"]
+
+CONFIG_KEY = "coopmap_model_config"
+
+
+def export_onnx(model: CoopNet, path: str | Path, opset: int = 17) -> Path:
+    """Export ``model`` (eval mode, float32, CPU) to ONNX with a dynamic batch axis.
+
+    Input ``bev`` (B, 3, H, W) float32 on the model's config grid; outputs named as
+    :data:`~coopmap.model.net.OUTPUT_NAMES`. Uses the TorchScript-based exporter.
+    """
+    if opset < 17:
+        raise ModelError(f"ONNX opset must be >= 17, got {opset}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows, cols = model.config.geometry.shape
+    was_training = model.training
+    model = model.eval().float().cpu()
+    dummy = torch.zeros(1, 3, rows, cols)
+    dyn = {"bev": {0: "batch"}, **{name: {0: "batch"} for name in OUTPUT_NAMES}}
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # tracer warnings about shape checks (constant grid)
+        torch.onnx.export(
+            _Tupled(model),
+            (dummy,),
+            str(path),
+            input_names=["bev"],
+            output_names=list(OUTPUT_NAMES),
+            dynamic_axes=dyn,
+            opset_version=opset,
+            dynamo=False,
+        )
+    model.train(was_training)
+    _add_metadata(path, model)
+    return path
+
+
+def _add_metadata(path: Path, model: CoopNet) -> None:
+    """Store the model config (JSON) in the ONNX file, so the grid travels with it."""
+    import onnx
+
+    proto = onnx.load(str(path))
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = CONFIG_KEY, model.config.model_dump_json()
+    onnx.save(proto, str(path))
+
+
+class _Tupled(torch.nn.Module):
+    """The model with a tuple output in OUTPUT_NAMES order (what the exporter needs)."""
+
+    def __init__(self, model: CoopNet) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, bev: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        out = self.model(bev)
+        return tuple(out[name] for name in OUTPUT_NAMES)
+
+
+class OnnxModel:
+    """onnxruntime inference of an exported CoopNet (CPU).
+
+    ``model(bev)`` with bev (B, 3, H, W) float32 returns ``{name: (B, C, h, w) float32}``
+    with the same names and meaning as :meth:`CoopNet.forward`.
+    """
+
+    def __init__(self, path: str | Path, threads: int = 2) -> None:
+        import onnxruntime as ort
+
+        p = Path(path)
+        if not p.is_file():
+            raise ModelError(f"ONNX model {p} does not exist")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
+        inp = self.session.get_inputs()[0]
+        self.input_name = inp.name
+        self.input_shape = tuple(inp.shape)
+        self.output_names = [o.name for o in self.session.get_outputs()]
+        meta = self.session.get_modelmeta().custom_metadata_map
+        self.config: ModelConfig | None = (
+            config_from_dict(ModelConfig, json.loads(meta[CONFIG_KEY]), source=f"{p} [metadata]")
+            if CONFIG_KEY in meta
+            else None
+        )
+        """The exported model's config (None for a file not written by :func:`export_onnx`)."""
+
+    def __call__(self, bev: np.ndarray) -> dict[str, np.ndarray]:
+        bev = np.ascontiguousarray(bev, dtype=np.float32)
+        if bev.ndim != 4 or bev.shape[1] != 3:
+            raise ModelError(f"BEV input must be (B, 3, H, W), got shape {bev.shape}")
+        expected = self.input_shape[2:]
+        if tuple(bev.shape[2:]) != tuple(expected):
+            raise ModelError(
+                f"this ONNX model takes {expected[0]}x{expected[1]} BEVs, got {bev.shape[2]}x{bev.shape[3]}"
+            )
+        values = self.session.run(self.output_names, {self.input_name: bev})
+        return dict(zip(self.output_names, values, strict=True))

@@ -1,0 +1,158 @@
+"""The multi-task loss (DESIGN.md §2): focal, L1, balanced L1 and Lovasz-softmax.
+
+Box regressions are read from the output maps at the object centres
+(``targets["indices"]``) and averaged over the real objects (``obj_mask``) and
+channels, so a scene without objects gives exactly zero box losses.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from coopmap.errors import ModelError
+from coopmap.model.config import LossWeights
+from coopmap.model.targets import IGNORE_INDEX
+
+__all__ = [
+    "LOSS_NAMES",
+    "CoopLoss",
+    "balanced_l1_loss",
+    "focal_loss",
+    "gather_at",
+    "lovasz_softmax",
+]
+
+LOSS_NAMES: tuple[str, ...] = ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg")
+
+
+def focal_loss(
+    logits: torch.Tensor, target: torch.Tensor, alpha: float = 2.0, beta: float = 4.0
+) -> torch.Tensor:
+    """CenterNet's penalty-reduced focal loss on the sigmoid of ``logits``.
+
+    Args:
+        logits: (B, C, h, w) heatmap logits.
+        target: (B, C, h, w) Gaussian heatmap in [0, 1], exactly 1 at object centres.
+
+    Returns:
+        Scalar: -(sum of positive + negative terms) / max(1, number of centres).
+    """
+    log_p = F.logsigmoid(logits)
+    log_1mp = F.logsigmoid(-logits)
+    p = log_p.exp()
+    pos = target.eq(1).float()
+    pos_term = log_p * (1 - p).pow(alpha) * pos
+    neg_term = log_1mp * p.pow(alpha) * (1 - target).pow(beta) * (1 - pos)
+    num_pos = pos.sum().clamp(min=1.0)
+    return -(pos_term.sum() + neg_term.sum()) / num_pos
+
+
+def balanced_l1_loss(
+    pred: torch.Tensor,
+    target: torch.Tensor,
+    alpha: float = 0.5,
+    gamma: float = 1.5,
+    beta: float = 1.0,
+) -> torch.Tensor:
+    """Element-wise balanced L1 loss (Libra R-CNN) of ``pred - target``, same shape."""
+    diff = (pred - target).abs()
+    b = math.exp(gamma / alpha) - 1
+    return torch.where(
+        diff < beta,
+        alpha / b * (b * diff + 1) * torch.log(b * diff / beta + 1) - alpha * diff,
+        gamma * diff + gamma / b - alpha * beta,
+    )
+
+
+def gather_at(feature: torch.Tensor, indices: torch.Tensor) -> torch.Tensor:
+    """(B, C, h, w) map, (B, K) flat cell indices -> (B, K, C) values at those cells."""
+    b, c = feature.shape[:2]
+    flat = feature.reshape(b, c, -1)
+    return flat.gather(2, indices.unsqueeze(1).expand(b, c, indices.shape[1])).permute(0, 2, 1)
+
+
+def _lovasz_grad(gt_sorted: torch.Tensor) -> torch.Tensor:
+    """Gradient of the Lovasz extension of the Jaccard loss w.r.t. sorted errors."""
+    gts = gt_sorted.sum()
+    intersection = gts - gt_sorted.cumsum(0)
+    union = gts + (1 - gt_sorted).cumsum(0)
+    jaccard = 1.0 - intersection / union
+    if gt_sorted.numel() > 1:
+        jaccard[1:] = jaccard[1:] - jaccard[:-1]
+    return jaccard
+
+
+def lovasz_softmax(
+    logits: torch.Tensor, labels: torch.Tensor, ignore: int = IGNORE_INDEX
+) -> torch.Tensor:
+    """Lovasz-softmax loss (Berman et al. 2018) over the classes present in the batch.
+
+    Args:
+        logits: (B, C, h, w) class logits. labels: (B, h, w) int64, ``ignore`` skipped.
+
+    Returns:
+        Scalar; 0 (with a graph) when every label is ``ignore``.
+    """
+    c = logits.shape[1]
+    probs = torch.softmax(logits, dim=1).permute(0, 2, 3, 1).reshape(-1, c)
+    labels = labels.reshape(-1)
+    keep = labels != ignore
+    probs, labels = probs[keep], labels[keep]
+    if labels.numel() == 0:
+        return logits.sum() * 0.0
+    losses = []
+    for cls in torch.unique(labels):
+        fg = (labels == cls).float()
+        errors = (fg - probs[:, cls]).abs()
+        errors_sorted, perm = torch.sort(errors, descending=True)
+        losses.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
+    return torch.stack(losses).mean()
+
+
+class CoopLoss(nn.Module):
+    """Weighted sum of the six task losses.
+
+    ``forward(outputs, targets)`` takes the model's output dict and a batch from
+    :func:`~coopmap.model.targets.collate_targets` and returns a dict of scalar tensors
+    ``hm_cen, cen_offset, direction, z_coor, dim, seg, total`` (total = weighted sum).
+    """
+
+    def __init__(
+        self, weights: LossWeights | None = None, seg_loss: Literal["lovasz", "ce"] = "lovasz"
+    ) -> None:
+        super().__init__()
+        if seg_loss not in ("lovasz", "ce"):
+            raise ModelError(f"seg_loss must be 'lovasz' or 'ce', got {seg_loss!r}")
+        self.weights = weights if weights is not None else LossWeights()
+        self.seg_loss = seg_loss
+
+    def forward(
+        self, outputs: dict[str, torch.Tensor], targets: dict[str, torch.Tensor]
+    ) -> dict[str, torch.Tensor]:
+        mask = targets["obj_mask"].to(outputs["hm_cen"].dtype)  # [B, K]
+        indices = targets["indices"].long()
+        losses = {"hm_cen": focal_loss(outputs["hm_cen"], targets["hm_cen"])}
+        for name in ("cen_offset", "direction", "z_coor", "dim"):
+            pred = gather_at(outputs[name], indices)  # [B, K, C]
+            target = targets[name].to(pred.dtype)
+            if name in ("cen_offset", "direction"):
+                per_elem = F.l1_loss(pred, target, reduction="none")
+            else:
+                per_elem = balanced_l1_loss(pred, target)
+            denom = mask.sum() * pred.shape[-1] + 1e-4
+            losses[name] = (per_elem * mask.unsqueeze(-1)).sum() / denom
+        seg_labels = targets["seg"].long()
+        if self.seg_loss == "lovasz":
+            losses["seg"] = lovasz_softmax(outputs["seg"], seg_labels)
+        elif (seg_labels != IGNORE_INDEX).any():
+            losses["seg"] = F.cross_entropy(outputs["seg"], seg_labels, ignore_index=IGNORE_INDEX)
+        else:
+            losses["seg"] = outputs["seg"].sum() * 0.0
+        w = self.weights
+        losses["total"] = sum(getattr(w, name) * losses[name] for name in LOSS_NAMES)  # type: ignore[assignment]
+        return losses

@@ -1,0 +1,272 @@
+"""The per-robot detector node: PointCloud2 + pose in, the paper's detections out.
+
+One node per robot, started in the robot's namespace (``/<robot>``). Topics, relative to
+the namespace:
+
+========================  ==============================  ================================
+``points`` (sub)          sensor_msgs/PointCloud2         best effort, keep last 1
+``pose`` (sub)            geometry_msgs/PoseStamped       the sensor's planar pose in map
+``detections`` (pub)      geometry_msgs/PoseArray         paper encoding (convert.py)
+``segmentation`` (pub)    sensor_msgs/Image mono8         the class map, h x w
+``markers`` (pub)         visualization_msgs/MarkerArray  the boxes, in the cloud's frame
+========================  ==============================  ================================
+
+Each cloud is paired with the pose whose stamp is closest (within ``pose_slop`` s), run
+through :class:`coopmap.detect.Detector`, and answered with the three outputs carrying
+the cloud's stamp and frame id.
+
+``source: oracle`` is the design for judging the map builder without a network: the
+scenario player (which, like Gazebo for the authors, knows the ground truth) publishes
+each robot's oracle detections on ``oracle/detections`` and ``oracle/segmentation`` in
+the same encodings, and the detector node forwards them — so the node graph, the topics
+the map builder sees and the markers are the same in both modes, and only the source of
+the boxes changes.
+
+Parameters: ``source`` (cnn | oracle), ``weights`` (checkpoint path; "" = the shipped
+model), ``preset`` (model preset of an untrained network when ``weights`` is "random";
+tests and benchmarks only), ``score_threshold`` (0.3), ``ground_relative`` (false),
+``device`` (cpu), ``threads`` (CPU threads of the network: 1; 0 = torch's default), ``pose_slop`` (0.05 s), ``log_every`` (frames between timing logs).
+
+Malformed input (a cloud without x/y/z, an empty or all-NaN cloud, a bad pose) is logged
+once per kind and skipped; NaN points in an otherwise good cloud are dropped (real
+organised clouds contain them), logged once.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import PoseArray, PoseStamped
+from rclpy.node import Node
+from sensor_msgs.msg import Image, PointCloud2
+from visualization_msgs.msg import MarkerArray
+
+from coopmap.errors import CoopmapError
+from coopmap.geometry import Pose2D
+from coopmap.ros import qos
+from coopmap.ros.convert import (
+    WarnOnce,
+    boxes_to_markers,
+    class_map_to_image,
+    detections_to_pose_array,
+    image_to_class_map,
+    pose_array_to_detections,
+    pose_stamped_to_pose2d,
+    stamp_to_sec,
+)
+from coopmap.ros.sync import StampSync
+
+__all__ = ["DetectorNode", "StageTimer", "build_detector"]
+
+
+class StageTimer:
+    """Running means of per-stage times (s) over the frames since the last report."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, float] = defaultdict(float)
+        self.frames = 0
+
+    def add(self, timings: dict[str, float]) -> None:
+        for k, v in timings.items():
+            self.sums[k] += float(v)
+        self.frames += 1
+
+    def report(self) -> str:
+        """'stage mean ...' over the frames since the last report, then reset."""
+        n = max(self.frames, 1)
+        text = ", ".join(f"{k} {v / n:.4f}" for k, v in self.sums.items())
+        self.sums.clear()
+        self.frames = 0
+        return f"mean s over {n} frames: {text}"
+
+
+def build_detector(
+    weights: str,
+    preset: str,
+    score_threshold: float,
+    ground_relative: bool,
+    device: str,
+    threads: int | None = None,
+) -> Any:
+    """The :class:`coopmap.detect.Detector` a node runs.
+
+    ``weights`` "" loads the shipped model, "random" an untrained network of ``preset``
+    (for tests and timing only), anything else a checkpoint path.
+    """
+    from coopmap.detect import Detector
+
+    kw: dict[str, Any] = {
+        "device": device,
+        "score_threshold": score_threshold,
+        "ground_relative": ground_relative,
+        "threads": threads,
+        "keep_bev": False,
+    }
+    if weights == "random":
+        from coopmap.model import build_model
+
+        return Detector.from_model(build_model(preset).eval(), **kw)
+    return Detector(weights=weights or None, **kw)
+
+
+class DetectorNode(Node):
+    """Detector node of one robot (see the module docstring for topics and parameters)."""
+
+    def __init__(
+        self, namespace: str = "", detector: Any = None, **parameter_overrides: Any
+    ) -> None:
+        from rclpy.parameter import Parameter
+
+        overrides = [Parameter(k, value=v) for k, v in parameter_overrides.items()]
+        super().__init__("detector", namespace=namespace, parameter_overrides=overrides)
+        self.source = str(self.declare_parameter("source", "cnn").value)
+        weights = str(self.declare_parameter("weights", "").value)
+        preset = str(self.declare_parameter("preset", "fast").value)
+        score_threshold = float(self.declare_parameter("score_threshold", 0.3).value)
+        ground_relative = bool(self.declare_parameter("ground_relative", False).value)
+        device = str(self.declare_parameter("device", "cpu").value)
+        pose_slop = float(self.declare_parameter("pose_slop", 0.05).value)
+        threads = int(self.declare_parameter("threads", 1).value)
+        self.log_every = int(self.declare_parameter("log_every", 50).value)
+        if self.source not in ("cnn", "oracle"):
+            raise CoopmapError(f"detector source must be 'cnn' or 'oracle', got {self.source!r}")
+
+        self.problems = WarnOnce(self.get_logger().warning)
+        self.timer = StageTimer()
+        self.frames_out = 0
+        self.pub_detections = self.create_publisher(PoseArray, "detections", qos.RELIABLE)
+        self.pub_segmentation = self.create_publisher(Image, "segmentation", qos.RELIABLE)
+        self.pub_markers = self.create_publisher(MarkerArray, "markers", qos.RELIABLE)
+
+        if self.source == "cnn":
+            self.detector = detector or build_detector(
+                weights, preset, score_threshold, ground_relative, device, threads or None
+            )
+            self.sync = StampSync(("cloud", "pose"), slop=pose_slop, queue_size=10)
+            self.create_subscription(PointCloud2, "points", self._on_cloud, qos.SENSOR_LATEST)
+            self.create_subscription(PoseStamped, "pose", self._on_pose, qos.RELIABLE)
+        else:
+            self.detector = None
+            self.sync = StampSync(("detections", "segmentation"), slop=1e-6, queue_size=10)
+            self.create_subscription(
+                PoseArray, "oracle/detections", self._on_oracle_detections, qos.RELIABLE
+            )
+            self.create_subscription(
+                Image, "oracle/segmentation", self._on_oracle_segmentation, qos.RELIABLE
+            )
+        self.get_logger().info(
+            f"detector ({self.source}) ready in namespace '{self.get_namespace()}'"
+        )
+
+    # cnn ------------------------------------------------------------------------------
+    def _on_pose(self, msg: PoseStamped) -> None:
+        try:
+            stamp, pose = pose_stamped_to_pose2d(msg)
+        except CoopmapError as err:
+            self.problems.warn("bad pose", f"skipping a pose: {err}")
+            return
+        self._maybe_process(self.sync.add("pose", stamp, pose))
+
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        self._maybe_process(self.sync.add("cloud", stamp_to_sec(msg.header.stamp), msg))
+
+    def _maybe_process(self, pair: tuple[float, dict[Any, Any]] | None) -> None:
+        if pair is not None:
+            self.process(pair[1]["cloud"], pair[1]["pose"])
+
+    def process(self, cloud: PointCloud2, pose: Pose2D) -> None:
+        """Detect on one cloud and publish detections, segmentation and markers."""
+        from coopmap.io.pointcloud2 import pointcloud2_to_array
+
+        t0 = time.perf_counter()
+        if cloud.width * cloud.height == 0:
+            self.problems.warn("empty cloud", "skipping an empty point cloud (no points)")
+            return
+        try:
+            points = pointcloud2_to_array(cloud)
+        except (CoopmapError, ValueError) as err:
+            self.problems.warn("bad cloud", f"skipping a point cloud: {err}")
+            return
+        t_convert = time.perf_counter() - t0
+        finite = np.isfinite(points[:, :3]).all(axis=1)
+        if not finite.all():
+            self.problems.warn(
+                "nan points", f"dropping {int((~finite).sum())} non-finite points of a cloud"
+            )
+            points = points[finite]
+        if len(points) == 0:
+            self.problems.warn("no finite points", "skipping a point cloud without finite points")
+            return
+        try:
+            det = self.detector(points)
+        except CoopmapError as err:
+            self.problems.warn("detector", f"skipping a cloud the detector rejected: {err}")
+            return
+        t1 = time.perf_counter()
+        self._publish(cloud.header.stamp, cloud.header.frame_id, pose, det.boxes, det.class_map)
+        self.timer.add(
+            {"pointcloud2_to_array": t_convert, **det.timings, "publish": time.perf_counter() - t1}
+        )
+
+    # oracle ---------------------------------------------------------------------------
+    def _on_oracle_detections(self, msg: PoseArray) -> None:
+        try:
+            stamp, _pose, _boxes = pose_array_to_detections(msg)
+        except CoopmapError as err:
+            self.problems.warn("bad oracle detections", f"skipping oracle detections: {err}")
+            return
+        self._forward(self.sync.add("detections", stamp, msg))
+
+    def _on_oracle_segmentation(self, msg: Image) -> None:
+        self._forward(self.sync.add("segmentation", stamp_to_sec(msg.header.stamp), msg))
+
+    def _forward(self, pair: tuple[float, dict[Any, Any]] | None) -> None:
+        if pair is None:
+            return
+        t0 = time.perf_counter()
+        det_msg, seg_msg = pair[1]["detections"], pair[1]["segmentation"]
+        try:
+            _stamp, pose, boxes = pose_array_to_detections(det_msg)
+            class_map = image_to_class_map(seg_msg)
+        except CoopmapError as err:
+            self.problems.warn("bad oracle segmentation", f"skipping an oracle frame: {err}")
+            return
+        self._publish(
+            det_msg.header.stamp, det_msg.header.frame_id, pose, boxes, class_map, det_msg
+        )
+        self.timer.add({"forward": time.perf_counter() - t0})
+
+    # output ---------------------------------------------------------------------------
+    def _publish(
+        self,
+        stamp: Any,
+        frame_id: str,
+        pose: Pose2D,
+        boxes: Any,
+        class_map: np.ndarray,
+        det_msg: Any = None,
+    ) -> None:
+        self.pub_detections.publish(
+            det_msg or detections_to_pose_array(pose, boxes, stamp, frame_id)
+        )
+        self.pub_segmentation.publish(class_map_to_image(class_map, stamp, frame_id))
+        self.pub_markers.publish(boxes_to_markers(boxes, stamp, frame_id))
+        self.frames_out += 1
+        if self.log_every > 0 and self.frames_out % self.log_every == 0:
+            self.get_logger().info(f"{self.frames_out} frames; {self.timer.report()}")
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run one detector node until Ctrl-C (ROS arguments: ``--ros-args -r __ns:=/robot ...``)."""
+    from coopmap.ros import spin_node
+
+    spin_node(DetectorNode, args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    main(sys.argv)

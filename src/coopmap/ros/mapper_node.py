@@ -1,0 +1,291 @@
+"""The central map-builder node: every robot's detections in, one semantic map out.
+
+Subscribes, per robot named in the ``robots`` parameter, ``/<robot>/detections``
+(geometry_msgs/PoseArray, the paper's encoding) and ``/<robot>/segmentation``
+(sensor_msgs/Image mono8), pairs the two by stamp (approximate time, ``slop`` s), and
+submits each pair to :class:`coopmap.mapping.MapBuilder` as a ``RobotFrame``. A timer at
+``rate`` Hz (wall clock, so the map keeps coming while robots are silent) steps the
+builder to the node's clock (the simulated one under ``use_sim_time``) held back to the
+oldest latest stamp of the robots still reporting (:meth:`MapperNode.watermark`: every
+frame of one stamp is fused in the same step, in stamp order, so the map does not depend
+on the order in which messages arrive; a stale robot does not hold the others back),
+one builder step per frame stamp, and publishes, stamped with the time it stepped to:
+
+==================  ================================  ===================================
+``/map``            nav_msgs/OccupancyGrid            transient local, depth 1 (latched)
+``/map_semantic``   sensor_msgs/Image rgb8            class colours over the static map
+``/map_instance``   sensor_msgs/Image rgb8            instance colours over the static map
+``/tracks``         visualization_msgs/MarkerArray    the instance table, ids as text
+``/robot_status``   std_msgs/String                   JSON {robot: status} (stale robots)
+==================  ================================  ===================================
+
+Map images are rows along the map's y (row 0 = the smallest y), like the OccupancyGrid.
+
+Parameters: ``robots`` (names), ``slop`` (0.05 s), ``rate`` (10 Hz), ``static_map``
+(map_server yaml; "" = an empty free map of ``map_size`` m at ``map_origin``), ``map_size``
+([20, 20] m), ``map_origin`` ([0, 0] m, its cell (0, 0) corner),
+``mapping`` (preset name or YAML path of the MappingConfig), ``segmentation_size``
+([rows, cols] of the class maps; [0, 0] = take them as they come), ``bev_region``
+([min_x, max_x, min_y, max_y] m of the sensor's BEV region), ``max_wait`` (0.5 s: how
+long the builder waits for a robot's frames before it steps without them).
+
+A malformed message (no robot pose, a bad class id, a class map of the wrong size or
+encoding) is logged once per kind and skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from typing import Any
+
+from geometry_msgs.msg import PoseArray
+from nav_msgs.msg import OccupancyGrid
+from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+from visualization_msgs.msg import MarkerArray
+
+from coopmap.bev.geometry import BEVGeometry
+from coopmap.errors import CoopmapError
+from coopmap.ros import qos
+from coopmap.ros.convert import (
+    WarnOnce,
+    image_to_class_map,
+    occupancy_to_grid,
+    pose_array_to_detections,
+    rgb_to_image,
+    sec_to_stamp,
+    stamp_to_sec,
+    tracks_to_markers,
+)
+from coopmap.ros.sync import StampSync
+
+__all__ = ["MapperNode", "frame_from_messages"]
+
+
+def frame_from_messages(
+    robot: str,
+    detections: Any,
+    segmentation: Any,
+    region: BEVGeometry | None = None,
+    shape: tuple[int, int] | None = None,
+) -> Any:
+    """Decode one robot's PoseArray + Image into a :class:`coopmap.mapping.RobotFrame`.
+
+    Args:
+        robot: the robot's name.
+        detections: geometry_msgs/PoseArray in the paper's encoding (rclpy message).
+        segmentation: sensor_msgs/Image mono8 class map.
+        region: the BEV region of the class map (default: the paper's 10 x 10 m).
+        shape: the expected (rows, cols) of the class map; None accepts any.
+
+    Raises:
+        MessageError: a malformed message (see :mod:`coopmap.ros.convert`).
+    """
+    from coopmap.mapping.instances import RobotFrame
+
+    stamp, pose, boxes = pose_array_to_detections(detections)
+    class_map = image_to_class_map(segmentation, shape)
+    geometry = (region or BEVGeometry()).scaled(*class_map.shape)
+    return RobotFrame(robot, stamp, pose, boxes.with_(frame="sensor"), class_map, geometry)
+
+
+class MapperNode(Node):
+    """The map-builder node (see the module docstring for topics and parameters)."""
+
+    def __init__(self, builder: Any = None, **parameter_overrides: Any) -> None:
+        from rclpy.clock import Clock, ClockType
+        from rclpy.parameter import Parameter
+
+        overrides = [Parameter(k, value=v) for k, v in parameter_overrides.items()]
+        super().__init__("map_builder", parameter_overrides=overrides)
+        robots = [str(r) for r in self._list_param("robots", ["robot1"])]
+        slop = float(self.declare_parameter("slop", 0.05).value)
+        rate = float(self.declare_parameter("rate", 10.0).value)
+        static_map = str(self.declare_parameter("static_map", "").value)
+        map_size = [float(v) for v in self._list_param("map_size", [20.0, 20.0])]
+        map_origin = [float(v) for v in self._list_param("map_origin", [0.0, 0.0])]
+        mapping = str(self.declare_parameter("mapping", "default").value)
+        seg_size = [int(v) for v in self._list_param("segmentation_size", [0, 0])]
+        region = [float(v) for v in self._list_param("bev_region", [0.0, 10.0, -5.0, 5.0])]
+        self.frame_id = str(self.declare_parameter("frame_id", "map").value)
+        self.log_every = int(self.declare_parameter("log_every", 100).value)
+        self.max_wait = float(self.declare_parameter("max_wait", 0.5).value)
+        if not robots or len(set(robots)) != len(robots):
+            raise CoopmapError(f"parameter robots must name distinct robots, got {robots}")
+        if rate <= 0:
+            raise CoopmapError(f"parameter rate must be > 0 Hz, got {rate}")
+
+        self.region = BEVGeometry(
+            min_x=region[0], max_x=region[1], min_y=region[2], max_y=region[3]
+        )
+        self.seg_shape = (seg_size[0], seg_size[1]) if min(seg_size) > 0 else None
+        self.builder = builder or _build_map_builder(static_map, map_size, map_origin, mapping)
+        self.stale_after = float(self.builder.config.stale_after)
+        self.problems = WarnOnce(self.get_logger().warning)
+        self.frames_in: dict[str, int] = dict.fromkeys(robots, 0)
+        self.last_stamp: dict[str, float] = {}
+        self.first_stamp: float | None = None
+        self._pending_stamps: set[float] = set()
+        self.cycles = 0
+        self._cycle_time = 0.0
+        self._status: dict[str, str] = {}
+
+        self.syncs = {r: StampSync(("detections", "segmentation"), slop=slop) for r in robots}
+        for r in robots:
+            self.create_subscription(
+                PoseArray, f"/{r}/detections", self._callback(r, "detections"), qos.RELIABLE
+            )
+            self.create_subscription(
+                Image, f"/{r}/segmentation", self._callback(r, "segmentation"), qos.RELIABLE
+            )
+        self.pub_map = self.create_publisher(OccupancyGrid, "/map", qos.LATCHED)
+        self.pub_semantic = self.create_publisher(Image, "/map_semantic", qos.RELIABLE)
+        self.pub_instance = self.create_publisher(Image, "/map_instance", qos.RELIABLE)
+        self.pub_tracks = self.create_publisher(MarkerArray, "/tracks", qos.RELIABLE)
+        self.pub_status = self.create_publisher(String, "/robot_status", qos.RELIABLE)
+        self.create_timer(1.0 / rate, self.cycle, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.get_logger().info(f"map builder for {robots} at {rate:g} Hz, slop {slop:g} s")
+
+    def _list_param(self, name: str, default: list[Any]) -> list[Any]:
+        return list(self.declare_parameter(name, default).value or [])
+
+    # input ----------------------------------------------------------------------------
+    def _callback(self, robot: str, kind: str) -> Any:
+        def callback(msg: Any) -> None:
+            pair = self.syncs[robot].add(kind, stamp_to_sec(msg.header.stamp), msg)
+            if pair is not None:
+                self.submit(robot, pair[1]["detections"], pair[1]["segmentation"])
+
+        return callback
+
+    def submit(self, robot: str, detections: Any, segmentation: Any) -> None:
+        """Decode a paired PoseArray + Image and hand it to the builder (or log why not)."""
+        from coopmap.mapping.instances import RobotFrame
+
+        steps = ("detections", "segmentation", "frame")
+        step = steps[0]
+        try:
+            stamp, pose, boxes = pose_array_to_detections(detections)
+            step = steps[1]
+            class_map = image_to_class_map(segmentation, self.seg_shape)
+            step = steps[2]
+            geometry = self.region.scaled(*class_map.shape)
+            self.builder.submit(
+                RobotFrame(robot, stamp, pose, boxes.with_(frame="sensor"), class_map, geometry)
+            )
+        except CoopmapError as err:
+            self.problems.warn(
+                f"{robot} {step}", f"skipping a frame of {robot} (bad {step}): {err}"
+            )
+            return
+        self.frames_in[robot] += 1
+        self.last_stamp[robot] = max(stamp, self.last_stamp.get(robot, -math.inf))
+        self.first_stamp = stamp if self.first_stamp is None else min(self.first_stamp, stamp)
+        self._pending_stamps.add(stamp)
+
+    # output ---------------------------------------------------------------------------
+    def watermark(self, now: float) -> float:
+        """The time the builder may step to: ``now``, held back to the oldest latest frame
+        of the robots still reporting, so that every frame of one stamp is fused in the same
+        step and in (stamp, robot) order whatever the order in which messages arrive.
+
+        A robot whose newest frame is more than ``max_wait`` s older than ``now`` does not
+        hold the others back; one that has not reported yet holds them at the first frame
+        of the run for ``max_wait`` s (so the first stamp is fused with every robot).
+        """
+        if self.first_stamp is None:
+            return now
+        held = [t for t in self.last_stamp.values() if now - t <= self.max_wait]
+        if now - self.first_stamp <= self.max_wait and len(self.last_stamp) < len(self.frames_in):
+            held.append(self.first_stamp - 1e-9)
+        return min([now, *held])
+
+    def cycle(self) -> None:
+        """One 10 Hz cycle: step the builder, publish map, images, tracks, status."""
+        from coopmap.mapping.instances import instances_to_boxes
+
+        t0 = time.perf_counter()
+        now = stamp_to_sec(self.get_clock().now().to_msg())
+        step_to = self.watermark(now)
+        # one builder step per frame stamp, in order: the map does not depend on how many
+        # stamps a (late) timer tick catches up on
+        due = sorted(t for t in self._pending_stamps if t <= step_to)
+        self._pending_stamps.difference_update(due)
+        for t in due:
+            if t > self.builder.now:
+                self.builder.step(t)
+        if step_to > self.builder.now:
+            self.builder.step(step_to)
+        stamp = sec_to_stamp(max(self.builder.now, 0.0))
+        t_step = time.perf_counter() - t0
+        smap = self.builder.static_map
+        origin = (smap.origin[0], smap.origin[1])
+        self.pub_map.publish(
+            occupancy_to_grid(
+                self.builder.render("occupancy"), smap.resolution, origin, stamp, self.frame_id
+            )
+        )
+        self.pub_semantic.publish(
+            rgb_to_image(self.builder.render("semantic"), stamp, self.frame_id)
+        )
+        self.pub_instance.publish(
+            rgb_to_image(self.builder.render("instance"), stamp, self.frame_id)
+        )
+        instances = list(self.builder.instances)
+        self.pub_tracks.publish(
+            tracks_to_markers(instances_to_boxes(instances), stamp, self.frame_id)
+        )
+        self._publish_status(now)
+        self.cycles += 1
+        self._cycle_time += t_step
+        if self.log_every > 0 and self.cycles % self.log_every == 0:
+            self.get_logger().info(
+                f"{self.cycles} cycles, {len(instances)} instances, frames {self.frames_in}; "
+                f"aggregation mean {self._cycle_time / self.log_every:.4f} s"
+            )
+            self._cycle_time = 0.0
+
+    def _publish_status(self, now: float) -> None:
+        status = {str(k): str(v) for k, v in self.builder.robot_status(now).items()}
+        for robot, state in status.items():
+            if self._status.get(robot) == state:
+                continue
+            if state == "stale":  # (rclpy wants one severity per call site)
+                self.get_logger().warning(
+                    f"robot {robot} is stale: no frame for {self.stale_after:g} s"
+                )
+            else:
+                self.get_logger().info(f"robot {robot} is {state}")
+        self._status = status
+        self.pub_status.publish(String(data=json.dumps(status, sort_keys=True)))
+
+
+def _build_map_builder(
+    static_map: str, map_size: list[float], map_origin: list[float], mapping: str
+) -> Any:
+    from coopmap.mapping.builder import MapBuilder
+    from coopmap.mapping.config import load_mapping_config
+    from coopmap.mapping.static_map import StaticMap
+
+    smap = (
+        StaticMap.from_yaml(static_map)
+        if static_map
+        else StaticMap.empty(map_size[0], map_size[1], origin=(map_origin[0], map_origin[1]))
+    )
+    return MapBuilder(smap, load_mapping_config(mapping))
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the map-builder node until Ctrl-C (``--ros-args -p robots:="[r1, r2]" ...``)."""
+    from coopmap.ros import spin_node
+
+    spin_node(MapperNode, args)
+
+
+if __name__ == "__main__":
+    import sys
+
+    main(sys.argv)

@@ -1,0 +1,224 @@
+"""Scenario files: the hall, the detection robots, the actors and how they move.
+
+A scenario is one YAML file (``configs/scenarios/<name>.yaml``) validated into
+:class:`ScenarioConfig`; unknown keys are rejected at every level and a bad value is
+named with its field path. Units: metres, seconds; angles in the files are degrees
+(fields ending in ``_deg``), as the paper gives them; the code works in radians.
+
+Motion models (the ``motion`` key of a robot or actor, chosen by ``type``):
+
+* ``static``: stands at ``pose`` = [x, y, yaw_deg].
+* ``velocity``: starts at ``pose`` and follows body-frame velocity commands
+  ``[vx, vy, wz_deg]`` (m/s, m/s, deg/s) for ``duration`` s each, integrated exactly;
+  ``vy`` is sideways motion (mecanum wheels), ``wz`` a turn; ``repeat`` loops the list.
+* ``waypoints``: drives along the polyline ``points`` at ``speed`` m/s; ``mode`` ``loop``
+  (closes the polygon), ``pingpong`` (back and forth) or ``once`` (stops at the end);
+  the heading follows the path plus ``yaw_offset_deg`` (90: sideways to the left), or
+  stays at ``fixed_yaw_deg`` when given. ``start_delay`` s of standing first.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from coopmap.classes import CLASS_NAMES, class_by_name
+from coopmap.config import StrictModel, load_config, preset_path
+from coopmap.errors import ConfigError, ScenarioError
+
+__all__ = [
+    "SCENARIO_PRESETS",
+    "ActorSpec",
+    "EvaluationSpec",
+    "HallSpec",
+    "MotionSpec",
+    "RobotSpec",
+    "ScenarioConfig",
+    "StaticMotion",
+    "VelocityCommand",
+    "VelocityMotion",
+    "WaypointMotion",
+    "load_scenario_config",
+]
+
+SCENARIO_PRESETS: tuple[str, ...] = ("paper1", "paper2", "reid")
+"""Scenarios shipped under ``configs/scenarios/``."""
+
+Pose3 = tuple[float, float, float]
+"""[x, y, yaw_deg] in the map frame: metres, metres, degrees."""
+
+
+class StaticMotion(StrictModel):
+    """Standing still at ``pose`` [x, y, yaw_deg]."""
+
+    type: Literal["static"] = "static"
+    pose: Pose3
+
+
+class VelocityCommand(StrictModel):
+    """A constant body-frame twist held for ``duration`` s."""
+
+    vx: float = 0.0
+    """Forward speed, m/s."""
+    vy: float = 0.0
+    """Sideways speed (to the left), m/s."""
+    wz_deg: float = 0.0
+    """Turn rate, deg/s (counter-clockwise)."""
+    duration: float = Field(gt=0)
+
+
+class VelocityMotion(StrictModel):
+    """Body-frame velocity commands from a start pose (see the module docstring)."""
+
+    type: Literal["velocity"] = "velocity"
+    pose: Pose3
+    commands: list[VelocityCommand] = Field(min_length=1)
+    repeat: bool = True
+
+
+class WaypointMotion(StrictModel):
+    """Driving or walking along a polyline at constant speed."""
+
+    type: Literal["waypoints"] = "waypoints"
+    points: list[tuple[float, float]] = Field(min_length=2)
+    speed: float = Field(gt=0)
+    """m/s along the path."""
+    mode: Literal["loop", "pingpong", "once"] = "loop"
+    yaw_offset_deg: float = 0.0
+    """Heading = path direction + this (90: moving sideways to the right of the heading)."""
+    fixed_yaw_deg: float | None = None
+    """Keep this heading instead of following the path (mecanum bases)."""
+    start_delay: float = Field(default=0.0, ge=0)
+
+    @model_validator(mode="after")
+    def _distinct(self) -> WaypointMotion:
+        for k in range(len(self.points) - 1):
+            if math.dist(self.points[k], self.points[k + 1]) < 1e-6:
+                raise ValueError(f"points {k} and {k + 1} coincide at {self.points[k]}")
+        return self
+
+
+MotionSpec = Annotated[StaticMotion | VelocityMotion | WaypointMotion, Field(discriminator="type")]
+
+
+class RobotSpec(StrictModel):
+    """A detection robot: an RB-Kairos with a LiDAR at its front (DESIGN.md §1)."""
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    motion: MotionSpec
+    variant: str = "arm_folded"
+    lidar: str = "xt32"
+    """LiDAR preset name or YAML file (``coopmap.sim.lidar.lidar_profile``)."""
+    sensor_height: float = Field(default=0.5, gt=0)
+    """Height of the LiDAR above the floor, m."""
+    sensor_offset: float = 0.3
+    """The LiDAR's distance ahead of the base centre, m."""
+
+
+class ActorSpec(StrictModel):
+    """A labelled object of the scene: a person, a robot or a movable object."""
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    class_name: str
+    """One of the 14 class names (``coopmap.classes``)."""
+    motion: MotionSpec
+    variant: str | None = None
+    """Asset variant (None: drawn from the seed); people: walk, stand or carry."""
+    shape: int | None = Field(default=None, ge=0, le=7)
+    """Body shape of a person (0..7; None: drawn from the seed)."""
+    gait_cycle: float = Field(default=1.3, gt=0)
+    """Walking people: distance of one full gait cycle (two steps), m."""
+    seed: int | None = None
+    """Asset seed (None: derived from the scenario seed and the actor's index)."""
+
+    @field_validator("class_name")
+    @classmethod
+    def _known_class(cls, v: str) -> str:
+        if v not in CLASS_NAMES:
+            raise ValueError(f"unknown class {v!r}; expected one of {', '.join(CLASS_NAMES)}")
+        return v
+
+    @property
+    def class_id(self) -> int:
+        return class_by_name(self.class_name).id
+
+
+class HallSpec(StrictModel):
+    """The static hall (walls, racks, optional pillars) from ``coopmap.sim.assets.make_hall``."""
+
+    size_x: float = Field(default=20.0, ge=8.0)
+    size_y: float = Field(default=20.0, ge=8.0)
+    centre: tuple[float, float] = (0.0, 0.0)
+    """Map-frame centre of the hall, m."""
+    seed: int = 0
+    """Layout seed (rack loads, wall height)."""
+    pillars: bool = False
+    """Keep the hall's pillars that stay 1 m clear of every trajectory."""
+    resolution: float = Field(default=10 / 152, gt=0)
+    """Static-map cell, m (the paper's 10/152 m)."""
+
+
+class EvaluationSpec(StrictModel):
+    """When a run is scored and drawn."""
+
+    warmup: float = Field(default=1.0, ge=0)
+    """Snapshots before this time (s) are not scored (the map is still filling)."""
+    map_every: int = Field(default=2, ge=1)
+    """Score the fused map every this many ticks."""
+    gif_every: int = Field(default=5, ge=1)
+    """One GIF frame every this many ticks."""
+    match_distance: float = Field(default=1.0, gt=0)
+    """Largest instance-to-object distance that counts as a match (localisation, MOT), m."""
+
+
+class ScenarioConfig(StrictModel):
+    """One scenario (``configs/scenarios/<name>.yaml``)."""
+
+    name: str
+    description: str = ""
+    duration: float = Field(default=25.0, gt=0)
+    """Simulated seconds."""
+    rate_hz: float = Field(default=10.0, gt=0)
+    """Tick rate (the LiDAR and the map builder run at 10 Hz)."""
+    seed: int = 0
+    """Seed of the assets, LiDAR noise and the oracle's noise."""
+    hall: HallSpec = Field(default_factory=lambda: HallSpec())
+    robots: list[RobotSpec] = Field(min_length=1)
+    actors: list[ActorSpec] = Field(default_factory=list)
+    evaluation: EvaluationSpec = Field(default_factory=lambda: EvaluationSpec())
+
+    @model_validator(mode="after")
+    def _unique_names(self) -> ScenarioConfig:
+        names = [r.name for r in self.robots] + [a.name for a in self.actors]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"robot and actor names must be unique, repeated: {dup}")
+        return self
+
+    @property
+    def dt(self) -> float:
+        """Tick period, s."""
+        return 1.0 / self.rate_hz
+
+
+def load_scenario_config(name_or_path: str | Path) -> ScenarioConfig:
+    """A shipped scenario by name (``paper1``, ``paper2``, ``reid``) or a YAML file.
+
+    Raises:
+        ScenarioError: neither a shipped name nor an existing YAML file.
+        ConfigError: the file is invalid (names the file, field and value).
+    """
+    key = str(name_or_path)
+    if key in SCENARIO_PRESETS:
+        return load_config(ScenarioConfig, preset_path(key, "scenarios"))
+    path = Path(key)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise ConfigError(f"scenario file {path} does not exist")
+        return load_config(ScenarioConfig, path)
+    raise ScenarioError(
+        f"unknown scenario {key!r}; expected one of {', '.join(SCENARIO_PRESETS)} or a .yaml file"
+    )

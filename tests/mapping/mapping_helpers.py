@@ -1,0 +1,68 @@
+"""Helpers of the map-builder tests: synthetic robot frames fed at 10 Hz."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coopmap.boxes import Boxes
+from coopmap.geometry import Pose2D
+from coopmap.mapping.synthetic import synthetic_frame
+
+# Two robots facing each other across a 10 m hall: r1 at x=0 looking +x, r2 at x=10
+# looking -x; both see the strip 0 < x < 10, -5 < y - 3 < 5.
+POSES = {"r1": Pose2D(0.0, 3.0, 0.0), "r2": Pose2D(10.0, 3.0, np.pi)}
+
+
+def box(
+    cls: int,
+    x: float,
+    y: float,
+    yaw: float = 0.0,
+    w: float = 0.6,
+    l: float = 1.0,  # noqa: E741
+    gid: int = 1,
+) -> Boxes:
+    """One map-frame box (ground-truth id ``gid``)."""
+    return Boxes([cls], [[x, y, 0.5, w, l, 1.0, yaw]], ids=[gid], frame="map")
+
+
+def feed(
+    builder,
+    objects_at,
+    t0=0.0,
+    t1=3.0,
+    robots=("r1", "r2"),
+    sigma_xy=0.0,
+    sigma_yaw=0.0,
+    seed=0,
+    score=0.9,
+):  # type: ignore[no-untyped-def]
+    """Step ``builder`` at 10 Hz from t0 to t1; ``objects_at(t)`` gives map-frame Boxes.
+
+    Robot k's frame is stamped t + 0.01 k; returns the list of step times.
+    """
+    rng = np.random.default_rng(seed)
+    times = []
+    for t in np.arange(t0, t1 - 1e-9, 0.1):
+        for k, name in enumerate(robots):
+            stamp = float(t) + 0.01 * k
+            builder.submit(
+                synthetic_frame(
+                    name,
+                    stamp,
+                    POSES[name],
+                    objects_at(stamp),
+                    rng=rng,
+                    sigma_xy=sigma_xy,
+                    sigma_yaw=sigma_yaw,
+                    score=score,
+                )
+            )
+        builder.step(float(t) + 0.05)
+        times.append(float(t) + 0.05)
+    return times
+
+
+def objects(builder):  # type: ignore[no-untyped-def]
+    """The confirmed instances that are not reporting robots."""
+    return [i for i in builder.instances if not i.is_robot]

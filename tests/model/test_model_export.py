@@ -1,0 +1,168 @@
+"""Checkpoints, ONNX export parity, and the per-scan Detector."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from coopmap.bev.geometry import BEVGeometry
+from coopmap.detect import Detection, Detector
+from coopmap.errors import ModelError
+from coopmap.model import (
+    OUTPUT_NAMES,
+    OnnxModel,
+    build_model,
+    default_weights_path,
+    export_onnx,
+    load_checkpoint,
+    save_checkpoint,
+)
+
+torch.set_num_threads(1)
+
+GEO = BEVGeometry(rows=96, cols=96)
+
+
+@pytest.fixture(scope="module")
+def model() -> torch.nn.Module:
+    torch.manual_seed(1)
+    m = build_model("fast", geometry=GEO)
+    # make BN statistics non-trivial so that parity is a real test
+    with torch.no_grad():
+        m.train()(torch.rand(2, 3, 96, 96))
+    return m.eval()
+
+
+def test_checkpoint_round_trip_fp32_and_fp16(model, tmp_path: Path) -> None:
+    x = torch.rand(1, 3, 96, 96)
+    with torch.no_grad():
+        ref = model(x)
+    save_checkpoint(
+        tmp_path / "m.pt", model, epoch=7, metrics={"val_loss": 1.5}, dataset="synthetic"
+    )
+    loaded, meta = load_checkpoint(tmp_path / "m.pt")
+    assert meta == {"epoch": 7, "metrics": {"val_loss": 1.5}, "dataset": "synthetic"}
+    assert loaded.config == model.config and not loaded.training
+    with torch.no_grad():
+        got = loaded(x)
+    assert all(torch.equal(ref[k], got[k]) for k in OUTPUT_NAMES)
+    save_checkpoint(tmp_path / "h.pt", model, half=True)
+    assert (tmp_path / "h.pt").stat().st_size < 0.6 * (tmp_path / "m.pt").stat().st_size
+    half, _ = load_checkpoint(tmp_path / "h.pt")
+    assert next(half.parameters()).dtype == torch.float32
+    with torch.no_grad():
+        assert (half(x)["seg"] - ref["seg"]).abs().max() < 5e-2
+    same = build_model("fast", weights=tmp_path / "m.pt", geometry=GEO).eval()
+    with torch.no_grad():
+        assert torch.equal(same(x)["hm_cen"], ref["hm_cen"])
+
+
+def test_checkpoint_errors(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="does not exist"):
+        load_checkpoint(tmp_path / "missing.pt")
+    torch.save({"a": torch.zeros(1)}, tmp_path / "plain.pt")
+    with pytest.raises(ModelError, match="not a coopmap checkpoint"):
+        load_checkpoint(tmp_path / "plain.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(ModelError, match="cannot read weights file"):
+        load_checkpoint(tmp_path / "junk.pt")
+    assert default_weights_path().parts[-2:] == ("models", "coopmap_fast.pt")
+
+
+def test_onnx_parity(model, tmp_path: Path) -> None:
+    path = export_onnx(model, tmp_path / "m.onnx", opset=17)
+    import onnx
+
+    proto = onnx.load(str(path))
+    assert proto.opset_import[0].version >= 17
+    om = OnnxModel(path, threads=1)
+    assert om.config == model.config
+    x = np.random.default_rng(0).random((2, 3, 96, 96), dtype=np.float32)
+    with torch.no_grad():
+        ref = model(torch.from_numpy(x))
+    got = om(x)
+    assert list(got) == list(OUTPUT_NAMES)
+    for name in OUTPUT_NAMES:
+        assert got[name].shape == tuple(ref[name].shape)
+        assert np.abs(got[name] - ref[name].numpy()).max() < 1e-4, name
+    det = Detector(path, score_threshold=0.0)  # an .onnx file runs on onnxruntime alone
+    assert det.backend == "onnx" and det.geometry == GEO
+    assert det(_scan()).class_map.shape == (24, 24)
+    with pytest.raises(ModelError, match="takes 96x96 BEVs, got 64x64"):
+        om(x[:, :, :64, :64])
+    with pytest.raises(ModelError, match="opset must be >= 17"):
+        export_onnx(model, tmp_path / "old.onnx", opset=13)
+
+
+def _scan(seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    floor = np.column_stack(
+        [rng.uniform(0, 10, 5000), rng.uniform(-5, 5, 5000), np.full(5000, -0.5)]
+    )
+    box = np.column_stack(
+        [rng.uniform(4, 4.5, 800), rng.uniform(0, 0.5, 800), rng.uniform(-0.5, 0.8, 800)]
+    )
+    pts = np.vstack([floor, box, [[np.nan, 0, 0], [50, 0, 0]]])
+    return np.column_stack([pts, np.zeros(len(pts))]).astype(np.float32)
+
+
+@pytest.mark.parametrize("backend", ["torch", "onnx"])
+def test_detector_runs_on_a_scan(model, backend: str) -> None:
+    det = Detector.from_model(model, backend=backend, score_threshold=0.0, threads=1)
+    out = det(_scan())
+    assert isinstance(out, Detection)
+    assert out.bev.shape == (3, 96, 96) and out.bev.dtype == np.float32
+    assert out.class_map.shape == (24, 24) and out.class_map.dtype == np.uint8
+    assert out.output_geometry.shape == (24, 24)
+    assert set(out.timings) == {"filter", "bev", "network", "decode"}
+    assert len(out.boxes) == 50 and out.boxes.frame == "sensor"  # threshold 0: all top-K
+    assert np.all(np.diff(out.boxes.score) <= 0)
+    assert out.bev[2].max() > 0  # points reached the BEV
+
+
+def test_detector_torch_and_onnx_agree(model) -> None:
+    a = Detector.from_model(model, backend="torch", score_threshold=0.0)(_scan(1))
+    b = Detector.from_model(model, backend="onnx", score_threshold=0.0)(_scan(1))
+    np.testing.assert_array_equal(a.class_map, b.class_map)
+    np.testing.assert_allclose(a.boxes.score[:10], b.boxes.score[:10], atol=1e-5)
+
+
+def test_detector_ground_relative_shifts_z(model) -> None:
+    scan = _scan(2)
+    raised = scan.copy()
+    raised[:, 2] += 0.4  # the same scene seen by a sensor mounted 0.4 m lower
+    a = Detector.from_model(model, score_threshold=0.0, ground_relative=True)(scan)
+    b = Detector.from_model(model, score_threshold=0.0, ground_relative=True)(raised)
+    np.testing.assert_allclose(a.bev, b.bev, atol=1e-6)
+    np.testing.assert_allclose(b.boxes.z, a.boxes.z + 0.4, atol=1e-5)
+
+
+def test_detector_errors(tmp_path: Path) -> None:
+    with pytest.raises(ModelError, match="does not exist"):
+        Detector(tmp_path / "none.pt")
+    with pytest.raises(ModelError, match="backend must be"):
+        Detector(tmp_path / "none.pt", backend="tensorrt")  # type: ignore[arg-type]
+
+
+def test_cli_export(model, tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from coopmap.cli import app
+
+    save_checkpoint(tmp_path / "m.pt", model, epoch=3)
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["export", "--weights", str(tmp_path / "m.pt"), "--out", str(tmp_path / "m.onnx")]
+    )
+    assert res.exit_code == 0, res.output
+    assert "max |onnx - torch|" in res.output and (tmp_path / "m.onnx").is_file()
+    assert OnnxModel(tmp_path / "m.onnx").config == model.config
+    res = runner.invoke(app, ["export", "--weights", str(tmp_path / "none.pt")])
+    assert isinstance(res.exception, ModelError) and "does not exist" in str(res.exception)
+    res = runner.invoke(
+        app, ["export", "-w", str(tmp_path / "m.pt"), "-o", str(tmp_path / "m.txt")]
+    )
+    assert "must name a .onnx file" in str(res.exception)

@@ -1,0 +1,144 @@
+"""CoopLoss: empty scenes, overfitting one batch, gradients to every head."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from coopmap.bev.geometry import BEVGeometry
+from coopmap.boxes import Boxes
+from coopmap.model import CoopLoss, LossWeights, build_model, collate_targets, encode_targets
+from coopmap.model.losses import LOSS_NAMES, balanced_l1_loss, focal_loss, lovasz_softmax
+
+torch.set_num_threads(1)  # 2 threads on a loaded 2-core machine spin badly
+
+GEO = BEVGeometry(max_x=5.0, min_y=-2.5, max_y=2.5, rows=64, cols=64)  # 0.078 m cells, 16 x 16 out
+BOX_LOSSES = ("cen_offset", "direction", "z_coor", "dim")
+
+
+def synthetic_sample(seed: int) -> tuple[np.ndarray, Boxes, np.ndarray]:
+    """A BEV (3, 64, 64) with box-shaped blobs, their boxes, and the seg map (64, 64)."""
+    rng = np.random.default_rng(seed)
+    n = 3
+    xy = np.column_stack([rng.uniform(0.8, 4.2, n), rng.uniform(-1.7, 1.7, n)])
+    cls = rng.integers(0, 14, n)
+    w, length, h = rng.uniform(0.4, 0.8, n), rng.uniform(0.6, 1.4, n), rng.uniform(0.4, 1.8, n)
+    boxes = Boxes(cls, np.column_stack([xy, -0.5 + h / 2, w, length, h, rng.uniform(-3, 3, n)]))
+    x, y = GEO.cell_centres()
+    grid = np.stack(np.meshgrid(x, y, indexing="ij"), -1).reshape(-1, 2)
+    pts = np.column_stack([grid, np.zeros(len(grid))])
+    pts[:, 2] = -0.5 + 1e-3  # the floor
+    inside = boxes.contains_points(pts)
+    bev = np.zeros((3, 64 * 64), np.float32)
+    seg = np.zeros(64 * 64, np.int64)
+    for i in range(n):
+        bev[1, inside[i]] = boxes.h[i] / GEO.z_range
+        bev[2, inside[i]] = 0.6
+        seg[inside[i]] = cls[i] + 1
+    return bev.reshape(3, 64, 64), boxes, seg.reshape(64, 64)
+
+
+def make_batch(seeds=(0, 1)) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    samples = [synthetic_sample(s) for s in seeds]
+    bev = torch.from_numpy(np.stack([s[0] for s in samples]))
+    targets = collate_targets([encode_targets(b, seg, GEO) for _, b, seg in samples])
+    return bev, targets
+
+
+def test_empty_scene_finite_loss_zero_box_losses() -> None:
+    model = build_model("fast", geometry=GEO)
+    out = model(torch.rand(2, 3, 64, 64))
+    for seg in (None, np.zeros(GEO.shape, np.int64)):
+        targets = collate_targets([encode_targets(Boxes.empty(), seg, GEO)] * 2)
+        for kind in ("lovasz", "ce"):
+            losses = CoopLoss(seg_loss=kind)(out, targets)
+            assert set(losses) == {*LOSS_NAMES, "total"}
+            assert all(torch.isfinite(v) for v in losses.values())
+            assert all(losses[k].item() == 0.0 for k in BOX_LOSSES)
+            assert losses["hm_cen"].item() > 0
+            assert (losses["seg"].item() == 0.0) == (seg is None)
+            losses["total"].backward(retain_graph=True)
+
+
+def generated_batch(geometry: BEVGeometry) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Two samples of the LiDAR simulator, encoded on ``geometry`` (seg from its 608 grid)."""
+    from coopmap.bev import encode
+    from coopmap.sim.generate import load_generator_config, make_sample
+
+    cfg = load_generator_config()
+    samples = [make_sample(cfg, 0, "train", i, nthreads=1) for i in range(2)]
+    bev = torch.from_numpy(np.stack([encode(s.points, geometry) for s in samples]))
+    targets = [
+        encode_targets(s.labels.boxes, s.labels.seg, geometry, seg_geometry=cfg.geometry)
+        for s in samples
+    ]
+    assert all(t["obj_mask"].sum() > 0 for t in targets)
+    return bev, collate_targets(targets)
+
+
+def test_overfit_one_batch_lowers_every_loss() -> None:
+    torch.manual_seed(0)
+    geometry = BEVGeometry(rows=96, cols=96)  # the whole 10 x 10 m at 0.104 m, 24 x 24 out
+    model = build_model("fast", geometry=geometry)
+    bev, targets = generated_batch(geometry)
+    loss_fn = CoopLoss()
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+    history = []
+    for _ in range(30):
+        losses = loss_fn(model(bev), targets)
+        opt.zero_grad()
+        losses["total"].backward()
+        opt.step()
+        history.append({k: v.item() for k, v in losses.items()})
+    for name in (*LOSS_NAMES, "total"):
+        first, last = history[0][name], np.mean([h[name] for h in history[-3:]])
+        assert last < first, f"{name}: {first:.4f} -> {last:.4f}"
+    assert history[-1]["total"] < 0.7 * history[0]["total"]
+
+
+def test_gradients_reach_every_head() -> None:
+    model = build_model("fast", geometry=GEO)
+    bev, targets = make_batch()
+    CoopLoss()(model(bev), targets)["total"].backward()
+    for name, levels in model.det_head.heads.items():
+        for level, head in enumerate(levels):
+            for pname, p in head.named_parameters():
+                assert p.grad is not None and p.grad.abs().sum() > 0, f"{name}[{level}].{pname}"
+    for pname, p in model.seg_head.named_parameters():
+        assert p.grad is not None and p.grad.abs().sum() > 0, f"seg_head.{pname}"
+    assert model.backbone.stem[0].weight.grad.abs().sum() > 0
+
+
+def test_loss_weights_scale_terms() -> None:
+    model = build_model("fast", geometry=GEO).eval()
+    bev, targets = make_batch()
+    with torch.no_grad():
+        out = model(bev)
+    base = CoopLoss()(out, targets)
+    w = CoopLoss(LossWeights(hm_cen=2.0, seg=0.0))(out, targets)
+    expected = base["total"] + base["hm_cen"] - base["seg"]
+    assert w["total"].item() == pytest.approx(expected.item(), rel=1e-5)
+
+
+def test_reference_values() -> None:
+    # balanced L1 (alpha 0.5, gamma 1.5, beta 1): 0 at 0, continuous at |x| = beta
+    x = torch.tensor([0.0, 0.5, 1.0 - 1e-6, 1.0, 2.0])
+    v = balanced_l1_loss(x, torch.zeros(5))
+    b = np.exp(3) - 1
+    ref_05 = 0.5 / b * (b * 0.5 + 1) * np.log(b * 0.5 + 1) - 0.25
+    assert v[0].item() == 0.0 and v[1].item() == pytest.approx(ref_05, rel=1e-5)
+    assert v[2].item() == pytest.approx(v[3].item(), abs=1e-4)
+    assert v[4].item() == pytest.approx(3.0 + 1.5 / b - 0.5, rel=1e-5)
+    # focal: one positive cell with p = 0.5, nothing else: -log(0.5) * 0.25
+    logits = torch.full((1, 1, 3, 3), -30.0)
+    logits[0, 0, 1, 1] = 0.0
+    target = torch.zeros(1, 1, 3, 3)
+    target[0, 0, 1, 1] = 1.0
+    assert focal_loss(logits, target).item() == pytest.approx(np.log(2) * 0.25, rel=1e-4)
+    # Lovasz-softmax: perfect prediction -> 0, all ignored -> 0
+    labels = torch.tensor([[[0, 1], [2, 1]]])
+    perfect = torch.nn.functional.one_hot(labels, 3).permute(0, 3, 1, 2).float() * 50
+    assert lovasz_softmax(perfect, labels).item() == pytest.approx(0.0, abs=1e-6)
+    assert lovasz_softmax(perfect, torch.full_like(labels, 255)).item() == 0.0
+    assert lovasz_softmax(-perfect, labels).item() > 0.9

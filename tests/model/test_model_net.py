@@ -1,0 +1,118 @@
+"""CoopNet: parameter counts, output shapes, init, bad input."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from coopmap.bev.geometry import BEVGeometry
+from coopmap.errors import ConfigError, ModelError
+from coopmap.model import OUTPUT_NAMES, build_model, load_model_config
+from coopmap.model.heads import HEATMAP_BIAS
+
+torch.set_num_threads(1)  # 2 threads on a loaded 2-core machine spin badly
+
+SMALL = BEVGeometry(rows=64, cols=64)
+
+
+@pytest.fixture(scope="module")
+def paper_model() -> torch.nn.Module:
+    return build_model("paper")
+
+
+def test_paper_parameter_count_and_split(paper_model) -> None:
+    split = paper_model.parameter_split()
+    assert split == {
+        "backbone": 23_508_032,
+        "fusion": 4_130_560,
+        "heads": 5_166_210,
+        "segmentation": 12_407_761,
+        "total": 45_212_563,
+    }
+    assert sum(p.numel() for p in paper_model.parameters()) == 45_212_563
+
+
+def test_paper_uses_torchvision_resnet50(paper_model) -> None:
+    import torchvision
+
+    ref = torchvision.models.resnet50(weights=None)
+    ref_shapes = {k: v.shape for k, v in ref.state_dict().items() if not k.startswith("fc.")}
+    ours = paper_model.backbone
+    assert sum(p.numel() for p in ours.parameters()) == sum(
+        v.numel() for k, v in ref.named_parameters() if not k.startswith("fc.")
+    )
+    assert ours.layer4[0].conv3.weight.shape == ref_shapes["layer4.0.conv3.weight"]
+    assert ours.channels == (256, 512, 1024, 2048)
+
+
+def test_paper_output_shapes_small_input(paper_model) -> None:
+    paper_model.eval()
+    with torch.no_grad():
+        out = paper_model(torch.rand(1, 3, 64, 64))
+    expected = {"hm_cen": 14, "cen_offset": 2, "direction": 2, "z_coor": 1, "dim": 3, "seg": 15}
+    assert tuple(out) == OUTPUT_NAMES
+    assert {k: tuple(v.shape) for k, v in out.items()} == {
+        k: (1, c, 16, 16) for k, c in expected.items()
+    }
+
+
+@pytest.mark.parametrize("mode", ["train", "eval"])
+def test_fast_output_shapes_same_type_in_train_and_eval(mode: str) -> None:
+    model = build_model("fast", geometry=BEVGeometry(rows=96, cols=128))
+    model.train(mode == "train")
+    out = model(torch.rand(2, 3, 96, 128))
+    assert isinstance(out, dict) and tuple(out) == OUTPUT_NAMES
+    assert out["hm_cen"].shape == (2, 14, 24, 32)
+    assert out["seg"].shape == (2, 15, 24, 32)
+    assert all(v.dtype == torch.float32 and torch.isfinite(v).all() for v in out.values())
+
+
+def test_presets_are_what_they_say() -> None:
+    fast = load_model_config("fast")
+    assert fast.backbone == "resnet18" and fast.geometry.shape == (320, 320)
+    assert fast.output_geometry.shape == (80, 80)
+    paper = load_model_config("paper")
+    assert paper.backbone == "resnet50" and paper.geometry.shape == (608, 608)
+    assert paper.output_geometry.shape == (152, 152)
+    assert (
+        paper.geometry.max_x - paper.geometry.min_x
+        == fast.geometry.max_x - fast.geometry.min_x
+        == 10.0
+    )
+
+
+def test_initialisation_as_the_authors() -> None:
+    model = build_model("fast", geometry=SMALL)
+    for name, levels in model.det_head.heads.items():
+        for head in levels:
+            final = head[2]
+            if name == "hm_cen":
+                assert torch.all(final.bias == HEATMAP_BIAS)
+            else:
+                assert torch.all(final.bias == 0)
+                assert 0.0002 < final.weight.std().item() < 0.005
+    out = model.eval()(torch.rand(1, 3, 64, 64))
+    assert torch.sigmoid(out["hm_cen"]).mean().item() == pytest.approx(0.1, abs=0.02)
+
+
+def test_wrong_channel_count_raises() -> None:
+    model = build_model("fast", geometry=SMALL)
+    with pytest.raises(ModelError, match=r"3 channels.*got 4"):
+        model(torch.rand(1, 4, 64, 64))
+
+
+def test_size_not_multiple_of_32_raises() -> None:
+    model = build_model("fast", geometry=SMALL)
+    with pytest.raises(ModelError, match="multiple of 32, got 64x70"):
+        model(torch.rand(1, 3, 64, 70))
+    with pytest.raises(ModelError, match=r"\(B, 3, H, W\)"):
+        model(torch.rand(3, 64, 64))
+
+
+def test_config_rejects_bad_grid_and_unknown_preset() -> None:
+    with pytest.raises(ConfigError, match="multiples of 32"):
+        load_model_config("fast", geometry=BEVGeometry(rows=100, cols=100))
+    with pytest.raises(ConfigError, match="no model preset named 'nope'"):
+        build_model("nope")
+    with pytest.raises(ConfigError, match="backbone"):
+        build_model("fast", backbone="vgg16")

@@ -1,0 +1,354 @@
+"""The nodes as separate processes over real DDS (loopback only, one domain per test).
+
+Each test picks its own ROS_DOMAIN_ID, sets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,
+waits with time limits, and stops every process group it started.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy", reason="ROS 2 wheels not installed")
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
+
+import rclpy  # noqa: E402
+import ros_synthetic as syn  # noqa: E402
+from geometry_msgs.msg import PoseArray  # noqa: E402
+from nav_msgs.msg import OccupancyGrid  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Image, PointCloud2, PointField  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+from coopmap.io.pointcloud2 import array_to_pointcloud2  # noqa: E402
+from coopmap.mapping.builder import MapBuilder  # noqa: E402
+from coopmap.mapping.instances import RobotFrame  # noqa: E402
+from coopmap.mapping.static_map import StaticMap  # noqa: E402
+from coopmap.ros import qos  # noqa: E402
+from coopmap.ros.bag import BagWriter, read_robot_frames  # noqa: E402
+from coopmap.ros.convert import (  # noqa: E402
+    class_map_to_image,
+    detections_to_pose_array,
+    grid_to_occupancy,
+    image_to_class_map,
+    pose2d_to_pose_stamped,
+    pose_array_to_detections,
+    stamp_to_sec,
+)
+from coopmap.ros.launch import ProcessGroup, ProcessSpec, node_command, system_processes  # noqa: E402
+from coopmap.ros.player_node import save_ticks  # noqa: E402
+
+MAP_SIZE, MAP_ORIGIN = (14.0, 14.0), (-2.0, -4.0)
+
+
+class Probe:
+    """A test node in its own rclpy context: subscribe, keep the messages, wait for them."""
+
+    def __init__(self, domain_id: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("probe", context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.got: dict[str, list[Any]] = {}
+
+    def listen(self, msg_type: Any, topic: str, profile: Any = qos.RELIABLE) -> list[Any]:
+        box = self.got.setdefault(topic, [])
+        self.node.create_subscription(msg_type, topic, box.append, profile)
+        return box
+
+    def spin_until(self, predicate: Callable[[], bool], timeout: float, what: str) -> None:
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            self.executor.spin_once(timeout_sec=0.05)
+            if predicate():
+                return
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+    def spin_for(self, seconds: float) -> None:
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
+    """A fresh ROS domain on loopback for this test (environment for the children too)."""
+    domain_id = random.Random(os.getpid() ^ time.time_ns()).randint(100, 200)
+    env = {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    yield env
+
+
+def _reference_map(ticks: list) -> np.ndarray:
+    """What the core computes from the same oracle frames, stepped once per tick."""
+    builder = MapBuilder(StaticMap.empty(*MAP_SIZE, origin=MAP_ORIGIN))
+    for t in ticks:
+        for r in syn.ROBOTS:
+            boxes, class_map = t.robots[r].oracle
+            builder.submit(RobotFrame(r, t.stamp, t.robots[r].pose, boxes, class_map))
+        builder.step(t.stamp)
+    return builder.render("occupancy")
+
+
+def test_end_to_end_player_detectors_mapper_gives_the_core_map(
+    tmp_path: Path, domain: dict[str, str]
+) -> None:
+    """Player -> 3 oracle detector nodes -> map builder, and a recorder of the detections."""
+    ticks = syn.make_ticks(20)
+    ticks_file = save_ticks(tmp_path / "ticks.npz", syn.ROBOTS, 0.1, ticks)
+    *nodes, player = system_processes(
+        syn.ROBOTS,
+        str(ticks_file),
+        "oracle",
+        extra_mapper={"map_size": list(MAP_SIZE), "map_origin": list(MAP_ORIGIN), "max_wait": 3.0},
+        extra_player={"start_delay": 0.5},
+    )
+    topics = [f"/{r}/{k}" for r in syn.ROBOTS for k in ("detections", "segmentation")]
+    recorder = ProcessSpec(
+        "recorder",
+        [sys.executable, "-m", "coopmap", "bag", "record", str(tmp_path / "bag"), *topics],
+    )
+    probe = Probe(int(domain["ROS_DOMAIN_ID"]))
+    maps = probe.listen(OccupancyGrid, "/map", qos.LATCHED)
+    status = probe.listen(String, "/robot_status")
+    dets = probe.listen(PoseArray, "/r2/detections")
+    node = probe.node
+    try:
+        with ProcessGroup([*nodes, recorder], log_dir=tmp_path / "logs") as group:
+            group.start(domain)
+            probe.spin_until(  # map builder and recorder listen to every detector
+                lambda: all(node.count_subscribers(t) >= 2 for t in topics), 60, "the graph"
+            )
+            with ProcessGroup([player], log_dir=tmp_path / "logs") as playing:
+                playing.start(domain)
+                probe.spin_until(
+                    lambda: playing.poll()["scenario_player"] is not None, 60, "the player to end"
+                )
+                assert playing.poll()["scenario_player"] == 0
+            last = ticks[-1].stamp
+            # the map builder keeps publishing; wait for a map stepped to the last tick
+            probe.spin_until(
+                lambda: maps and stamp_to_sec(maps[-1].header.stamp) >= last - 1e-6,
+                10,
+                "the last map",
+            )
+            probe.spin_for(1.0)  # frames that arrived after the clock are stepped at the same time
+            n = len(maps)
+            probe.spin_until(lambda: len(maps) >= n + 3, 5, "more maps while the robots are silent")
+            assert all(code is None for code in group.poll().values()), "a node died"
+        assert group.poll()["recorder"] == 0
+        occupancy, resolution, origin = grid_to_occupancy(maps[-1])
+        assert resolution == pytest.approx(10 / 152) and origin == MAP_ORIGIN
+        reference = _reference_map(ticks)
+        assert (reference == 100).sum() > 100
+        np.testing.assert_array_equal(occupancy, reference)
+        assert maps[-1].header.frame_id == "map"
+        # every detection the detector forwarded carries its tick's stamp and the cloud frame
+        assert [round(stamp_to_sec(d.header.stamp), 6) for d in dets] == [
+            round(t.stamp, 6) for t in ticks
+        ]
+        assert {d.header.frame_id for d in dets} == {"r2/sensor"}
+        assert json.loads(status[-1].data) == dict.fromkeys(syn.ROBOTS, "ok")
+        # the recorded bag holds every frame; replayed into the core it gives the same map
+        frames = read_robot_frames(tmp_path / "bag")
+        assert len(frames) == 3 * len(ticks)
+        builder = MapBuilder(StaticMap.empty(*MAP_SIZE, origin=MAP_ORIGIN))
+        for k in range(len(ticks)):
+            for f in frames[3 * k : 3 * k + 3]:
+                builder.submit(f)
+            builder.step(ticks[k].stamp)
+        np.testing.assert_array_equal(builder.render("occupancy"), reference)
+    finally:
+        probe.close()
+
+
+def _cloud_without_z(stamp: float) -> PointCloud2:
+    msg = array_to_pointcloud2(np.zeros((10, 4), np.float32), "r1/sensor", stamp)
+    msg.fields = [f for f in msg.fields if f.name != "z"] + [
+        PointField(name="q", offset=8, datatype=7, count=1)
+    ]
+    return msg
+
+
+def test_malformed_messages_are_skipped_and_the_nodes_keep_running(
+    tmp_path: Path, domain: dict[str, str]
+) -> None:
+    """A CNN detector (untrained fast model) and the map builder get bad input, then good."""
+    tick = syn.make_ticks(1)[0]
+    rt = tick.robots["r1"]
+    specs = [
+        ProcessSpec(
+            "detector",
+            node_command(
+                "detector",
+                {"source": "cnn", "weights": "random", "preset": "fast", "threads": 1},
+                "r1",
+            ),
+        ),
+        ProcessSpec(
+            "mapper", node_command("mapper", {"robots": ["r1"], "segmentation_size": [80, 80]})
+        ),
+    ]
+    probe = Probe(int(domain["ROS_DOMAIN_ID"]))
+    node = probe.node
+    pub_cloud = node.create_publisher(PointCloud2, "/r1/points", qos.SENSOR)
+    pub_pose = node.create_publisher(
+        type(pose2d_to_pose_stamped(rt.pose, 0.0)), "/r1/pose", qos.RELIABLE
+    )
+    pub_det = node.create_publisher(PoseArray, "/r1/detections", qos.RELIABLE)
+    pub_seg = node.create_publisher(Image, "/r1/segmentation", qos.RELIABLE)
+    dets = probe.listen(PoseArray, "/r1/detections")
+    segs = probe.listen(Image, "/r1/segmentation")
+    status = probe.listen(String, "/robot_status")
+    try:
+        with ProcessGroup(specs, log_dir=tmp_path / "logs") as group:
+            group.start(domain)
+            probe.spin_until(
+                lambda: (
+                    node.count_subscribers("/r1/points") > 0
+                    and node.count_subscribers("/r1/segmentation") > 1
+                ),
+                40,
+                "the nodes to start",
+            )
+            time.sleep(0.5)
+            nan_points = rt.points.copy()
+            nan_points[::2, 0] = np.nan
+            bad_clouds = [
+                _cloud_without_z(1.0),
+                array_to_pointcloud2(np.zeros((0, 4), np.float32), "r1/sensor", 1.1),
+            ]
+            for cloud in [*bad_clouds, *bad_clouds]:
+                stamp = stamp_to_sec(cloud.header.stamp)
+                pub_pose.publish(pose2d_to_pose_stamped(rt.pose, stamp))
+                pub_cloud.publish(cloud)
+                probe.spin_for(0.2)
+            # the map builder: a 10 x 10 class map and a PoseArray without the robot pose
+            pub_det.publish(detections_to_pose_array(rt.pose, rt.oracle[0], 2.0, "r1/sensor"))
+            pub_seg.publish(class_map_to_image(np.zeros((10, 10), np.uint8), 2.0, "r1/sensor"))
+            empty = PoseArray()
+            empty.header.stamp.sec = 3
+            pub_det.publish(empty)
+            pub_seg.publish(class_map_to_image(rt.oracle[1], 3.0, "r1/sensor"))
+            # then a good cloud with NaN points: the detector answers with the cloud's stamp
+            good = array_to_pointcloud2(nan_points, "r1/sensor", 5.0)
+            pub_pose.publish(pose2d_to_pose_stamped(rt.pose, 5.0))
+            pub_cloud.publish(good)
+            probe.spin_until(
+                lambda: any(stamp_to_sec(d.header.stamp) == 5.0 for d in dets),
+                40,
+                "the detector's answer",
+            )
+            out = next(d for d in dets if stamp_to_sec(d.header.stamp) == 5.0)
+            _stamp, pose, _boxes = pose_array_to_detections(out)
+            assert (pose.x, pose.y) == (rt.pose.x, rt.pose.y) and out.header.frame_id == "r1/sensor"
+            probe.spin_until(
+                lambda: any(stamp_to_sec(s.header.stamp) == 5.0 for s in segs), 5, "its class map"
+            )
+            seg = next(s for s in segs if stamp_to_sec(s.header.stamp) == 5.0)
+            assert image_to_class_map(seg).shape == (80, 80)  # the fast model's output grid
+            # the good frame of the detector reached the map builder, the bad ones did not
+            probe.spin_until(
+                lambda: status and "r1" in json.loads(status[-1].data), 5, "r1 in the status"
+            )
+            assert all(code is None for code in group.poll().values()), "a node died"
+        logs = {p.stem: p.read_text() for p in (tmp_path / "logs").glob("*.log")}
+        det_log, map_log = logs["detector"], logs["mapper"]
+        assert det_log.count("has no z field") == 1  # logged once per kind
+        assert det_log.count("skipping an empty point cloud") == 1
+        assert det_log.count("non-finite points") == 1
+        assert "must be 80 x 80, got 10 x 10" in map_log
+        assert "poses[0] must be the robot" in map_log
+    finally:
+        probe.close()
+
+
+def test_launch_stops_every_process_and_a_restarted_detector_rejoins(
+    tmp_path: Path, domain: dict[str, str]
+) -> None:
+    ticks = syn.make_ticks(150)
+    ticks_file = save_ticks(tmp_path / "ticks.npz", syn.ROBOTS, 0.1, ticks)
+    specs = system_processes(
+        syn.ROBOTS, str(ticks_file), "oracle", extra_mapper={"map_origin": [-5.0, -5.0]}
+    )
+    probe = Probe(int(domain["ROS_DOMAIN_ID"]))
+    status = probe.listen(String, "/robot_status")
+    dets = probe.listen(PoseArray, "/r3/detections")
+    try:
+        group = ProcessGroup(specs, log_dir=tmp_path / "logs", grace=3.0).start(domain)
+        try:
+            probe.spin_until(lambda: len(dets) >= 5, 40, "r3's detections")
+            probe.spin_until(
+                lambda: status and json.loads(status[-1].data) == dict.fromkeys(syn.ROBOTS, "ok"),
+                20,
+                "every robot reporting to the map builder",
+            )
+            group.kill("r3/detector")
+            probe.spin_until(
+                lambda: status and json.loads(status[-1].data).get("r3") == "stale", 10, "r3 stale"
+            )
+            assert json.loads(status[-1].data)["r1"] == "ok"
+            n = len(dets)
+            group.restart("r3/detector", domain)
+            probe.spin_until(lambda: len(dets) > n + 3, 40, "r3's detections after its restart")
+            probe.spin_until(
+                lambda: json.loads(status[-1].data).get("r3") == "ok", 5, "r3 ok again"
+            )
+        finally:
+            pids = [p.pid for p in group.procs.values()]
+            codes = group.stop()
+        assert all(c is not None for c in codes.values())
+        for pid in pids:  # no process (group) is left behind
+            with pytest.raises(ProcessLookupError):
+                os.killpg(pid, 0)
+    finally:
+        probe.close()
+
+
+def test_bag_play_publishes_with_the_original_stamps_and_clock(
+    tmp_path: Path, domain: dict[str, str]
+) -> None:
+    ticks = syn.make_ticks(10)
+    with BagWriter(tmp_path / "in", "sqlite3") as w:
+        for t in ticks:
+            rt = t.robots["r1"]
+            w.write_clock(t.stamp)
+            w.write_frame("r1", t.stamp, rt.pose, *rt.oracle)
+    probe = Probe(int(domain["ROS_DOMAIN_ID"]))
+    dets = probe.listen(PoseArray, "/r1/detections")
+    clock = probe.listen(Clock, "/clock", qos.CLOCK)
+    play = ProcessSpec(
+        "play",
+        [sys.executable, "-m", "coopmap", "bag", "play", str(tmp_path / "in"), "--rate", "2"],
+    )
+    try:
+        with ProcessGroup([play], log_dir=tmp_path / "logs") as group:
+            group.start(domain)
+            probe.spin_until(lambda: group.poll()["play"] is not None, 40, "the end of the bag")
+            probe.spin_for(0.3)
+        assert group.poll()["play"] == 0
+        assert "published 40 messages" in (tmp_path / "logs" / "play.log").read_text()
+        assert [stamp_to_sec(d.header.stamp) for d in dets] == pytest.approx(
+            [t.stamp for t in ticks]
+        )
+        _stamp, _pose, boxes = pose_array_to_detections(dets[3])
+        np.testing.assert_allclose(boxes.xy, ticks[3].robots["r1"].oracle[0].xy)
+        assert stamp_to_sec(clock[-1].clock) == pytest.approx(ticks[-1].stamp)
+    finally:
+        probe.close()

@@ -1,0 +1,128 @@
+"""End to end: a short paper1 run with the oracle writes every output with sane metrics;
+an object that leaves every robot's view for more than 3 s keeps its id."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coopmap.config import config_from_dict
+from coopmap.mapping import StaticMap
+from coopmap.scenario import OracleConfig, World, load_scenario_config, make_source, run_scenario
+from coopmap.scenario.config import ScenarioConfig
+from coopmap.scenario.run import OUTPUT_FILES
+
+
+@pytest.fixture(scope="module")
+def light_lidar(tmp_path_factory: pytest.TempPathFactory) -> str:
+    p = tmp_path_factory.mktemp("lidar") / "xt32_light.yaml"
+    p.write_text(
+        "name: xt32_light\nchannels: 32\nvertical_min: -16\nvertical_max: 15\nazimuth_steps: 1000\n"
+    )
+    return str(p)
+
+
+@pytest.fixture(scope="module")
+def paper1_run(tmp_path_factory: pytest.TempPathFactory, light_lidar: str):
+    cfg = load_scenario_config("paper1")
+    cfg = cfg.model_copy(
+        update={"robots": [r.model_copy(update={"lidar": light_lidar}) for r in cfg.robots]}
+    )
+    out = tmp_path_factory.mktemp("paper1")
+    result = run_scenario(World(cfg), make_source("oracle"), out, duration=2.0, progress=False)
+    return result, out
+
+
+def test_short_paper1_run_writes_every_output(paper1_run) -> None:
+    _, out = paper1_run
+    for name in (*OUTPUT_FILES, "run.gif"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("precision", "recall", "iou"):
+        assert 0.0 <= m["map"]["per_class"]["pallet_box"][key] <= 1.0
+    assert set(m["map"]["per_class"]) <= {"person", "pallet_box", "pallet_jack", "cart", "youbot"}
+    assert (
+        "rbkairos" not in m["map"]["per_class"] and "rbkairos" not in m["localization"]["per_class"]
+    )
+    for key in ("x_err", "y_err", "yaw_err", "per_class"):
+        assert key in m["localization"]
+    for key in ("id_switches", "mota", "idf1"):
+        assert key in m["tracking"]
+    assert m["ticks"] == 20 and m["timings"]["builder_step"]["count"] == 20
+
+
+def test_short_paper1_run_gives_sane_metrics(paper1_run) -> None:
+    m = paper1_run[0].metrics
+    assert m["map"]["mean_iou"] > 0.6
+    assert m["localization"]["x_err"] < 0.05 and m["localization"]["y_err"] < 0.05
+    assert m["localization"]["yaw_err"] < 0.15
+    assert m["tracking"]["id_switches"] == 0 and m["tracking"]["mota"] > 0.7
+    assert m["localization"]["matched"] >= 45  # 5 objects x 10 scored ticks (after the 1 s warm-up)
+
+
+def test_outputs_are_what_they_claim(paper1_run) -> None:
+    from PIL import Image
+
+    result, out = paper1_run
+    smap = StaticMap.from_yaml(out / "static_map.yaml")
+    assert smap.shape == result.builder.static_map.shape
+    with Image.open(out / "map_semantic.png") as im:
+        assert im.size == (smap.shape[1], smap.shape[0])
+    with Image.open(out / "run.gif") as im:
+        assert im.n_frames == 4  # ticks 0, 5, 10, 15
+    rows = list(csv.DictReader((out / "tracks.csv").open()))
+    assert {
+        "stamp",
+        "id",
+        "class",
+        "x",
+        "y",
+        "yaw",
+        "vx",
+        "vy",
+        "w",
+        "l",
+        "confidence",
+        "seen_by",
+    } <= set(rows[0])
+    assert {r["class"] for r in rows} >= {"rbkairos", "pallet_box", "person"}
+    report = (out / "report.md").read_text()
+    assert (
+        "| 3: Pallet Box |" in report and "(95.05)" in report and "(0.0298)" in report
+    )  # paper's figures
+    assert "RB-Kairos *" in report
+
+
+REID = {
+    "name": "reid_short",
+    "duration": 8.0,
+    "hall": {"size_x": 16.0, "size_y": 10.0, "centre": [6.0, 0.0], "seed": 2},
+    "robots": [{"name": "r1", "motion": {"type": "static", "pose": [0.0, 0.0, 0.0]}}],
+    "actors": [
+        {"name": "walker", "class_name": "person", "shape": 2,
+         "motion": {"type": "waypoints", "points": [[8.0, 0.0], [12.5, 0.0]], "speed": 1.0, "mode": "pingpong"}},
+        {"name": "chair", "class_name": "chair", "motion": {"type": "static", "pose": [4.0, 1.5, 0.0]}},
+    ],
+    "evaluation": {"map_every": 5, "gif_every": 100},
+}  # fmt: skip
+
+
+def test_reid_keeps_the_id(tmp_path: Path, light_lidar: str) -> None:
+    data = {**REID, "robots": [{**REID["robots"][0], "lidar": light_lidar}]}
+    world = World(config_from_dict(ScenarioConfig, data))
+    source = make_source("oracle", config=OracleConfig(false_positive_rate=0.0))
+    result = run_scenario(world, source, tmp_path, gif=False, progress=False)
+    m = result.metrics
+    assert m["visibility"]["walker"]["longest_gap_s"] > 3.0  # out of every robot's view > 3 s
+    assert m["tracking"]["id_switches"] == 0
+    rows = list(csv.DictReader((tmp_path / "tracks.csv").open()))
+    ids = {int(r["id"]) for r in rows if r["class"] == "person"}
+    assert len(ids) == 1  # one id, before and after the gap
+    last = [r for r in rows if r["class"] == "person" and float(r["stamp"]) == pytest.approx(7.9)]
+    assert last and last[0]["state"] == "tracked"
+    assert float(last[0]["x"]) == pytest.approx(world.truth(7.9).objects.x[1], abs=0.2)
+    assert np.isfinite(m["localization"]["x_err"])
