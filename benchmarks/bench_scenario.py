@@ -15,6 +15,10 @@ import argparse
 import os
 import time
 
+# One OpenBLAS thread, as `coopmap map` sets it: a multi-threaded BLAS and the ray
+# caster's threads fight over the cores (rotated scans 2-3x slower).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 from rich.console import Console
 from rich.table import Table

@@ -41,6 +41,6 @@ kalman:
 patch:                       # occupancy patches cropped from the segmentation
   size: 2.8                  # m, side of a patch (>= the largest object diagonal)
   margin: 0.1                # m, crop margin around the box
-  decay: 0.9                 # evidence kept per observation
+  decay: 0.7                 # evidence kept per observation (0.7: best paper1/paper2 map IoU)
   occupied_ratio: 0.4        # hits / observations to paint a cell
   min_observations: 0.9      # evidence needed before a cell counts

@@ -3,7 +3,7 @@
 Used by ``coopmap detect``, the scenario's ``cnn`` detection source and the ROS
 detector node. One call of :class:`Detector` does, timing each step:
 
-1. filter: drop non-finite points, optionally move the z window to the cloud's
+1. filter: drop non-finite points, scale 0..255 intensities to [0, 1], optionally move the z window to the cloud's
    ground (lowest point) as the paper's detection node does, crop to the BEV region;
 2. bev: encode the points on the model's grid (:func:`coopmap.bev.encode`);
 3. network: run the CNN (PyTorch or onnxruntime);
@@ -198,4 +198,9 @@ def _as_cloud(points: np.ndarray) -> np.ndarray:
         )
     out = np.zeros((len(arr), 4), np.float32)
     out[:, : min(4, arr.shape[1])] = arr[:, :4]
-    return out[np.isfinite(out).all(axis=1)]
+    out = out[np.isfinite(out).all(axis=1)]
+    # The simulator's intensities are reflectances in [0, 1]; drivers that report
+    # 0..255 (Velodyne, Hesai) are brought to the same scale.
+    if len(out) and out[:, 3].max() > 1.0:
+        out[:, 3] = np.clip(out[:, 3] / 255.0, 0.0, 1.0)
+    return out

@@ -34,7 +34,7 @@ from coopmap.mapping.builder import MapBuilder  # noqa: E402
 from coopmap.mapping.instances import RobotFrame  # noqa: E402
 from coopmap.mapping.static_map import StaticMap  # noqa: E402
 from coopmap.ros import qos  # noqa: E402
-from coopmap.ros.bag import BagWriter, read_robot_frames  # noqa: E402
+from coopmap.ros.bag import BagWriter, merge_bags, read_robot_frames  # noqa: E402
 from coopmap.ros.convert import (  # noqa: E402
     class_map_to_image,
     detections_to_pose_array,
@@ -46,8 +46,6 @@ from coopmap.ros.convert import (  # noqa: E402
 )
 from coopmap.ros.launch import ProcessGroup, ProcessSpec, node_command, system_processes  # noqa: E402
 from coopmap.ros.player_node import save_ticks  # noqa: E402
-
-MAP_SIZE, MAP_ORIGIN = (14.0, 14.0), (-2.0, -4.0)
 
 
 class Probe:
@@ -95,31 +93,48 @@ def domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[dict[str, str]]:
     yield env
 
 
-def _reference_map(ticks: list) -> np.ndarray:
-    """What the core computes from the same oracle frames, stepped once per tick."""
-    builder = MapBuilder(StaticMap.empty(*MAP_SIZE, origin=MAP_ORIGIN))
-    for t in ticks:
-        for r in syn.ROBOTS:
-            boxes, class_map = t.robots[r].oracle
-            builder.submit(RobotFrame(r, t.stamp, t.robots[r].pose, boxes, class_map))
-        builder.step(t.stamp)
-    return builder.render("occupancy")
+@pytest.fixture(scope="module")
+def paper1(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], list[Any], Path, Path]:
+    """One second of the paper's scenario 1: robots, ticks (scans + oracle), tick file, hall."""
+    from coopmap.ros.player_node import scenario_static_map, scenario_ticks
+
+    out = tmp_path_factory.mktemp("paper1")
+    robots, dt, ticks = scenario_ticks("paper1", duration=1.0, oracle=True)
+    frames = list(ticks)
+    hall = scenario_static_map("paper1")
+    hall.save(out / "hall.yaml")
+    return (
+        robots,
+        frames,
+        save_ticks(out / "ticks.npz", robots, dt, frames, hall),
+        out / "hall.yaml",
+    )
+
+
+def _fuse(hall: Path, frames_per_tick: list[list[RobotFrame]]) -> MapBuilder:
+    """What the core computes: the frames of each tick submitted, then one step."""
+    builder = MapBuilder(StaticMap.from_yaml(hall))
+    for frames in frames_per_tick:
+        for f in frames:
+            builder.submit(f)
+        builder.step(frames[0].stamp)
+    return builder
 
 
 def test_end_to_end_player_detectors_mapper_gives_the_core_map(
-    tmp_path: Path, domain: dict[str, str]
+    tmp_path: Path, domain: dict[str, str], paper1: tuple[list[str], list[Any], Path, Path]
 ) -> None:
-    """Player -> 3 oracle detector nodes -> map builder, and a recorder of the detections."""
-    ticks = syn.make_ticks(20)
-    ticks_file = save_ticks(tmp_path / "ticks.npz", syn.ROBOTS, 0.1, ticks)
+    """Player -> 3 oracle detector nodes -> map builder on paper1, and a recorder."""
+    robots, ticks, ticks_file, hall = paper1
     *nodes, player = system_processes(
-        syn.ROBOTS,
+        robots,
         str(ticks_file),
         "oracle",
-        extra_mapper={"map_size": list(MAP_SIZE), "map_origin": list(MAP_ORIGIN), "max_wait": 3.0},
+        static_map=str(hall),
+        extra_mapper={"max_wait": 3.0},
         extra_player={"start_delay": 0.5},
     )
-    topics = [f"/{r}/{k}" for r in syn.ROBOTS for k in ("detections", "segmentation")]
+    topics = [f"/{r}/{k}" for r in robots for k in ("detections", "segmentation")]
     recorder = ProcessSpec(
         "recorder",
         [sys.executable, "-m", "coopmap", "bag", "record", str(tmp_path / "bag"), *topics],
@@ -127,7 +142,7 @@ def test_end_to_end_player_detectors_mapper_gives_the_core_map(
     probe = Probe(int(domain["ROS_DOMAIN_ID"]))
     maps = probe.listen(OccupancyGrid, "/map", qos.LATCHED)
     status = probe.listen(String, "/robot_status")
-    dets = probe.listen(PoseArray, "/r2/detections")
+    dets = probe.listen(PoseArray, f"/{robots[1]}/detections")
     node = probe.node
     try:
         with ProcessGroup([*nodes, recorder], log_dir=tmp_path / "logs") as group:
@@ -148,32 +163,40 @@ def test_end_to_end_player_detectors_mapper_gives_the_core_map(
                 10,
                 "the last map",
             )
-            probe.spin_for(1.0)  # frames that arrived after the clock are stepped at the same time
+            probe.spin_for(0.5)
             n = len(maps)
             probe.spin_until(lambda: len(maps) >= n + 3, 5, "more maps while the robots are silent")
             assert all(code is None for code in group.poll().values()), "a node died"
         assert group.poll()["recorder"] == 0
+        live = _fuse(
+            hall,
+            [
+                [RobotFrame(r, t.stamp, t.robots[r].pose, *t.robots[r].oracle) for r in robots]
+                for t in ticks
+            ],
+        )
+        reference = live.render("occupancy")
         occupancy, resolution, origin = grid_to_occupancy(maps[-1])
-        assert resolution == pytest.approx(10 / 152) and origin == MAP_ORIGIN
-        reference = _reference_map(ticks)
-        assert (reference == 100).sum() > 100
-        np.testing.assert_array_equal(occupancy, reference)
+        smap = StaticMap.from_yaml(hall)
+        assert resolution == pytest.approx(smap.resolution) and origin == smap.origin[:2]
         assert maps[-1].header.frame_id == "map"
-        # every detection the detector forwarded carries its tick's stamp and the cloud frame
+        assert ((reference == 100) & (smap.occupancy != 100)).sum() > 100  # objects are mapped
+        np.testing.assert_array_equal(occupancy, reference)
+        # every detection forwarded carries its tick's stamp and the cloud's frame
         assert [round(stamp_to_sec(d.header.stamp), 6) for d in dets] == [
             round(t.stamp, 6) for t in ticks
         ]
-        assert {d.header.frame_id for d in dets} == {"r2/sensor"}
-        assert json.loads(status[-1].data) == dict.fromkeys(syn.ROBOTS, "ok")
+        assert {d.header.frame_id for d in dets} == {f"{robots[1]}/sensor"}
+        assert json.loads(status[-1].data) == dict.fromkeys(robots, "ok")
         # the recorded bag holds every frame; replayed into the core it gives the same map
         frames = read_robot_frames(tmp_path / "bag")
-        assert len(frames) == 3 * len(ticks)
-        builder = MapBuilder(StaticMap.empty(*MAP_SIZE, origin=MAP_ORIGIN))
-        for k in range(len(ticks)):
-            for f in frames[3 * k : 3 * k + 3]:
-                builder.submit(f)
-            builder.step(ticks[k].stamp)
-        np.testing.assert_array_equal(builder.render("occupancy"), reference)
+        assert len(frames) == len(robots) * len(ticks)
+        by_stamp: dict[float, list[RobotFrame]] = {}
+        for f in sorted(frames, key=lambda f: (f.stamp, f.robot)):
+            by_stamp.setdefault(f.stamp, []).append(f)
+        replayed = _fuse(hall, list(by_stamp.values()))
+        np.testing.assert_array_equal(replayed.render("occupancy"), reference)
+        assert [i.id for i in replayed.instances] == [i.id for i in live.instances]
     finally:
         probe.close()
 
@@ -189,18 +212,22 @@ def _cloud_without_z(stamp: float) -> PointCloud2:
 def test_malformed_messages_are_skipped_and_the_nodes_keep_running(
     tmp_path: Path, domain: dict[str, str]
 ) -> None:
-    """A CNN detector (untrained fast model) and the map builder get bad input, then good."""
+    """A CNN detector (an untrained fast model) and the map builder get bad input, then good.
+
+    The detector's answer to the good cloud is what the core's Detector gives in-process.
+    """
+    import torch
+
+    from coopmap.detect import Detector
+    from coopmap.model import build_model, save_checkpoint
+
     tick = syn.make_ticks(1)[0]
     rt = tick.robots["r1"]
+    torch.manual_seed(1)
+    save_checkpoint(tmp_path / "model.pt", build_model("fast"))
+    params = {"source": "cnn", "weights": str(tmp_path / "model.pt"), "threads": 1}
     specs = [
-        ProcessSpec(
-            "detector",
-            node_command(
-                "detector",
-                {"source": "cnn", "weights": "random", "preset": "fast", "threads": 1},
-                "r1",
-            ),
-        ),
+        ProcessSpec("detector", node_command("detector", {**params, "score_threshold": 0.1}, "r1")),
         ProcessSpec(
             "mapper", node_command("mapper", {"robots": ["r1"], "segmentation_size": [80, 80]})
         ),
@@ -256,13 +283,20 @@ def test_malformed_messages_are_skipped_and_the_nodes_keep_running(
                 "the detector's answer",
             )
             out = next(d for d in dets if stamp_to_sec(d.header.stamp) == 5.0)
-            _stamp, pose, _boxes = pose_array_to_detections(out)
+            _stamp, pose, boxes = pose_array_to_detections(out)
             assert (pose.x, pose.y) == (rt.pose.x, rt.pose.y) and out.header.frame_id == "r1/sensor"
             probe.spin_until(
                 lambda: any(stamp_to_sec(s.header.stamp) == 5.0 for s in segs), 5, "its class map"
             )
             seg = next(s for s in segs if stamp_to_sec(s.header.stamp) == 5.0)
-            assert image_to_class_map(seg).shape == (80, 80)  # the fast model's output grid
+            torch.set_num_threads(1)
+            core = Detector(tmp_path / "model.pt", score_threshold=0.1)(nan_points)
+            np.testing.assert_array_equal(image_to_class_map(seg), core.class_map)  # 80 x 80
+            assert len(boxes) == len(core.boxes) > 0
+            np.testing.assert_array_equal(boxes.cls, core.boxes.cls)
+            cols = [0, 1, 3, 4, 6]  # x, y, w, l, yaw travel in the PoseArray
+            np.testing.assert_allclose(boxes.params[:, cols], core.boxes.params[:, cols], atol=1e-5)
+            np.testing.assert_allclose(boxes.score, core.boxes.score, atol=1e-6)
             # the good frame of the detector reached the map builder, the bad ones did not
             probe.spin_until(
                 lambda: status and "r1" in json.loads(status[-1].data), 5, "r1 in the status"
@@ -333,10 +367,8 @@ def test_bag_play_publishes_with_the_original_stamps_and_clock(
     probe = Probe(int(domain["ROS_DOMAIN_ID"]))
     dets = probe.listen(PoseArray, "/r1/detections")
     clock = probe.listen(Clock, "/clock", qos.CLOCK)
-    play = ProcessSpec(
-        "play",
-        [sys.executable, "-m", "coopmap", "bag", "play", str(tmp_path / "in"), "--rate", "2"],
-    )
+    cmd = f"bag play {tmp_path / 'in'} --rate 2 --delay 0.5 --wait-for /r1/detections --wait-for /clock"
+    play = ProcessSpec("play", [sys.executable, "-m", "coopmap", *cmd.split()])
     try:
         with ProcessGroup([play], log_dir=tmp_path / "logs") as group:
             group.start(domain)
@@ -350,5 +382,49 @@ def test_bag_play_publishes_with_the_original_stamps_and_clock(
         _stamp, _pose, boxes = pose_array_to_detections(dets[3])
         np.testing.assert_allclose(boxes.xy, ticks[3].robots["r1"].oracle[0].xy)
         assert stamp_to_sec(clock[-1].clock) == pytest.approx(ticks[-1].stamp)
+    finally:
+        probe.close()
+
+
+def test_per_robot_bags_merged_and_replayed_into_the_map_builder_give_the_live_map(
+    tmp_path: Path, domain: dict[str, str], paper1: tuple[list[str], list[Any], Path, Path]
+) -> None:
+    """The paper's workflow: one bag per robot, merged, played (with /clock) into the node."""
+    robots, ticks, _ticks_file, hall = paper1
+    for r in robots:
+        with BagWriter(tmp_path / r) as w:
+            for t in ticks:
+                w.write_clock(t.stamp)
+                w.write_frame(r, t.stamp, t.robots[r].pose, *t.robots[r].oracle)
+    merge_bags([tmp_path / r for r in robots], tmp_path / "merged", "sqlite3")
+    mapper = ProcessSpec(
+        "mapper",
+        node_command(
+            "mapper",
+            {"robots": robots, "static_map": str(hall), "use_sim_time": True, "max_wait": 3.0},
+        ),
+    )
+    cmd = f"bag play {tmp_path / 'merged'} --clock --delay 0.5"
+    cmd += "".join(f" --wait-for /{r}/detections --wait-for /{r}/segmentation" for r in robots)
+    play = ProcessSpec("play", [sys.executable, "-m", "coopmap", *cmd.split()])
+    probe = Probe(int(domain["ROS_DOMAIN_ID"]))
+    maps = probe.listen(OccupancyGrid, "/map", qos.LATCHED)
+    try:
+        with ProcessGroup([mapper, play], log_dir=tmp_path / "logs") as group:
+            group.start(domain)
+            probe.spin_until(lambda: group.poll()["play"] is not None, 60, "the end of the bag")
+            probe.spin_until(
+                lambda: maps and stamp_to_sec(maps[-1].header.stamp) >= ticks[-1].stamp - 1e-6,
+                10,
+                "the map of the last stamp",
+            )
+            probe.spin_for(0.5)
+        frames = [
+            [RobotFrame(r, t.stamp, t.robots[r].pose, *t.robots[r].oracle) for r in robots]
+            for t in ticks
+        ]
+        np.testing.assert_array_equal(
+            grid_to_occupancy(maps[-1])[0], _fuse(hall, frames).render("occupancy")
+        )
     finally:
         probe.close()

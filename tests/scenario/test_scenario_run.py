@@ -61,6 +61,14 @@ def test_short_paper1_run_gives_sane_metrics(paper1_run) -> None:
     assert m["localization"]["x_err"] < 0.05 and m["localization"]["y_err"] < 0.05
     assert m["localization"]["yaw_err"] < 0.15
     assert m["tracking"]["id_switches"] == 0 and m["tracking"]["mota"] > 0.7
+    assert 0.0 < m["velocity"]["speed_err"] < 0.3  # m/s; the person walks at 0.9
+    assert set(m["velocity"]["per_class"]) == {
+        "person",
+        "pallet_box",
+        "pallet_jack",
+        "cart",
+        "youbot",
+    }
     assert m["localization"]["matched"] >= 45  # 5 objects x 10 scored ticks (after the 1 s warm-up)
 
 
@@ -90,6 +98,9 @@ def test_outputs_are_what_they_claim(paper1_run) -> None:
         "seen_by",
     } <= set(rows[0])
     assert {r["class"] for r in rows} >= {"rbkairos", "pallet_box", "person"}
+    errors = list(csv.DictReader((out / "errors.csv").open()))
+    assert len(errors) == 10 and float(errors[0]["stamp"]) == pytest.approx(1.0)
+    assert all(0.0 <= float(e["x_err"]) < 0.1 for e in errors)
     report = (out / "report.md").read_text()
     assert (
         "| 3: Pallet Box |" in report and "(95.05)" in report and "(0.0298)" in report
@@ -126,3 +137,38 @@ def test_reid_keeps_the_id(tmp_path: Path, light_lidar: str) -> None:
     assert last and last[0]["state"] == "tracked"
     assert float(last[0]["x"]) == pytest.approx(world.truth(7.9).objects.x[1], abs=0.2)
     assert np.isfinite(m["localization"]["x_err"])
+
+
+def _metrics(name: str, seg: dict, loc: dict, switches: int) -> dict:
+    trk = {"id_switches": switches, "fragmentations": 0, "matches": 10, "misses": 0, "false_positives": 0,
+           "mota": 0.9, "motp": 0.02, "idf1": 0.95, "precision": 1.0, "recall": 0.9}  # fmt: skip
+    return {
+        "scenario": name, "source": "oracle", "seed": 0, "duration_s": 5.0, "ticks": 50, "robots": ["r1"],
+        "map": {"per_class": seg, "snapshots": 20}, "localization": {"per_class": loc}, "tracking": trk,
+        "goals": {},
+    }  # fmt: skip
+
+
+def test_merged_table3_pools_the_runs() -> None:
+    from coopmap.scenario import write_report
+    from coopmap.scenario.report import merge_metrics
+
+    a = _metrics(
+        "paper1",
+        {"person": {"precision": 0.8, "recall": 0.6, "iou": 0.5, "samples": 10}},
+        {"person": {"x_err": 0.02, "y_err": 0.01, "yaw_err": 0.1, "samples": 100}},
+        0,
+    )
+    b = _metrics(
+        "paper2",
+        {"lift": {"precision": 1.0, "recall": 1.0, "iou": 0.9, "samples": 10}},
+        {"lift": {"x_err": 0.04, "y_err": 0.01, "yaw_err": 0.0, "samples": 300}},
+        1,
+    )
+    m = merge_metrics([a, b])
+    assert m["scenario"] == "paper1+paper2" and list(m["map"]["per_class"]) == ["person", "lift"]
+    assert m["map"]["mean_iou"] == pytest.approx(0.7)
+    assert m["localization"]["x_err"] == pytest.approx((0.02 * 100 + 0.04 * 300) / 400)  # pooled
+    assert m["tracking"]["id_switches"] == 1 and not m["goals"]["tracking.id_switches == 0"]["met"]
+    report = write_report(m)
+    assert "| 0: Person | 80.00 (63.92)" in report and "| 13: Lift | 100.00 (91.06)" in report

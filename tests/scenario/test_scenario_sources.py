@@ -156,8 +156,24 @@ def test_cnn_source_runs_the_network_on_a_scan() -> None:
     source = make_source("cnn", detector=Detector.from_model(model, keep_bev=False))
     assert isinstance(source, DetectionSource) and not source.needs_segmentation
     rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(0, 10, 5000), rng.uniform(-5, 5, 5000), rng.uniform(-0.5, 1, 5000), np.zeros(5000)])
-    scan = RobotScan("r1", 0.0, Pose2D(), pts.astype(np.float32), np.full(5000, -1, np.int32), Boxes.empty(), np.zeros(0, np.int64), None)
+    pts = np.column_stack(
+        [
+            rng.uniform(0, 10, 5000),
+            rng.uniform(-5, 5, 5000),
+            rng.uniform(-0.5, 1, 5000),
+            np.zeros(5000),
+        ]
+    )
+    scan = RobotScan(
+        "r1",
+        0.0,
+        Pose2D(),
+        pts.astype(np.float32),
+        np.full(5000, -1, np.int32),
+        Boxes.empty(),
+        np.zeros(0, np.int64),
+        None,
+    )
     boxes, cmap = source.detect(scan)
     assert boxes.frame == "sensor"
     assert cmap.shape == source.geometry.shape and cmap.dtype == np.uint8

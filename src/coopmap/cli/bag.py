@@ -101,17 +101,21 @@ def play(
     topics: list[str] | None = typer.Option(None, "--topic", help="Play only this topic (repeat)."),
     clock: bool = typer.Option(False, help="Publish /clock with the bag time."),
     loop: bool = typer.Option(False, help="Start again at the end."),
+    delay: float = typer.Option(1.0, help="Seconds to wait before the first message."),
+    wait_for: list[str] | None = typer.Option(
+        None, "--wait-for", help="Wait (up to 30 s) until this topic has a subscriber (repeat)."
+    ),
 ) -> None:
     """Publish a bag with its original timing.
 
     Example: coopmap bag play runs/all --clock --rate 2
     """
-    if rate <= 0:
-        raise CoopmapError(f"--rate must be > 0, got {rate}")
+    if rate <= 0 or delay < 0:
+        raise CoopmapError(f"--rate must be > 0 and --delay >= 0, got {rate} and {delay}")
     _need_ros()
     from coopmap.ros.bag_nodes import play as play_bag
 
-    count = play_bag(bag, rate, topics or None, clock, loop)
+    count = play_bag(bag, rate, topics or None, clock, loop, delay, wait_for or ())
     typer.echo(f"published {count} messages")
 
 

@@ -1,4 +1,4 @@
-"""``coopmap demo``: the main job on its embedded default (``make demo`` runs it)."""
+"""``coopmap demo``: the whole system on its embedded default (``make demo`` runs it)."""
 
 from __future__ import annotations
 
@@ -6,47 +6,86 @@ from pathlib import Path
 
 import typer
 
-__all__ = ["interim_demo", "register"]
+from coopmap.errors import ConfigError, ModelError
+
+__all__ = ["register"]
 
 DEMO_OUT = Path("demo_out")
-
-
-def interim_demo(out_dir: Path = DEMO_OUT) -> Path:
-    """The interim demo: the real XT-32 scan's BEV as ``<out_dir>/bev_xt32.png``; returns the path.
-
-    This is the most complete pipeline that exists so far (point cloud -> BEV image);
-    the end-to-end demo replaces it.
-    """
-    from rich.console import Console
-    from rich.table import Table
-
-    from coopmap.cli.bev import render_bev_png
-    from coopmap.paths import shared_dir
-
-    console = Console()
-    console.print(
-        "[bold]coopmap interim demo[/]: reads the real Hesai XT-32 scan and writes its "
-        "bird's-eye view (the end-to-end demo comes later)."
-    )
-    scan = shared_dir() / "data" / "real" / "xt32_office.pcd"
-    out = out_dir / "bev_xt32.png"
-    summary = render_bev_png(scan, out, ground_relative=True)
-    table = Table(title="interim demo: XT-32 scan -> BEV", show_header=False)
-    for key, value in {"scan": str(scan), **summary}.items():
-        table.add_row(key, str(value))
-    console.print(table)
-    return out
 
 
 def register(app: typer.Typer) -> None:
     @app.command("demo")
     def demo_command(
-        out_dir: Path = typer.Option(DEMO_OUT, "--out-dir", help="Folder for the demo's outputs."),
+        out: Path = typer.Option(DEMO_OUT, "--out", "--out-dir", help="Folder for the report."),
+        duration: float | None = typer.Option(
+            None, help="Simulated seconds of the scenario (default: the demo config's, 10)."
+        ),
+        weights: Path | None = typer.Option(
+            None, help="Model checkpoint (.pt) or .onnx (default: models/coopmap_fast.pt)."
+        ),
+        ros: bool | None = typer.Option(
+            None,
+            "--ros/--no-ros",
+            help="Take the ROS 2 nodes' message path and write the MCAP bag (default: when "
+            "the ROS 2 wheels are installed; otherwise the core runs in-process).",
+        ),
+        samples: int | None = typer.Option(
+            None, help="Fresh synthetic test scans for Table 1 (default: the config's, 60)."
+        ),
+        scenario: str | None = typer.Option(None, help="Scenario name or YAML (default paper1)."),
+        config: Path | None = typer.Option(
+            None, help="Demo config YAML (default configs/demo/default.yaml)."
+        ),
     ) -> None:
-        """Run the demo on its embedded default data (today: the real XT-32 scan -> BEV PNG).
+        """Run the whole system: simulated scans -> BEV -> CNN -> ROS 2 message path ->
+        fused map -> evaluation, and write report.md / report.html, the maps, the
+        instance table, the GIF and an MCAP bag of every topic.
 
-        Example:
+        Examples:
 
-            coopmap demo --out-dir demo_out
+            coopmap demo
+
+            coopmap demo --out /tmp/demo --duration 5 --samples 20 --no-ros
+
+            coopmap demo --weights runs/ship/best.pt
         """
-        interim_demo(out_dir)
+        if duration is not None and duration <= 0:
+            raise ConfigError(f"--duration must be > 0 s, got {duration}")
+        if samples is not None and samples < 1:
+            raise ConfigError(f"--samples must be >= 1, got {samples}")
+        if weights is not None and not weights.is_file():
+            raise ModelError(f"--weights {weights} does not exist")
+        if config is not None and not config.is_file():
+            raise ConfigError(f"--config {config} does not exist")
+
+        from rich.console import Console
+        from rich.table import Table
+
+        from coopmap.demo import load_demo_config, run_demo, summary_rows
+
+        cfg = load_demo_config(config)
+        update = {
+            k: v
+            for k, v in {"duration": duration, "samples": samples, "scenario": scenario}.items()
+            if v is not None
+        }
+        cfg = cfg.model_validate({**cfg.model_dump(), **update})
+        console = Console()
+        console.print(
+            f"[bold]coopmap demo[/]: scenario {cfg.scenario}, {cfg.duration:g} s, "
+            f"{cfg.samples} test scans -> {out}/"
+        )
+        result = run_demo(out, cfg, weights, ros, progress=True, say=console.print)
+        table = Table(title="coopmap demo: ours beside the paper's")
+        table.add_column("figure")
+        table.add_column("ours", justify="right")
+        table.add_column("paper", justify="right")
+        for row in summary_rows(result):
+            table.add_row(*row)
+        console.print(table)
+        for note in result.notes:
+            console.print(f"[yellow]note:[/] {note}")
+        console.print(f"report: [bold]{result.files['report.html']}[/] (and report.md)")
+        if "demo_bag" in result.files:
+            console.print(f"bag:    {result.files['demo_bag']} (MCAP; opens in Foxglove Studio)")
+        console.print(f"files:  {out}/ ({len(result.files)} outputs)")

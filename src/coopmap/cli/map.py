@@ -16,7 +16,11 @@ def register(app: typer.Typer) -> None:
     @app.command("map")
     def map_command(
         scenario: str = typer.Option(
-            "paper1", "--scenario", "-s", help="paper1, paper2, reid, or a scenario YAML file."
+            "paper1",
+            "--scenario",
+            "-s",
+            help="paper1, paper2, reid, or a scenario YAML file; a comma list runs each "
+            "into OUT/<name>/ and writes one merged Table 3 (paper1,paper2 = the paper's).",
         ),
         detector: str = typer.Option(
             "oracle",
@@ -52,8 +56,9 @@ def register(app: typer.Typer) -> None:
         """Simulate a scenario, detect in every robot's scans, fuse them into one map, score it.
 
         Writes OUT/metrics.json, OUT/report.md (the paper's Table 3 with its figures
-        beside ours), OUT/map_instance.png, OUT/map_semantic.png (and _gt), OUT/map_occupancy.png,
-        OUT/tracks.csv, OUT/static_map.yaml/.pgm and OUT/run.gif.
+        beside ours), OUT/map_instance.png, OUT/map_semantic.png (and _gt),
+        OUT/map_occupancy.png, OUT/tracks.csv, OUT/errors.csv/.png (errors over time),
+        OUT/static_map.yaml/.pgm and OUT/run.gif.
 
         Examples:
 
@@ -61,8 +66,15 @@ def register(app: typer.Typer) -> None:
 
             coopmap map --scenario reid --duration 12 --no-gif --out out/reid
 
+            coopmap map --scenario paper1,paper2 --out out/table3
+
             coopmap map --scenario my_hall.yaml --detector cnn --weights models/coopmap_fast.pt --out out/cnn
         """
+        import os
+
+        # One OpenBLAS thread: the ray caster's threads and a multi-threaded BLAS fight
+        # over the cores (a rotated scan takes 2-3x longer); set before numpy loads.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
         from coopmap.errors import ScenarioError
 
         if detector not in DETECTORS:
@@ -71,6 +83,8 @@ def register(app: typer.Typer) -> None:
             )
         if duration is not None and duration <= 0:
             raise ScenarioError(f"--duration must be > 0 s, got {duration}")
+
+        import json
 
         import torch
         from rich.console import Console
@@ -82,7 +96,10 @@ def register(app: typer.Typer) -> None:
             make_source,
             run_scenario,
             summary_table,
+            write_report,
         )
+        from coopmap.scenario.report import merge_metrics
+        from coopmap.scenario.run import jsonable
 
         torch.set_num_threads(threads)
         console = Console(width=max(Console().width, 120))
@@ -96,12 +113,24 @@ def register(app: typer.Typer) -> None:
             source = make_source(
                 "cnn", weights=weights, backend=backend, device=device, threads=threads
             )
-        world = load_scenario(scenario, seed=seed, duration=duration)
-        result = run_scenario(world, source, out, mapping_config=mcfg, gif=gif)
-        console.print(summary_table(result.metrics))
-        for goal, g in result.metrics["goals"].items():
+        names = [n.strip() for n in scenario.split(",") if n.strip()]
+        runs = []
+        for name in names:
+            world = load_scenario(name, seed=seed, duration=duration)
+            run_out = out if len(names) == 1 else out / world.config.name
+            result = run_scenario(world, source, run_out, mapping_config=mcfg, gif=gif)
+            runs.append(result.metrics)
+            console.print(
+                f"outputs in [bold]{run_out}[/]: " + ", ".join(sorted(result.files)),
+                highlight=False,
+            )
+        metrics = runs[0]
+        if len(runs) > 1:  # one Table 3 over all the runs, as the paper's
+            metrics = merge_metrics(runs)
+            (out / "metrics.json").write_text(json.dumps(jsonable(metrics), indent=2))
+            (out / "report.md").write_text(write_report(metrics))
+            console.print(f"merged Table 3 in [bold]{out / 'report.md'}[/]", highlight=False)
+        console.print(summary_table(metrics))
+        for goal, g in metrics["goals"].items():
             mark = "[green]met[/]" if g["met"] else "[red]not met[/]"
             console.print(f"  {goal}: {g['value']:.4g} {mark}", highlight=False)
-        console.print(
-            f"outputs in [bold]{out}[/]: " + ", ".join(sorted(result.files)), highlight=False
-        )

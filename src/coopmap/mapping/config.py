@@ -83,7 +83,7 @@ class PatchConfig(StrictModel):
         default=0.1, ge=0, description="crop margin around the detection's box, m"
     )
     decay: float = Field(
-        default=0.9, gt=0, le=1, description="evidence kept per update (1 = never forget)"
+        default=0.7, gt=0, le=1, description="evidence kept per update (1 = never forget)"
     )
     occupied_ratio: float = Field(
         default=0.4, gt=0, le=1, description="hits / observations to paint a cell"

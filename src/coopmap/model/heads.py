@@ -10,7 +10,7 @@ from torch import nn
 
 from coopmap.classes import NUM_CLASSES, NUM_SEG_CLASSES
 
-__all__ = ["DETECTION_OUTPUTS", "DetectionHead", "SegmentationHead"]
+__all__ = ["DETECTION_OUTPUTS", "DetectionHead", "SegmentationHead", "softmax_fuse"]
 
 DETECTION_OUTPUTS: dict[str, int] = {
     "hm_cen": NUM_CLASSES,  # class-centre heatmap logits (sigmoid -> score)
@@ -69,9 +69,22 @@ class DetectionHead(nn.Module):
         out: dict[str, torch.Tensor] = {}
         for name, per_level in self.heads.items():
             maps = [_resize(head(x), size) for head, x in zip(per_level, levels, strict=True)]  # type: ignore[call-overload]
-            stacked = torch.stack(maps, dim=-1)  # [B, n, h, w, L]
-            out[name] = (stacked * torch.softmax(stacked, dim=-1)).sum(dim=-1)
+            out[name] = softmax_fuse(maps)
         return out
+
+
+def softmax_fuse(maps: Sequence[torch.Tensor]) -> torch.Tensor:
+    """``sum_i softmax_i(o) * o_i`` over same-shape maps ``o_i``, element-wise.
+
+    Written out (max-subtracted exponentials) rather than as a softmax over a stacked
+    last axis, which is several times slower on a CPU.
+    """
+    top = maps[0]
+    for m in maps[1:]:
+        top = torch.maximum(top, m)
+    weights = [torch.exp(m - top) for m in maps]
+    num = sum(w * m for w, m in zip(weights, maps, strict=True))
+    return num / sum(weights)  # type: ignore[operator,return-value]
 
 
 def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

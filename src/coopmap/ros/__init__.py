@@ -4,7 +4,8 @@ Modules: :mod:`~coopmap.ros.convert` (messages <-> core types, the paper's encod
 :mod:`~coopmap.ros.sync` (approximate-time pairing), :mod:`~coopmap.ros.qos` (profiles),
 :mod:`~coopmap.ros.detector_node`, :mod:`~coopmap.ros.mapper_node`,
 :mod:`~coopmap.ros.player_node` (the nodes), :mod:`~coopmap.ros.launch` (one process per
-node), :mod:`~coopmap.ros.bag` (rosbag2 record / merge / play / write with rosbags).
+node), :mod:`~coopmap.ros.bag` (rosbag2 write / read / merge with rosbags, no ROS graph),
+:mod:`~coopmap.ros.bag_nodes` (record and play nodes).
 
 This package imports rclpy and the message packages (the ``[ros]`` extra); the core
 never does. The nodes only convert messages and call the core.

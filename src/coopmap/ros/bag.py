@@ -1,7 +1,8 @@
 """rosbag2 bags with the rosbags library: write, record, merge, play, read frames.
 
-Bags are rosbag2 directories in sqlite3 or MCAP storage (metadata version 9), with the
-ROS 2 Kilted message definitions, so ``ros2 bag`` and Foxglove Studio read them.
+Bags are rosbag2 directories in sqlite3 or MCAP storage (metadata version 9; MCAP chunks
+zstd-compressed), with the ROS 2 Kilted message definitions, so ``ros2 bag`` and Foxglove
+Studio read them.
 Messages are rclpy messages serialized to CDR by ``rclpy.serialization`` and written raw;
 merging and playing copy the CDR bytes without decoding them. The live nodes that
 record and play bags are in :mod:`coopmap.ros.bag_nodes`. Only :class:`BagWriter` and
@@ -29,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from rosbags.interfaces import Connection
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_typestore
 
 from coopmap.errors import BagError
@@ -84,6 +86,10 @@ def _open_writer(path: Path, storage: str, overwrite: bool) -> Writer:
             )
         shutil.rmtree(path)
     writer = Writer(path, version=9, storage_plugin=_storage(storage))
+    if (
+        storage == "mcap"
+    ):  # zstd chunks inside the .mcap, as ros2 bag's mcap default; Foxglove reads them
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
     return writer
 

@@ -113,6 +113,8 @@ class BagPlayer(Node):
         clock: also publish /clock with the bag time (for ``use_sim_time`` nodes).
         start_delay: wall seconds to wait before the first message (lets subscribers
             discover the publishers).
+        wait_for: topics that must have a subscriber before playing starts (waits at
+            most ``wait_timeout`` s).
     """
 
     def __init__(
@@ -122,8 +124,11 @@ class BagPlayer(Node):
         topics: Sequence[str] | None = None,
         clock: bool = False,
         start_delay: float = 1.0,
+        wait_for: Sequence[str] = (),
+        wait_timeout: float = 30.0,
     ) -> None:
         super().__init__("bag_player")
+        self.wait_for, self.wait_timeout = list(wait_for), float(wait_timeout)
         if not rate > 0:
             raise BagError(f"playback rate must be > 0, got {rate}")
         self.path, self.rate, self.start_delay = Path(path), float(rate), float(start_delay)
@@ -152,6 +157,11 @@ class BagPlayer(Node):
 
         from coopmap.ros.convert import sec_to_stamp
 
+        t_end = time.monotonic() + self.wait_timeout
+        while time.monotonic() < t_end and not all(
+            self.count_subscribers(t) for t in self.wait_for
+        ):
+            time.sleep(0.05)
         time.sleep(self.start_delay)
         t_wall0, t_bag0 = time.monotonic(), None
         for m in read_bag(self.path, self.topics):
@@ -200,14 +210,20 @@ def record(
 
 
 def play(
-    path: str | Path, rate: float, topics: Sequence[str] | None, clock: bool, loop: bool = False
+    path: str | Path,
+    rate: float,
+    topics: Sequence[str] | None,
+    clock: bool,
+    loop: bool = False,
+    delay: float = 1.0,
+    wait_for: Sequence[str] = (),
 ) -> int:
     """Play a bag until its end (or forever with ``loop``); returns the count published."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init()
-    node = BagPlayer(path, rate, topics, clock)
+    node = BagPlayer(path, rate, topics, clock, delay, wait_for)
     try:
         while True:
             node.play(should_stop=lambda: not rclpy.ok())

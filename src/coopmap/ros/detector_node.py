@@ -25,7 +25,9 @@ the boxes changes.
 Parameters: ``source`` (cnn | oracle), ``weights`` (checkpoint path; "" = the shipped
 model), ``preset`` (model preset of an untrained network when ``weights`` is "random";
 tests and benchmarks only), ``score_threshold`` (0.3), ``ground_relative`` (false),
-``device`` (cpu), ``threads`` (CPU threads of the network: 1; 0 = torch's default), ``pose_slop`` (0.05 s), ``log_every`` (frames between timing logs).
+``device`` (cpu), ``threads`` (CPU threads of the network: 1; 0 = torch's default), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot when
+``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's), ``log_every``
+(frames between timing logs).
 
 Malformed input (a cloud without x/y/z, an empty or all-NaN cloud, a bad pose) is logged
 once per kind and skipped; NaN points in an otherwise good cloud are dropped (real
@@ -130,6 +132,11 @@ class DetectorNode(Node):
         device = str(self.declare_parameter("device", "cpu").value)
         pose_slop = float(self.declare_parameter("pose_slop", 0.05).value)
         threads = int(self.declare_parameter("threads", 1).value)
+        offset_value: list[Any] = list(
+            self.declare_parameter("sensor_offset", [0.0, 0.0, 0.0]).value or []
+        )
+        offset = [float(v) for v in offset_value]
+        self.sensor_offset = Pose2D(*offset) if offset != [0.0, 0.0, 0.0] else None
         self.log_every = int(self.declare_parameter("log_every", 50).value)
         if self.source not in ("cnn", "oracle"):
             raise CoopmapError(f"detector source must be 'cnn' or 'oracle', got {self.source!r}")
@@ -145,7 +152,7 @@ class DetectorNode(Node):
             self.detector = detector or build_detector(
                 weights, preset, score_threshold, ground_relative, device, threads or None
             )
-            self.sync = StampSync(("cloud", "pose"), slop=pose_slop, queue_size=10)
+            self.sync = StampSync(("cloud", "pose"), slop=pose_slop, queue_size=30)
             self.create_subscription(PointCloud2, "points", self._on_cloud, qos.SENSOR_LATEST)
             self.create_subscription(PoseStamped, "pose", self._on_pose, qos.RELIABLE)
         else:
@@ -168,10 +175,19 @@ class DetectorNode(Node):
         except CoopmapError as err:
             self.problems.warn("bad pose", f"skipping a pose: {err}")
             return
+        if self.sensor_offset is not None:  # the topic gives base_link: move to the LiDAR
+            pose = pose.compose(self.sensor_offset)
         self._maybe_process(self.sync.add("pose", stamp, pose))
 
     def _on_cloud(self, msg: PointCloud2) -> None:
+        dropped = self.sync.dropped
         self._maybe_process(self.sync.add("cloud", stamp_to_sec(msg.header.stamp), msg))
+        if self.sync.dropped > dropped:
+            self.problems.warn(
+                "no pose",
+                f"dropping clouds that found no pose within {self.sync.slop:g} s on "
+                f"{self.resolve_topic_name('pose')}",
+            )
 
     def _maybe_process(self, pair: tuple[float, dict[Any, Any]] | None) -> None:
         if pair is not None:

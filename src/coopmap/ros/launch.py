@@ -193,8 +193,13 @@ class ProcessGroup:
         )
 
     def wait(self, duration: float | None, until_exit: str | None = None) -> None:
-        """Block until ``duration`` s passed, process ``until_exit`` ended, or Ctrl-C."""
+        """Block until ``duration`` s passed, process ``until_exit`` ended, Ctrl-C or SIGTERM."""
         t_end = None if duration is None or duration <= 0 else time.monotonic() + duration
+
+        def on_term(signum: int, frame: object) -> None:
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGTERM, on_term)
         try:
             while t_end is None or time.monotonic() < t_end:
                 if until_exit is not None and self.procs[until_exit].poll() is not None:
@@ -202,6 +207,8 @@ class ProcessGroup:
                 time.sleep(0.1)
         except KeyboardInterrupt:
             return
+        finally:
+            signal.signal(signal.SIGTERM, previous)
 
     def stop(self) -> dict[str, int | None]:
         """Stop every process (reverse start order); returns their exit codes."""

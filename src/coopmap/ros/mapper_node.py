@@ -27,7 +27,8 @@ Parameters: ``robots`` (names), ``slop`` (0.05 s), ``rate`` (10 Hz), ``static_ma
 ``mapping`` (preset name or YAML path of the MappingConfig), ``segmentation_size``
 ([rows, cols] of the class maps; [0, 0] = take them as they come), ``bev_region``
 ([min_x, max_x, min_y, max_y] m of the sensor's BEV region), ``max_wait`` (0.5 s: how
-long the builder waits for a robot's frames before it steps without them).
+long the builder waits for a robot's frames before it steps without them),
+``robot_class`` (9, rbkairos) and ``robot_dims`` ([w, l] m) of the detection robots.
 
 A malformed message (no robot pose, a bad class id, a class map of the wrong size or
 encoding) is logged once per kind and skipped.
@@ -113,6 +114,9 @@ class MapperNode(Node):
         self.frame_id = str(self.declare_parameter("frame_id", "map").value)
         self.log_every = int(self.declare_parameter("log_every", 100).value)
         self.max_wait = float(self.declare_parameter("max_wait", 0.5).value)
+        self.robot_class = int(self.declare_parameter("robot_class", 9).value)
+        dims = [float(v) for v in self._list_param("robot_dims", [0.67, 0.76])]
+        self.robot_dims = (dims[0], dims[1])
         if not robots or len(set(robots)) != len(robots):
             raise CoopmapError(f"parameter robots must name distinct robots, got {robots}")
         if rate <= 0:
@@ -173,9 +177,17 @@ class MapperNode(Node):
             class_map = image_to_class_map(segmentation, self.seg_shape)
             step = steps[2]
             geometry = self.region.scaled(*class_map.shape)
-            self.builder.submit(
-                RobotFrame(robot, stamp, pose, boxes.with_(frame="sensor"), class_map, geometry)
+            frame = RobotFrame(
+                robot,
+                stamp,
+                pose,
+                boxes.with_(frame="sensor"),
+                class_map,
+                geometry,
+                self.robot_class,
+                self.robot_dims,
             )
+            self.builder.submit(frame)
         except CoopmapError as err:
             self.problems.warn(
                 f"{robot} {step}", f"skipping a frame of {robot} (bad {step}): {err}"
@@ -197,7 +209,7 @@ class MapperNode(Node):
         of the run for ``max_wait`` s (so the first stamp is fused with every robot).
         """
         if self.first_stamp is None:
-            return now
+            return -math.inf  # nothing to fuse yet
         held = [t for t in self.last_stamp.values() if now - t <= self.max_wait]
         if now - self.first_stamp <= self.max_wait and len(self.last_stamp) < len(self.frames_in):
             held.append(self.first_stamp - 1e-9)
@@ -215,9 +227,8 @@ class MapperNode(Node):
         due = sorted(t for t in self._pending_stamps if t <= step_to)
         self._pending_stamps.difference_update(due)
         for t in due:
-            if t > self.builder.now:
-                self.builder.step(t)
-        if step_to > self.builder.now:
+            self.builder.step(t)
+        if math.isfinite(step_to) and step_to > self.builder.now:
             self.builder.step(step_to)
         stamp = sec_to_stamp(max(self.builder.now, 0.0))
         t_step = time.perf_counter() - t0

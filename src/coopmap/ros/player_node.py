@@ -1,24 +1,24 @@
 """The scenario player: a simulated hall published as ROS topics, like Gazebo for the authors.
 
-Steps a :mod:`coopmap.scenario` world at its tick (10 Hz) and publishes, per robot,
+Steps a :mod:`coopmap.scenario` world at its tick (10 Hz), or plays a pre-simulated tick
+file (``.npz``, :func:`save_ticks`; ``coopmap ros ticks``), and publishes per robot:
 
-=============================  ==============================  ============================
-``/<robot>/points``            sensor_msgs/PointCloud2         sensor-data QoS, frame
-                                                               ``<robot>/sensor``
-``/<robot>/pose``              geometry_msgs/PoseStamped       the sensor's planar pose,
-                                                               frame ``map``
-``/<robot>/oracle/detections`` geometry_msgs/PoseArray         only with ``oracle: true``
-``/<robot>/oracle/segmentation`` sensor_msgs/Image mono8       only with ``oracle: true``
-=============================  ==============================  ============================
+* ``/<robot>/points``: sensor_msgs/PointCloud2, sensor-data QoS, frame ``<robot>/sensor``;
+* ``/<robot>/pose``: geometry_msgs/PoseStamped, the sensor's planar pose in ``map``;
+* ``/<robot>/oracle/detections`` (PoseArray) and ``/<robot>/oracle/segmentation``
+  (Image mono8), only with ``oracle: true``: the scenario's oracle detection source, in
+  the detector's encodings, for detector nodes in ``source: oracle`` mode;
 
 and ``/clock`` (rosgraph_msgs/Clock) with the simulated time; every message of a tick
-carries the tick's stamp. Parameters: ``scenario`` (name or YAML path), ``rate`` (speed
-factor: 1 = real time), ``duration`` (s of simulated time; 0 = the scenario's own),
-``oracle`` (publish the oracle detections the detector nodes forward in
-``source: oracle`` mode), ``seed``, ``start_delay`` (wall s before the first tick, for
-discovery), ``wait_for_graph`` (also wait, up to ``wait_timeout`` s, until every robot's
-input and output topics have subscribers and /map a publisher), ``exit_when_done`` (shut down after
-the last tick).
+carries the tick's stamp. A tick goes out when its time has come (``rate``: 1 = real
+time) or, when simulating is slower than that, as soon as it is simulated: simulated
+time then runs slower than the wall clock, and ``use_sim_time`` nodes follow it.
+
+Parameters: ``scenario`` (name, YAML path or tick file), ``rate``, ``duration`` (s of
+simulated time; 0 = the scenario's own), ``oracle``, ``seed``, ``start_delay`` (wall s
+before the first tick), ``wait_for_graph`` (also wait, up to ``wait_timeout`` s, until
+every robot's input and output topics have subscribers and /map a publisher),
+``exit_when_done`` (shut down after the last tick).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
 
 from coopmap.boxes import Boxes
+from coopmap.errors import ScenarioError
 from coopmap.geometry import Pose2D
 from coopmap.ros import qos
 from coopmap.ros.convert import (
@@ -144,8 +145,6 @@ def scenario_static_map(scenario: str, seed: int = 0) -> Any:
 
 
 def _open_ticks(path: str | Path) -> Any:
-    from coopmap.errors import ScenarioError
-
     try:
         data = np.load(path)
     except (OSError, ValueError) as err:
@@ -271,7 +270,7 @@ class PlayerNode(Node):
         self.wait_for_graph = bool(self.declare_parameter("wait_for_graph", False).value)
         self.wait_timeout = float(self.declare_parameter("wait_timeout", 30.0).value)
         if self.rate <= 0:
-            raise ValueError(f"parameter rate must be > 0, got {self.rate}")
+            raise ScenarioError(f"parameter rate must be > 0, got {self.rate}")
 
         self.robots, self.dt, self.ticks = ticks or scenario_ticks(
             scenario, duration, self.oracle, seed

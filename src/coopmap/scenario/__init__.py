@@ -6,7 +6,7 @@ Modules:
     world: the world (hall, robots, actors), its ground truth and LiDAR scans per tick.
     sources: detection sources behind one Protocol: ``oracle`` and ``cnn``.
     run: :func:`run_scenario`, the loop of ``coopmap map`` (simulate, detect, fuse, score).
-    report: the paper's Table 3 for a run.
+    report: the paper's Table 3 for a run (or merged over runs: paper1 + paper2).
 
 Typical use::
 
@@ -29,7 +29,7 @@ from coopmap.scenario.config import (
     load_scenario_config,
 )
 from coopmap.scenario.motion import Trajectory, make_trajectory
-from coopmap.scenario.report import PAPER_TABLE3, summary_table, write_report
+from coopmap.scenario.report import PAPER_TABLE3, merge_metrics, summary_table, write_report
 from coopmap.scenario.run import ScenarioResult, run_scenario
 from coopmap.scenario.sources import (
     SOURCES,
@@ -73,6 +73,7 @@ __all__ = [
     "load_scenario_config",
     "make_source",
     "make_trajectory",
+    "merge_metrics",
     "run_scenario",
     "summary_table",
     "write_report",

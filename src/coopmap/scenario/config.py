@@ -13,7 +13,8 @@ Motion models (the ``motion`` key of a robot or actor, chosen by ``type``):
   ``vy`` is sideways motion (mecanum wheels), ``wz`` a turn; ``repeat`` loops the list.
 * ``waypoints``: drives along the polyline ``points`` at ``speed`` m/s; ``mode`` ``loop``
   (closes the polygon), ``pingpong`` (back and forth) or ``once`` (stops at the end);
-  the heading follows the path plus ``yaw_offset_deg`` (90: sideways to the left), or
+  the heading follows the path plus ``yaw_offset_deg`` (90: the body faces left of the
+  path, so it drives sideways to its right), or
   stays at ``fixed_yaw_deg`` when given. ``start_delay`` s of standing first.
 """
 

@@ -12,7 +12,7 @@ from typing import Any
 
 from coopmap.classes import CLASSES
 
-__all__ = ["PAPER_TABLE3", "PAPER_TABLE3_TOTAL", "summary_table", "write_report"]
+__all__ = ["PAPER_TABLE3", "PAPER_TABLE3_TOTAL", "merge_metrics", "summary_table", "write_report"]
 
 PAPER_TABLE3: dict[str, tuple[float, float, float, float, float, float] | None] = {
     # class: (precision %, recall %, IoU %, x error m, y error m, yaw error rad)
@@ -116,10 +116,21 @@ def write_report(metrics: dict[str, Any]) -> str:
             f"{trk['precision']:.3f} | {trk['recall']:.3f} | {trk['fragmentations']} |",
             "",
         ]
+    vel = metrics.get("velocity") or {}
+    if vel.get("per_class"):
+        lines += [
+            "## Velocities (beyond the paper: the instances' Kalman filters)",
+            "",
+            "Mean |v - v_gt| of the instance nearest to each object, m/s: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in vel["per_class"].items())
+            + f"; all {vel['speed_err']:.3f}.",
+            "",
+        ]
     goals = metrics.get("goals") or {}
     if goals:
+        note = "" if metrics["source"] == "oracle" else " (they are set for oracle detections)"
         lines += [
-            "## Goals (oracle detections at the default noise)",
+            f"## Goals of issue 6 at the default oracle noise{note}",
             "",
             "| goal | value | met |",
             "|---|---|---|",
@@ -132,13 +143,14 @@ def write_report(metrics: dict[str, Any]) -> str:
         lines += [
             "## Timings",
             "",
-            "| step | mean (ms) | p95 (ms) | max (ms) |",
-            "|---|---|---|---|",
+            "| step | mean (ms) | median (ms) | p95 (ms) | max (ms) |",
+            "|---|---|---|---|---|",
         ]
         for k, v in tim.items():
             if isinstance(v, dict):
                 lines.append(
-                    f"| {k} | {v['mean_ms']:.2f} | {v['p95_ms']:.2f} | {v['max_ms']:.2f} |"
+                    f"| {k} | {v['mean_ms']:.2f} | {v['median_ms']:.2f} | {v['p95_ms']:.2f} | "
+                    f"{v['max_ms']:.2f} |"
                 )
         lines += ["", f"Wall time {tim.get('wall_s', 0.0):.1f} s.", ""]
     return "\n".join(lines)
@@ -158,7 +170,70 @@ def summary_table(metrics: dict[str, Any]) -> Any:
     trk = metrics.get("tracking") or {}
     if trk:
         table.caption = (
-            f"id switches {trk['id_switches']}, MOTA {trk['mota']:.3f}, IDF1 {trk['idf1']:.3f}; "
-            f"builder step {metrics['timings']['builder_step']['mean_ms']:.2f} ms"
+            f"id switches {trk['id_switches']}, MOTA {trk['mota']:.3f}, IDF1 {trk['idf1']:.3f}"
         )
+        step = (metrics.get("timings") or {}).get("builder_step")
+        if step:
+            table.caption += f"; builder step {step['mean_ms']:.2f} ms"
     return table
+
+
+def _weighted(rows: list[dict[str, Any]], keys: tuple[str, ...]) -> dict[str, Any]:
+    """Sample-weighted mean of ``keys`` over per-class rows with a ``samples`` count."""
+    n = sum(r["samples"] for r in rows)
+    out: dict[str, Any] = {k: sum(r[k] * r["samples"] for r in rows) / n for k in keys}
+    out["samples"] = n
+    return out
+
+
+def merge_metrics(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """One Table 3 over several runs (the paper's covers its scenarios 1 and 2 together).
+
+    Per class, scores of a class seen in several runs are averaged weighted by their
+    samples; the map means are over the merged classes, the localisation totals pooled
+    over all matched samples; tracking counts are summed and its rates averaged.
+    """
+    from coopmap.scenario.run import check_goals
+
+    seg_keys, loc_keys = ("precision", "recall", "iou"), ("x_err", "y_err", "yaw_err")
+    seg: dict[str, list[dict[str, Any]]] = {}
+    loc: dict[str, list[dict[str, Any]]] = {}
+    for m in runs:
+        for name, row in m["map"]["per_class"].items():
+            seg.setdefault(name, []).append(row)
+        for name, row in m["localization"]["per_class"].items():
+            loc.setdefault(name, []).append(row)
+    order = [c.name for c in CLASSES]
+    per_seg = {k: _weighted(seg[k], seg_keys) for k in order if k in seg}
+    per_loc = {k: _weighted(loc[k], loc_keys) for k in order if k in loc}
+    mean = {
+        f"mean_{k}": sum(r[k] for r in per_seg.values()) / max(len(per_seg), 1) for k in seg_keys
+    }
+    pooled = (
+        _weighted(list(per_loc.values()), loc_keys) if per_loc else dict.fromkeys(loc_keys, 0.0)
+    )
+    trk = [m["tracking"] for m in runs if m.get("tracking")]
+    tracking: dict[str, Any] = {}
+    if trk:
+        for k in ("id_switches", "fragmentations", "matches", "misses", "false_positives"):
+            tracking[k] = sum(int(t[k]) for t in trk)
+        for k in ("mota", "motp", "idf1", "precision", "recall"):
+            tracking[k] = sum(float(t[k]) for t in trk) / len(trk)
+    merged: dict[str, Any] = {
+        "scenario": "+".join(m["scenario"] for m in runs),
+        "source": "+".join(sorted({m["source"] for m in runs})),
+        "seed": runs[0]["seed"],
+        "duration_s": sum(m["duration_s"] for m in runs),
+        "ticks": sum(m["ticks"] for m in runs),
+        "robots": sorted({r for m in runs for r in m["robots"]}),
+        "map": {
+            "per_class": per_seg,
+            **mean,
+            "snapshots": sum(m["map"]["snapshots"] for m in runs),
+        },
+        "localization": {**{k: pooled[k] for k in loc_keys}, "per_class": per_loc},
+        "tracking": tracking,
+        "runs": {m["scenario"]: m["goals"] for m in runs},
+    }
+    merged["goals"] = check_goals(merged)
+    return merged

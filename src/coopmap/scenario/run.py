@@ -10,6 +10,8 @@ scenario player share. Per tick (10 Hz) it
    localisation errors of the instances (every tick), the tracks for the MOT metrics
    (every tick), and the fused semantic map against the ground-truth map (every
    ``evaluation.map_every`` ticks);
+   Beyond the paper: the instances' velocity errors, and the visibility of every body
+   (how long it was out of every robot's view);
 5. keeps a GIF frame of the fused instance map every ``evaluation.gif_every`` ticks.
 
 At the end it writes the outputs (see :func:`run_scenario`) and returns a
@@ -28,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from coopmap.boxes import Boxes
+from coopmap.classes import CLASS_NAMES
 from coopmap.errors import ScenarioError
 from coopmap.mapping import (
     LocalizationAccumulator,
@@ -37,6 +41,7 @@ from coopmap.mapping import (
     StaticMap,
     draw_labels,
     for_display,
+    localization_errors,
     map_scores,
     occupancy_to_grey,
     tracking_frame,
@@ -45,7 +50,7 @@ from coopmap.mapping import (
 from coopmap.scenario.sources import DetectionSource
 from coopmap.scenario.world import GroundTruth, World, WorldTick
 
-__all__ = ["OUTPUT_FILES", "ScenarioResult", "run_scenario"]
+__all__ = ["OUTPUT_FILES", "ScenarioResult", "check_goals", "jsonable", "run_scenario"]
 
 OUTPUT_FILES: tuple[str, ...] = (
     "metrics.json",
@@ -55,6 +60,8 @@ OUTPUT_FILES: tuple[str, ...] = (
     "map_semantic_gt.png",
     "map_occupancy.png",
     "tracks.csv",
+    "errors.csv",
+    "errors.png",
     "static_map.yaml",
     "static_map.pgm",
 )
@@ -93,11 +100,106 @@ class _Timer:
         return {
             k: {
                 "mean_ms": 1e3 * float(np.mean(v)),
+                "median_ms": 1e3 * float(np.median(v)),
                 "p95_ms": 1e3 * float(np.percentile(v, 95)),
                 "max_ms": 1e3 * float(np.max(v)),
                 "count": len(v),
             }
             for k, v in self.samples.items()
+        }
+
+
+class _Scorer:
+    """The scores of one run, filled tick by tick (see the module docstring, step 4)."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        self.ev = world.config.evaluation
+        self.loc = LocalizationAccumulator(max_dist=self.ev.match_distance)
+        self.mot: list[Any] = []
+        self.pred_maps: list[np.ndarray] = []
+        self.gt_maps: list[np.ndarray] = []
+        self.errors: list[dict[str, float]] = []  # per tick: the paper's Figure 5
+        self.speed: dict[int, list[float]] = {}  # |v - v_gt| per class, m/s
+        self.seen: set[int] = set()
+        self.visible_ticks: dict[int, int] = {}
+        self.last_visible: dict[int, float] = {}
+        self.longest_gap: dict[int, float] = {}  # s unseen by every robot between sightings
+
+    def visibility(self, tick: WorldTick) -> None:
+        """Which bodies some robot sees this tick (the oracle's rule)."""
+        for i in tick.visible_ids():
+            self.seen.add(i)
+            self.visible_ticks[i] = self.visible_ticks.get(i, 0) + 1
+            gap = tick.stamp - self.last_visible.get(i, tick.stamp) - self.world.dt
+            self.longest_gap[i] = max(self.longest_gap.get(i, 0.0), gap)
+            self.last_visible[i] = tick.stamp
+
+    def score(self, tick: WorldTick, builder: MapBuilder) -> None:
+        """Localisation, velocity and tracking every tick; the map every ``map_every``.
+
+        Tracking counts the objects some robot has seen so far (an object never seen
+        cannot be tracked); the detection robots are left out everywhere.
+        """
+        if tick.stamp < self.ev.warmup - 1e-9:
+            return
+        truth, instances = tick.truth, builder.instances
+        objects = truth.objects[~truth.is_detection_robot]
+        self.loc.update(instances, objects)
+        e = localization_errors(instances, objects, max_dist=self.ev.match_distance)
+        self.errors.append(
+            {"stamp": tick.stamp, **{k: e[k] for k in ("x_err", "y_err", "yaw_err", "matched")}}
+        )
+        self._velocity(instances, objects, truth.velocity[~truth.is_detection_robot])
+        known = ~truth.is_detection_robot & np.isin(truth.objects.ids, sorted(self.seen))
+        self.mot.append(tracking_frame(truth.objects[known], instances))
+        if tick.index % self.ev.map_every == 0:
+            self.pred_maps.append(builder.semantic_grid())
+            self.gt_maps.append(self.world.gt_semantic(truth))
+
+    def _velocity(self, instances: list[Any], objects: Boxes, velocity: np.ndarray) -> None:
+        """|v - v_gt| of the instance of the same class nearest to each object (m/s)."""
+        inst = [i for i in instances if not i.is_robot]
+        if not inst or not len(objects):
+            return
+        xy = np.array([[i.x, i.y] for i in inst])
+        cls = np.array([i.cls for i in inst])
+        v = np.array([[i.vx, i.vy] for i in inst])
+        for k in range(len(objects)):
+            d = np.hypot(xy[:, 0] - objects.x[k], xy[:, 1] - objects.y[k])
+            d[cls != objects.cls[k]] = np.inf
+            j = int(np.argmin(d))
+            if d[j] <= self.ev.match_distance:
+                err = float(np.hypot(*(v[j] - velocity[k])))
+                self.speed.setdefault(int(objects.cls[k]), []).append(err)
+
+    def metrics(self, builder: MapBuilder, truth: GroundTruth, n_ticks: int) -> dict[str, Any]:
+        """The scores as ``metrics.json`` holds them."""
+        if self.pred_maps:
+            scores = map_scores(np.stack(self.pred_maps), np.stack(self.gt_maps))
+            final = map_scores(self.pred_maps[-1], self.gt_maps[-1])
+        else:  # shorter than the warm-up: score the last state
+            scores = final = map_scores(builder.semantic_grid(), self.world.gt_semantic(truth))
+        speeds = [e for v in self.speed.values() for e in v]
+        return {
+            "map": {**scores, "snapshots": len(self.pred_maps) or 1, "final": final},
+            "localization": self.loc.summary(),
+            "velocity": {
+                "speed_err": float(np.mean(speeds)) if speeds else 0.0,
+                "per_class": {
+                    CLASS_NAMES[c]: float(np.mean(v)) for c, v in sorted(self.speed.items())
+                },
+            },
+            "tracking": tracking_metrics(self.mot, max_dist=self.ev.match_distance)
+            if self.mot
+            else {},
+            "visibility": {
+                b.name: {
+                    "fraction": round(self.visible_ticks.get(b.world_id, 0) / n_ticks, 3),
+                    "longest_gap_s": round(self.longest_gap.get(b.world_id, 0.0), 3),
+                }
+                for b in self.world.bodies
+            },
         }
 
 
@@ -135,13 +237,6 @@ def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.n
     return np.asarray(pil)
 
 
-def _seen_so_far(truth: GroundTruth, seen: set[int]) -> Any:
-    """Ground-truth objects (detection robots left out) seen by some robot so far."""
-    b = truth.objects
-    keep = ~truth.is_detection_robot & np.isin(b.ids, sorted(seen))
-    return b[keep]
-
-
 def run_scenario(
     world: World,
     source: DetectionSource,
@@ -167,6 +262,8 @@ def run_scenario(
         ``report.md`` (the paper's Table 3 with its figures beside ours),
         ``map_instance.png``, ``map_semantic.png``, ``map_semantic_gt.png``,
         ``map_occupancy.png``, ``tracks.csv`` (the instance table at every tick),
+        ``errors.csv`` / ``errors.png`` (the localisation errors over time, the paper's
+        Figure 5),
         ``static_map.yaml`` / ``.pgm`` (map_server) and ``run.gif``.
     """
     from tqdm import tqdm
@@ -192,15 +289,9 @@ def run_scenario(
     builder = MapBuilder(static_map, mapping_config or load_mapping_config())
 
     timer = _Timer()
-    loc = LocalizationAccumulator(max_dist=ev.match_distance)
-    mot_frames = []
-    pred_maps, gt_maps = [], []
+    scorer = _Scorer(world)
     gif_frames: list[np.ndarray] = []
     track_rows: list[dict[str, Any]] = []
-    seen: set[int] = set()
-    visible_ticks: dict[int, int] = {}
-    last_visible: dict[int, float] = {}
-    longest_gap: dict[int, float] = {}  # s unseen by every robot between two sightings
     n_ticks = round(duration / world.dt)
     truth: GroundTruth | None = None
     t_start = time.perf_counter()
@@ -208,35 +299,21 @@ def run_scenario(
     bar = tqdm(total=n_ticks, desc=f"{cfg.name} [{source.name}]", unit="tick", disable=not progress)
     while True:
         t0 = time.perf_counter()
-        tick = next(ticks, None)
+        tick = next(ticks, None)  # 1. simulate
         if tick is None:
             break
         timer.add("simulate_tick", time.perf_counter() - t0)
         truth = tick.truth
-        vis = tick.visible_ids()
-        seen |= vis
-        for i in vis:
-            visible_ticks[i] = visible_ticks.get(i, 0) + 1
-            gap = tick.stamp - last_visible.get(i, tick.stamp) - world.dt
-            longest_gap[i] = max(longest_gap.get(i, 0.0), gap)
-            last_visible[i] = tick.stamp
-
-        for frame in _frames(world, tick, source, timer):
+        scorer.visibility(tick)
+        for frame in _frames(world, tick, source, timer):  # 2. detect
             builder.submit(frame)
         t0 = time.perf_counter()
-        builder.step(tick.stamp)
+        builder.step(tick.stamp)  # 3. fuse
         timer.add("builder_step", time.perf_counter() - t0)
-
         t0 = time.perf_counter()
-        instances = builder.instances
+        scorer.score(tick, builder)  # 4. score
         track_rows += [{"stamp": round(tick.stamp, 3), **row} for row in builder.table()]
-        if tick.stamp >= ev.warmup - 1e-9:
-            loc.update(instances, truth.objects[~truth.is_detection_robot])
-            mot_frames.append(tracking_frame(_seen_so_far(truth, seen), instances))
-            if tick.index % ev.map_every == 0:
-                pred_maps.append(builder.semantic_grid())
-                gt_maps.append(world.gt_semantic(truth))
-        if gif and out is not None and tick.index % ev.gif_every == 0:
+        if gif and out is not None and tick.index % ev.gif_every == 0:  # 5. draw
             gif_frames.append(_gif_frame(builder, static_map, tick.stamp))
         timer.add("evaluate", time.perf_counter() - t0)
         bar.update(1)
@@ -245,12 +322,6 @@ def run_scenario(
         raise ScenarioError(f"duration {duration} s gives no tick at {cfg.rate_hz} Hz")
     wall = time.perf_counter() - t_start
 
-    if pred_maps:
-        scores = map_scores(np.stack(pred_maps), np.stack(gt_maps))
-        final = map_scores(pred_maps[-1], gt_maps[-1])
-    else:  # shorter than the warm-up: score the last state
-        scores = final = map_scores(builder.semantic_grid(), world.gt_semantic(truth))
-    names = {b.world_id: b.name for b in world.bodies}
     metrics: dict[str, Any] = {
         "scenario": cfg.name,
         "source": source.name,
@@ -258,49 +329,43 @@ def run_scenario(
         "duration_s": duration,
         "ticks": n_ticks,
         "robots": world.robot_names,
-        "map": {**scores, "snapshots": len(pred_maps) or 1, "final": final},
-        "localization": loc.summary(),
-        "tracking": tracking_metrics(mot_frames, max_dist=ev.match_distance) if mot_frames else {},
-        "visibility": {
-            names[b.world_id]: {
-                "fraction": round(visible_ticks.get(b.world_id, 0) / n_ticks, 3),
-                "longest_gap_s": round(longest_gap.get(b.world_id, 0.0), 3),
-            }
-            for b in world.bodies
-        },
+        **scorer.metrics(builder, truth, n_ticks),
         "builder": dict(builder.stats),
         "timings": {**timer.summary(), "wall_s": wall},
     }
-    metrics["goals"] = _goals(metrics)
+    metrics["goals"] = check_goals(metrics)
     result = ScenarioResult(metrics, out, files, builder, truth)
     if out is not None:
-        _write_outputs(result, world, static_map, gif_frames, track_rows, truth)
+        _write_outputs(result, world, static_map, gif_frames, track_rows, scorer.errors, truth)
         files["report.md"] = out / "report.md"
         files["report.md"].write_text(write_report(metrics))
         files["metrics.json"] = out / "metrics.json"
-        files["metrics.json"].write_text(json.dumps(_jsonable(metrics), indent=2))
+        files["metrics.json"].write_text(json.dumps(jsonable(metrics), indent=2))
     return result
 
 
-def _goals(m: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The issue's goals for oracle detections and whether this run meets them."""
+def check_goals(m: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The issue's goals for oracle detections and whether this run meets them (a
+    localisation goal needs at least one matched instance)."""
     loc, trk = m["localization"], m["tracking"]
-    goals = {
+    matched = loc.get("matched", sum(r["samples"] for r in loc["per_class"].values())) > 0
+    table = {
         "map.mean_iou >= 0.80": (m["map"]["mean_iou"], m["map"]["mean_iou"] >= 0.80),
-        "localization.x_err <= 0.03 m": (loc["x_err"], loc["x_err"] <= 0.03),
-        "localization.y_err <= 0.03 m": (loc["y_err"], loc["y_err"] <= 0.03),
-        "localization.yaw_err <= 0.10 rad": (loc["yaw_err"], loc["yaw_err"] <= 0.10),
+        "localization.x_err <= 0.03 m": (loc["x_err"], matched and loc["x_err"] <= 0.03),
+        "localization.y_err <= 0.03 m": (loc["y_err"], matched and loc["y_err"] <= 0.03),
+        "localization.yaw_err <= 0.10 rad": (loc["yaw_err"], matched and loc["yaw_err"] <= 0.10),
     }
     if trk:
-        goals["tracking.id_switches == 0"] = (trk["id_switches"], trk["id_switches"] == 0)
-    return {k: {"value": v, "met": bool(ok)} for k, (v, ok) in goals.items()}
+        table["tracking.id_switches == 0"] = (trk["id_switches"], trk["id_switches"] == 0)
+    return {k: {"value": v, "met": bool(ok)} for k, (v, ok) in table.items()}
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
+    """``x`` with numpy scalars as Python numbers and non-finite floats as None (JSON)."""
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, np.generic):
         return x.item()
     if isinstance(x, float) and not math.isfinite(x):
@@ -314,9 +379,10 @@ def _write_outputs(
     static_map: StaticMap,
     gif_frames: list[np.ndarray],
     track_rows: list[dict[str, Any]],
+    errors: list[dict[str, float]],
     truth: GroundTruth,
 ) -> None:
-    """The map PNGs, the GIF and tracks.csv of a finished run."""
+    """The map PNGs, the GIF, tracks.csv and errors.csv / errors.png of a finished run."""
     from coopmap.classes import seg_palette
     from coopmap.viz import save_png
 
@@ -351,9 +417,52 @@ def _write_outputs(
             writer = csv.DictWriter(fh, fieldnames=list(track_rows[0]))
             writer.writeheader()
             writer.writerows(track_rows)
+    files["errors.csv"] = out / "errors.csv"
+    with files["errors.csv"].open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=["stamp", "x_err", "y_err", "yaw_err", "matched"])
+        writer.writeheader()
+        writer.writerows(errors)
+    if errors:
+        files["errors.png"] = save_png(out / "errors.png", _error_plot(errors))
     if gif_frames:
         import imageio.v3 as iio
 
         files["run.gif"] = out / "run.gif"
         period = world.dt * world.config.evaluation.gif_every
         iio.imwrite(files["run.gif"], np.stack(gif_frames), duration=int(1000 * period / 2), loop=0)
+
+
+def _error_plot(errors: list[dict[str, float]], size: tuple[int, int] = (640, 240)) -> np.ndarray:
+    """(H, W, 3) uint8 line plot of the mean absolute x / y (m) and yaw (rad) errors over
+    time: the paper's Figure 5 for this run."""
+    from PIL import Image, ImageDraw
+
+    w, h = size
+    pad_l, pad_r, pad_t, pad_b = 44, 90, 10, 22
+    t = np.array([e["stamp"] for e in errors])
+    series = {
+        "x (m)": ((200, 30, 30), np.array([e["x_err"] for e in errors])),
+        "y (m)": ((30, 120, 200), np.array([e["y_err"] for e in errors])),
+        "yaw (rad)": ((30, 150, 60), np.array([e["yaw_err"] for e in errors])),
+    }
+    top = max(0.05, max(float(v.max()) for _, v in series.values()) * 1.1)
+    t0, t1 = float(t.min()), float(max(t.max(), t.min() + 1e-6))
+    img = Image.new("RGB", size, (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+
+    def px(tt: np.ndarray, v: np.ndarray) -> list[tuple[float, float]]:
+        x = pad_l + (tt - t0) / (t1 - t0) * (w - pad_l - pad_r)
+        y = h - pad_b - v / top * (h - pad_t - pad_b)
+        return list(zip(x.tolist(), y.tolist(), strict=True))
+
+    draw.rectangle([pad_l, pad_t, w - pad_r, h - pad_b], outline=(0, 0, 0))
+    for frac in (0.0, 0.5, 1.0):
+        y = h - pad_b - frac * (h - pad_t - pad_b)
+        draw.text((2, y - 5), f"{frac * top:.3f}", fill=(0, 0, 0))
+    draw.text((pad_l, h - pad_b + 4), f"{t0:.1f} s", fill=(0, 0, 0))
+    draw.text((w - pad_r - 30, h - pad_b + 4), f"{t1:.1f} s", fill=(0, 0, 0))
+    for k, (name, (color, v)) in enumerate(series.items()):
+        if len(v) > 1:
+            draw.line(px(t, v), fill=color, width=1)
+        draw.text((w - pad_r + 6, pad_t + 14 * k), name, fill=color)
+    return np.asarray(img)

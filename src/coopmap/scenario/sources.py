@@ -158,7 +158,9 @@ class OracleSource:
         boxes = Boxes(cls, params, score, det.ids, frame="sensor")
 
         if scan.class_map is None:
-            raise ScenarioError(f"scan of {scan.robot!r} has no footprint class map; ask World.scan for it")
+            raise ScenarioError(
+                f"scan of {scan.robot!r} has no footprint class map; ask World.scan for it"
+            )
         class_map = scan.class_map.copy()
         n_fp = int(rng.binomial(max(n, 1), cfg.false_positive_rate))
         if n_fp:
@@ -198,7 +200,9 @@ class CnnSource:
     name = "cnn"
     needs_segmentation = False
 
-    def __init__(self, weights: str | Path | None = None, detector: Any = None, **detector_kw: Any) -> None:
+    def __init__(
+        self, weights: str | Path | None = None, detector: Any = None, **detector_kw: Any
+    ) -> None:
         from coopmap.detect import Detector
 
         detector_kw.setdefault("keep_bev", False)

@@ -243,59 +243,51 @@ class World:
         self.bodies: list[Body] = []
         self.robot_specs: list[RobotSpec] = list(config.robots)
         self.profiles: list[LidarProfile] = [lidar_profile(r.lidar) for r in config.robots]
-        for robot in config.robots:
-            self._add_body(
-                robot.name, 9, make_trajectory(robot.motion), True, robot.variant, None, 1.0, None
-            )
-        for actor in config.actors:
-            self._add_actor(actor)
+        specs: list[RobotSpec | ActorSpec] = [*config.robots, *config.actors]
+        for spec in specs:
+            self._add_body(spec)
         self._build_hall()
         self.static_map = self._rasterise_static_map()
         if check:
             self.check()
 
     # construction ---------------------------------------------------------------------
-    def _add_body(
-        self,
-        name: str,
-        class_id: int,
-        traj: Trajectory,
-        robot: bool,
-        variant: str | None,
-        shape: int | None,
-        gait: float,
-        seed: int | None,
-    ) -> None:
+    def _add_body(self, spec: RobotSpec | ActorSpec) -> None:
+        """A body for a detection robot (an RB-Kairos) or an actor; the asset's random
+        choices come from the actor's seed, else from (scenario seed, body index)."""
         from coopmap.sim.assets import variants
 
         k = len(self.bodies)
+        robot = isinstance(spec, RobotSpec)
+        shape: int | None
+        if isinstance(spec, RobotSpec):
+            class_id, seed, shape, gait = 9, None, None, 1.0
+        else:
+            class_id, seed, shape, gait = spec.class_id, spec.seed, spec.shape, spec.gait_cycle
+        traj = make_trajectory(spec.motion)
         asset_seed = (
             int(seed)
             if seed is not None
             else int(np.random.SeedSequence([self.seed, 7, k]).generate_state(1)[0])
         )
         names = variants(class_id)
+        variant = spec.variant
         if variant is None:
-            if class_id == 0:
+            if class_id == 0:  # people stand still or walk
                 variant = "stand" if isinstance(traj, StaticTrajectory) else "walk"
             else:
                 variant = names[np.random.default_rng(asset_seed + 1).integers(len(names))]
         if variant not in names:
             raise ScenarioError(
-                f"{name}: unknown variant {variant!r} of {CLASSES[class_id].name}; expected one of {', '.join(names)}"
+                f"{spec.name}: unknown variant {variant!r} of {CLASSES[class_id].name}; "
+                f"expected one of {', '.join(names)}"
             )
         if class_id == 0 and shape is None:
             shape = int(np.random.default_rng(asset_seed + 2).integers(8))
         walking = class_id == 0 and variant in ("walk", "carry")
         self.bodies.append(
-            Body(name, class_id, k + 1, traj, robot, walking, asset_seed, variant, shape, gait)
+            Body(spec.name, class_id, k + 1, traj, robot, walking, asset_seed, variant, shape, gait)
         )
-
-    def _add_actor(self, spec: ActorSpec) -> None:
-        self._add_body(
-            spec.name, spec.class_id, make_trajectory(spec.motion), False,
-            spec.variant, spec.shape, spec.gait_cycle, spec.seed,
-        )  # fmt: skip
 
     def _build_hall(self) -> None:
         """The hall's meshes in the map frame and its obstacle footprints."""

@@ -250,7 +250,14 @@ class RayCaster:
         rays = _ray_template(profile).copy()  # [R, 6], directions already in place
         rot = pose[:3, :3]
         if not np.allclose(rot, np.eye(3)):
-            rays[:, 3:] = (rot.astype(np.float32) @ d_sensor.T).T
+            # element-wise, not a BLAS matmul: multi-threaded OpenBLAS fights Embree's threads
+            r32 = rot.astype(np.float32)
+            for k in range(3):
+                rays[:, 3 + k] = (
+                    r32[k, 0] * d_sensor[:, 0]
+                    + r32[k, 1] * d_sensor[:, 1]
+                    + r32[k, 2] * d_sensor[:, 2]
+                )
         rays[:, :3] = pose[:3, 3]
         hit = self.cast(rays)
 

@@ -1,0 +1,698 @@
+"""The demo: the whole system on its embedded default, written up as one report.
+
+:func:`run_demo` runs, in order:
+
+1. check: the model file, the real scan, the ROS 2 wheels (without them: the same core
+   in-process, and the report says so);
+2. load: the shipped network as a :class:`~coopmap.detect.Detector` (exported to ONNX
+   once; onnxruntime is about twice as fast as PyTorch on a CPU);
+3. Table 1: a fresh synthetic test split generated in-process
+   (:func:`coopmap.sim.generate.make_sample`), scored by
+   :func:`coopmap.evaluate.evaluate_split`;
+4. Table 3: the scenario (paper1: three robots) with the ``cnn`` source through the ROS 2
+   message path (:class:`DemoSource`: PointCloud2 -> array -> BEV -> CNN -> PoseArray +
+   Image -> map builder) and :func:`coopmap.scenario.run_scenario`, every topic
+   recorded into an MCAP bag; tracking and localisation against the ground truth;
+5. the real Hesai XT-32 scan through the same detector, ground-relative;
+6. pictures (per-robot BEV frames, maps, the GIF of the run) and the report
+   (``report.md`` + ``report.html``, :mod:`coopmap.report_html`).
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.metadata
+import math
+import platform
+import shutil
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from coopmap.boxes import Boxes
+from coopmap.config import StrictModel, load_config, preset_path
+from coopmap.errors import CoopmapError, DatasetError, ModelError
+from coopmap.geometry import Pose2D
+
+__all__ = [
+    "BAG_NAME",
+    "DemoConfig",
+    "DemoResult",
+    "DemoSource",
+    "Snapshot",
+    "load_demo_config",
+    "run_demo",
+]
+
+BAG_NAME = "demo_bag"
+"""The rosbag2 folder of the demo (``<out>/demo_bag/demo_bag.mcap``)."""
+
+
+class DemoConfig(StrictModel):
+    """What the demo runs (preset ``configs/demo/default.yaml``)."""
+
+    scenario: str = "paper1"
+    """Scenario name or YAML file (:func:`coopmap.scenario.load_scenario`)."""
+    duration: float = Field(default=10.0, gt=0)
+    """Simulated seconds of the scenario."""
+    samples: int = Field(default=60, ge=1)
+    """Fresh synthetic test samples for Table 1."""
+    test_seed: int = 2026
+    """Seed of the test split (its scenes never meet the training split's)."""
+    backend: Literal["onnx", "torch"] = "onnx"
+    threads: int = Field(default=2, ge=1)
+    """CPU threads of the network."""
+    score_threshold: float = Field(default=0.3, ge=0, le=1)
+    snapshot_time: float | None = None
+    """Stamp (s) of the per-robot frames in the report; None: the middle of the run."""
+    map_every: int = Field(default=1, ge=1)
+    """Ticks between the map messages of the bag (/map, /map_semantic, ...)."""
+    points_every: int = Field(default=5, ge=1)
+    """Ticks between the clouds of the bag (/<robot>/points: ~1 MB per scan; every other
+    topic has every tick)."""
+    real_scan: str = "data/real/xt32_office.pcd"
+    """The real scan: absolute, or relative to the shared data folder."""
+    gif: bool = True
+
+
+def load_demo_config(path: str | Path | None = None) -> DemoConfig:
+    """The demo configuration in ``path`` (default: the ``default`` demo preset)."""
+    return load_config(DemoConfig, path or preset_path("default", "demo"))
+
+
+@dataclass
+class Snapshot:
+    """One robot's detector input and output at one tick (a report picture).
+
+    Attributes:
+        robot: the robot's name. stamp: s.
+        bev: (3, H, W) float32 network input.
+        boxes: detections, sensor frame. truth: the visible ground-truth boxes, sensor frame.
+        class_map: (h, w) uint8 predicted segmentation on the output grid.
+    """
+
+    robot: str
+    stamp: float
+    bev: np.ndarray
+    boxes: Boxes
+    truth: Boxes
+    class_map: np.ndarray
+
+
+@dataclass
+class DemoResult:
+    """What :func:`run_demo` measured and wrote.
+
+    Attributes:
+        out_dir: the output folder. files: name -> path of every report file.
+        config: the configuration that ran. weights: the model file.
+        ros: True when the ROS 2 message path ran (and the bag was written).
+        notes: what fell back or was left out, in words (also in the report).
+        evaluation: Table 1 (:class:`coopmap.evaluate.EvalResult`).
+        scenario: Table 3 (:class:`coopmap.scenario.ScenarioResult`).
+        stages: Table 4: mean seconds per scan (per cycle for "aggregation").
+        steps: wall seconds of each demo step.
+        real: summary of the real scan (points, detections per class).
+    """
+
+    out_dir: Path
+    files: dict[str, Path]
+    config: DemoConfig
+    weights: Path
+    ros: bool
+    notes: list[str]
+    evaluation: Any
+    scenario: Any
+    stages: dict[str, float]
+    steps: dict[str, float]
+    real: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def wall_s(self) -> float:
+        return sum(self.steps.values())
+
+
+# --------------------------------------------------------------------------- the source
+class _BagMapper:
+    """The map builder node's side of the bag: frames in, /map and friends out per cycle."""
+
+    def __init__(self, bag: Any, world: Any, mapping_config: Any, every: int) -> None:
+        from coopmap.mapping import MapBuilder
+
+        self.bag, self.every = bag, every
+        self.builder = MapBuilder(world.static_map, mapping_config)
+        self.n_robots = len(world.robot_names)
+        self.pending: dict[float, int] = {}
+        self.cycles = 0
+
+    def add(self, frame: Any) -> None:
+        """Submit one robot's frame; step and publish once every robot of its stamp is in."""
+        self.builder.submit(frame)
+        n = self.pending.get(frame.stamp, 0) + 1
+        self.pending[frame.stamp] = n
+        if n == self.n_robots:
+            del self.pending[frame.stamp]
+            self.builder.step(frame.stamp)
+            if self.cycles % self.every == 0:
+                self._publish(frame.stamp)
+            self.cycles += 1
+
+    def _publish(self, stamp: float) -> None:
+        from coopmap.mapping import instances_to_boxes
+
+        b, smap = self.builder, self.builder.static_map
+        self.bag.write_map(
+            stamp,
+            occupancy=b.render("occupancy"),
+            resolution=smap.resolution,
+            origin=(smap.origin[0], smap.origin[1]),
+            semantic_rgb=b.render("semantic"),
+            instance_rgb=b.render("instance"),
+            tracks=instances_to_boxes(list(b.instances)),
+        )
+
+
+class DemoSource:
+    """The ``cnn`` detection source of the demo, behind the ROS 2 nodes' message path.
+
+    With ``ros`` each scan takes the path of the live system: the scenario player's
+    PointCloud2 -> the detector node's conversion to an array (timed: Table 4's first
+    column) -> :class:`~coopmap.detect.Detector` -> the detector node's PoseArray (the
+    paper's encoding) + mono8 Image -> decoded as the map builder node decodes them ->
+    returned to :func:`~coopmap.scenario.run_scenario`. With a ``bag`` every message is
+    written (and /tf, and the map builder node's /map, /map_semantic, /map_instance,
+    /tracks per cycle). Without ``ros`` the detector runs on the scan's array directly.
+
+    Args:
+        detector: the detector (``keep_bev=True`` for :attr:`snapshots`).
+        world: the scenario's world (robot names, sensor heights, static map).
+        ros: take the message path (needs the ROS 2 wheels).
+        bag: a :class:`coopmap.ros.bag.BagWriter`, or None.
+        snapshot_time: keep every robot's frame nearest to this stamp (s).
+        mapping_config: the map builder's thresholds (for the bag's map topics).
+        map_every: cycles between map messages in the bag.
+        points_every: ticks between the clouds written to the bag.
+    """
+
+    name = "cnn"
+    needs_segmentation = False
+
+    def __init__(
+        self,
+        detector: Any,
+        world: Any,
+        ros: bool,
+        bag: Any = None,
+        snapshot_time: float | None = None,
+        mapping_config: Any = None,
+        map_every: int = 1,
+        points_every: int = 1,
+    ) -> None:
+        self.detector, self.world, self.ros, self.bag = detector, world, ros, bag
+        self.snapshot_time, self.points_every = snapshot_time, points_every
+        self._dt = world.dt
+        self.timings: list[dict[str, float]] = []
+        self.snapshots: dict[str, Snapshot] = {}
+        self._heights = {r.name: r.sensor_height for r in world.config.robots}
+        self._dims = {n: world.bodies[k] for k, n in enumerate(world.robot_names)}
+        self._mapper = _BagMapper(bag, world, mapping_config, map_every) if bag else None
+
+    @property
+    def geometry(self) -> Any:
+        return self.detector.output_geometry
+
+    def detect(self, scan: Any) -> tuple[Boxes, np.ndarray]:
+        if self.ros:
+            det, boxes, class_map, t_convert = self._through_messages(scan)
+            timings = {"pointcloud2_to_array": t_convert, **det.timings}
+        else:
+            det = self.detector(scan.points)
+            boxes, class_map, timings = det.boxes, det.class_map, dict(det.timings)
+        self.timings.append(timings)
+        self._keep_snapshot(scan, det)
+        if self._mapper is not None:
+            self._mapper.add(self._frame(scan, boxes, class_map))
+        return boxes, class_map
+
+    def _through_messages(self, scan: Any) -> tuple[Any, Boxes, np.ndarray, float]:
+        from coopmap.io.pointcloud2 import array_to_pointcloud2, pointcloud2_to_array
+        from coopmap.ros.convert import (
+            boxes_to_markers,
+            class_map_to_image,
+            detections_to_pose_array,
+            image_to_class_map,
+            pose2d_to_pose_stamped,
+            pose_array_to_detections,
+        )
+
+        robot, stamp, frame_id = scan.robot, scan.stamp, f"{scan.robot}/sensor"
+        cloud = array_to_pointcloud2(scan.points, frame_id, stamp)  # the player publishes
+        t0 = time.perf_counter()
+        points = pointcloud2_to_array(cloud)  # the detector node receives
+        t_convert = time.perf_counter() - t0
+        det = self.detector(points)
+        det_msg = detections_to_pose_array(scan.pose, det.boxes, stamp, frame_id)
+        seg_msg = class_map_to_image(det.class_map, stamp, frame_id)
+        _, _, boxes = pose_array_to_detections(det_msg)  # the map builder node receives
+        class_map = image_to_class_map(seg_msg)
+        if self.bag is not None:
+            if round(stamp / self._dt) % self.points_every == 0:
+                self.bag.write(f"/{robot}/points", cloud, stamp)
+            self.bag.write(f"/{robot}/pose", pose2d_to_pose_stamped(scan.pose, stamp), stamp)
+            self.bag.write(f"/{robot}/detections", det_msg, stamp)
+            self.bag.write(f"/{robot}/segmentation", seg_msg, stamp)
+            self.bag.write(f"/{robot}/markers", boxes_to_markers(det.boxes, stamp, frame_id), stamp)
+            _write_tf(self.bag, stamp, frame_id, scan.pose, self._heights[robot])
+        return det, boxes.with_(frame="sensor"), class_map, t_convert
+
+    def _frame(self, scan: Any, boxes: Boxes, class_map: np.ndarray) -> Any:
+        from coopmap.mapping import RobotFrame
+
+        w, length, _ = self._dims[scan.robot].mesh(scan.stamp)[3]
+        return RobotFrame(
+            scan.robot, scan.stamp, scan.pose, boxes, class_map, self.geometry, 9, (w, length)
+        )
+
+    def _keep_snapshot(self, scan: Any, det: Any) -> None:
+        if self.snapshot_time is None or det.bev is None:
+            return
+        old = self.snapshots.get(scan.robot)
+        if old is None or abs(scan.stamp - self.snapshot_time) < abs(
+            old.stamp - self.snapshot_time
+        ):
+            self.snapshots[scan.robot] = Snapshot(
+                scan.robot, scan.stamp, det.bev, det.boxes, scan.visible, det.class_map
+            )
+
+
+def _write_tf(bag: Any, stamp: float, child: str, pose: Pose2D, height: float) -> None:
+    """/tf map -> ``child`` (tf2_msgs/TFMessage, via the rosbags type store: the ROS 2
+    wheels have no tf2_msgs), so Foxglove places each robot's clouds in the map."""
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_KILTED)
+    t = ts.types
+    sec = math.floor(stamp)
+    header = t["std_msgs/msg/Header"](
+        stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=round((stamp - sec) * 1e9)),
+        frame_id="map",
+    )
+    transform = t["geometry_msgs/msg/Transform"](
+        translation=t["geometry_msgs/msg/Vector3"](x=pose.x, y=pose.y, z=height),
+        rotation=t["geometry_msgs/msg/Quaternion"](
+            x=0.0, y=0.0, z=math.sin(pose.yaw / 2), w=math.cos(pose.yaw / 2)
+        ),
+    )
+    msg = t["tf2_msgs/msg/TFMessage"](
+        transforms=[t["geometry_msgs/msg/TransformStamped"](header, child, transform)]
+    )
+    data = ts.serialize_cdr(msg, "tf2_msgs/msg/TFMessage")
+    bag.write_raw("/tf", "tf2_msgs/msg/TFMessage", round(stamp * 1e9), bytes(data))
+
+
+# --------------------------------------------------------------------------- the steps
+Say = Callable[[str], None]
+
+
+def _check(
+    weights: str | Path | None, ros: bool | None, cfg: DemoConfig
+) -> tuple[Path, Path, bool, list[str]]:
+    """Step 1: the model file, the real scan, the ROS 2 wheels; returns them and notes."""
+    from coopmap.paths import models_dir, shared_dir
+    from coopmap.ros import ros_available
+
+    notes: list[str] = []
+    path = Path(weights) if weights is not None else models_dir() / "coopmap_fast.pt"
+    if not path.is_file():
+        raise ModelError(
+            f"model file {path} does not exist"
+            + (
+                " (the shipped model; train it with `coopmap train --config configs/train/"
+                "cpu_ship.yaml` or pass --weights FILE)"
+                if weights is None
+                else ""
+            )
+        )
+    real = Path(cfg.real_scan)
+    if not real.is_absolute():
+        real = shared_dir() / real
+    if not real.is_file():
+        raise DatasetError(f"the real scan {real} does not exist (demo config real_scan)")
+    have_ros = ros_available()
+    if ros and not have_ros:
+        raise CoopmapError(
+            "--ros asks for the ROS 2 message path, but the ROS 2 wheels (rclpy, message "
+            "packages) are not installed: pip install -e '.[ros]', or pass --no-ros"
+        )
+    use_ros = have_ros if ros is None else ros
+    if not use_ros:
+        why = "the ROS 2 wheels are not installed" if not have_ros else "--no-ros was given"
+        notes.append(
+            f"ROS 2: {why}, so the same core ran in-process without the message path; "
+            "no bag was written and Table 4 has no PointCloud2 conversion."
+        )
+    return path, real, use_ros, notes
+
+
+def _load_detectors(weights: Path, cfg: DemoConfig, tmp: Path) -> tuple[Any, Any, dict[str, Any]]:
+    """Step 2: the simulated scans' detector, the real scan's (ground-relative) one, the
+    model card (from the checkpoint's meta)."""
+    import torch
+
+    from coopmap.detect import Detector
+    from coopmap.model import export_onnx, load_checkpoint
+
+    torch.set_num_threads(cfg.threads)
+    kw: dict[str, Any] = {"score_threshold": cfg.score_threshold, "threads": cfg.threads}
+    if weights.suffix == ".onnx" or cfg.backend == "onnx":
+        onnx = weights
+        card = {"file": str(weights)}
+        if weights.suffix != ".onnx":
+            model, meta = load_checkpoint(weights)
+            card = _model_card(weights, model, meta)
+            onnx = export_onnx(model, tmp / "model.onnx")  # once, for both detectors
+        sim, real = Detector(onnx, **kw), Detector(onnx, ground_relative=True, **kw)
+        if weights.suffix == ".onnx":
+            card.update(preset="(onnx)", grid=f"{sim.geometry.rows} x {sim.geometry.cols}")
+        return sim, real, card
+    model, meta = load_checkpoint(weights)
+    card = _model_card(weights, model, meta)
+    return (
+        Detector.from_model(model, **kw),
+        Detector.from_model(model, ground_relative=True, **kw),
+        card,
+    )
+
+
+def _model_card(path: Path, model: Any, meta: dict[str, Any]) -> dict[str, Any]:
+    cfg = model.config
+    train = meta.get("train_config") or {}
+    return {
+        "file": str(path),
+        "size_mb": round(path.stat().st_size / 1e6, 1),
+        "preset": meta.get("preset", "-"),
+        "backbone": cfg.backbone,
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "grid": f"{cfg.geometry.rows} x {cfg.geometry.cols} -> "
+        f"{cfg.output_geometry.rows} x {cfg.output_geometry.cols}",
+        "epoch": meta.get("epoch", "-"),
+        "epochs_planned": train.get("epochs", "-"),
+        "val_loss": meta.get("val_loss"),
+        "step": meta.get("step", "-"),
+    }
+
+
+class _Split:
+    """A list of samples with the label maps' geometry (what evaluate_split reads)."""
+
+    def __init__(self, samples: list[Any], geometry: Any) -> None:
+        self.samples, self.geometry = samples, geometry
+
+    def __len__(self) -> int:
+        return len(self.samples)
+
+    def __getitem__(self, i: int) -> Any:
+        return self.samples[i]
+
+
+def _table1(detector: Any, cfg: DemoConfig, progress: bool) -> tuple[Any, float, float]:
+    """Step 3: generate the test split in-process and evaluate; (result, gen s, eval s)."""
+    from tqdm import tqdm
+
+    from coopmap.evaluate import evaluate_split
+    from coopmap.sim.generate import load_generator_config, make_sample
+
+    gen = load_generator_config()
+    t0 = time.perf_counter()
+    samples = [
+        make_sample(gen, cfg.test_seed, "test", i, nthreads=cfg.threads).to_sample()
+        for i in tqdm(
+            range(cfg.samples), desc="generate test split", unit="scan", disable=not progress
+        )
+    ]
+    t1 = time.perf_counter()
+    info = {"split": f"test, seed {cfg.test_seed}, generated in-process"}
+    result = evaluate_split(_Split(samples, gen.geometry), detector, progress=progress, info=info)
+    return result, t1 - t0, time.perf_counter() - t1
+
+
+def _scenario(
+    detector: Any, cfg: DemoConfig, use_ros: bool, out: Path, progress: bool
+) -> tuple[Any, DemoSource, Path | None]:
+    """Step 4: the scenario through the message path and the map builder, recorded."""
+    from coopmap.mapping import load_mapping_config
+    from coopmap.scenario import load_scenario, run_scenario
+
+    world = load_scenario(cfg.scenario)
+    mapping = load_mapping_config()
+    snap = cfg.snapshot_time if cfg.snapshot_time is not None else cfg.duration / 2
+    bag_path = out / BAG_NAME if use_ros else None
+    bag = None
+    if bag_path is not None:
+        from coopmap.ros.bag import BagWriter
+
+        bag = BagWriter(bag_path, storage="mcap", overwrite=True)
+    source = DemoSource(
+        detector, world, use_ros, bag, snap, mapping, cfg.map_every, cfg.points_every
+    )
+    try:
+        result = run_scenario(
+            world, source, out / "scenario", mapping, cfg.duration, cfg.gif, progress
+        )
+    finally:
+        if bag is not None:
+            bag.close()
+    return result, source, bag_path
+
+
+def _real_scan(detector: Any, path: Path) -> tuple[Any, dict[str, Any]]:
+    """Step 5: the real XT-32 scan through the ground-relative detector."""
+    from coopmap.classes import CLASS_NAMES
+    from coopmap.io import read_points
+
+    points = read_points(path)
+    det = detector(points)
+    counts: dict[str, int] = {}
+    for c in det.boxes.cls:
+        counts[CLASS_NAMES[int(c)]] = counts.get(CLASS_NAMES[int(c)], 0) + 1
+    summary = {
+        "file": str(path),
+        "points": len(points),
+        "detections": len(det.boxes),
+        "per_class": counts,
+        "ms": 1e3 * sum(det.timings.values()),
+    }
+    return det, summary
+
+
+# --------------------------------------------------------------------------- pictures
+def _detector_picture(
+    bev: np.ndarray,
+    boxes: Boxes,
+    class_map: np.ndarray,
+    geometry: Any,
+    truth: Boxes | None,
+    titles: tuple[str, str],
+) -> np.ndarray:
+    """BEV with boxes (white: ground truth) beside the segmentation, display orientation."""
+    from coopmap.viz import bev_to_rgb, blend, draw_boxes, hstack_images, seg_to_rgb, to_display
+
+    img = bev_to_rgb(bev)
+    if truth is not None and len(truth):
+        img = draw_boxes(img, truth, geometry, color=(235, 235, 235), width=1, labels=False)
+    img = draw_boxes(img, boxes, geometry, width=2)
+    k = img.shape[0] // class_map.shape[0]
+    seg = np.repeat(np.repeat(seg_to_rgb(class_map), k, axis=0), k, axis=1)
+    seg = blend(seg, bev_to_rgb(bev), 0.25)
+    seg = draw_boxes(seg, boxes, geometry, width=1, labels=False)
+    return hstack_images([to_display(img), to_display(seg)], pad=6, titles=list(titles))
+
+
+def _pictures(
+    out: Path, source: DemoSource, real_det: Any, real_geometry: Any, scenario_out: Path
+) -> dict[str, Path]:
+    """Step 6a: per-robot frames, the real scan, copies of the maps and the GIF."""
+    from coopmap.viz import save_png
+
+    files: dict[str, Path] = {}
+    geo = source.detector.geometry
+    for robot, s in sorted(source.snapshots.items()):
+        img = _detector_picture(
+            s.bev,
+            s.boxes,
+            s.class_map,
+            geo,
+            s.truth,
+            (f"{robot}, t = {s.stamp:.1f} s: BEV + boxes", "segmentation"),
+        )
+        files[f"frame_{robot}.png"] = save_png(out / f"frame_{robot}.png", img)
+    img = _detector_picture(
+        real_det.bev,
+        real_det.boxes,
+        real_det.class_map,
+        real_geometry,
+        None,
+        ("Hesai XT-32 (real): BEV + boxes", "segmentation"),
+    )
+    files["real_xt32.png"] = save_png(out / "real_xt32.png", img)
+    for name in (
+        "map_instance.png",
+        "map_semantic.png",
+        "map_occupancy.png",
+        "map_semantic_gt.png",
+        "errors.png",
+        "run.gif",
+    ):
+        if (scenario_out / name).is_file():
+            files[name] = Path(shutil.copy(scenario_out / name, out / name))
+    return files
+
+
+def _write_instances(path: Path, builder: Any) -> Path:
+    """The final instance table as CSV (one row per instance)."""
+    rows = builder.table()
+    with path.open("w", newline="") as fh:
+        if rows:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+    return path
+
+
+def _stages(source: DemoSource, scenario: Any) -> dict[str, float]:
+    """Table 4: mean seconds per scan of each stage (aggregation: per builder cycle)."""
+
+    def mean(key: str) -> float:
+        vals = [t[key] for t in source.timings if key in t]
+        return float(np.mean(vals)) if vals else math.nan
+
+    step = scenario.metrics["timings"].get("builder_step", {})
+    return {
+        "pointcloud2_to_array": mean("pointcloud2_to_array"),
+        "filtering": mean("filter"),
+        "bev": mean("bev"),
+        "prediction": mean("network") + mean("decode"),
+        "aggregation": step.get("mean_ms", math.nan) / 1e3,
+    }
+
+
+def _versions() -> dict[str, str]:
+    from coopmap import __version__
+    from coopmap.ros import ros_available
+
+    out = {"coopmap": __version__, "python": platform.python_version()}
+    for pkg in ("numpy", "torch", "onnxruntime", "open3d", "rosbags", "motmetrics"):
+        out[pkg] = "-"
+        for dist in (pkg, f"{pkg}-cpu"):
+            try:
+                out[pkg] = importlib.metadata.version(dist)
+                break
+            except importlib.metadata.PackageNotFoundError:
+                continue
+    out["rclpy"] = "yes" if ros_available() else "not installed"
+    out["machine"] = f"{platform.machine()}, {_cpus()} CPU cores"
+    return out
+
+
+def _cpus() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+# --------------------------------------------------------------------------- run_demo
+def run_demo(
+    out_dir: str | Path = "demo_out",
+    config: DemoConfig | None = None,
+    weights: str | Path | None = None,
+    ros: bool | None = None,
+    progress: bool = True,
+    say: Say | None = None,
+) -> DemoResult:
+    """Run the whole system on the demo scenario and write the report into ``out_dir``.
+
+    Args:
+        out_dir: output folder (created; files of an earlier demo are replaced).
+        config: what to run (default: :func:`load_demo_config`).
+        weights: checkpoint (``.pt``) or ``.onnx``; None = the shipped
+            ``models/coopmap_fast.pt``.
+        ros: True: the ROS 2 message path (error without the wheels); False: the core
+            in-process; None: the message path when the wheels are installed.
+        progress: tqdm bars.
+        say: called with one line per step (e.g. ``rich.Console.print``).
+
+    Returns:
+        The :class:`DemoResult`; ``out_dir`` holds ``report.md``, ``report.html``, the
+        three map images (+ the ground truth's), ``instances.csv``, ``frame_<robot>.png``,
+        ``real_xt32.png``, ``run.gif``, ``demo_bag/`` (rosbag2 MCAP, with ROS), and the
+        raw outputs in ``scenario/`` and ``evaluation/``.
+
+    Raises:
+        ModelError: the model file is missing or invalid.
+        DatasetError: the real scan is missing.
+        CoopmapError: ``ros=True`` without the ROS 2 wheels.
+    """
+    from coopmap.report_html import build_report
+
+    cfg = config or load_demo_config()
+    say = say or (lambda _text: None)
+    out = Path(out_dir)
+    steps: dict[str, float] = {}
+    t = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal t
+        now = time.perf_counter()
+        steps[name] = now - t
+        t = now
+
+    weights_path, real_path, use_ros, notes = _check(weights, ros, cfg)  # 1. check
+    out.mkdir(parents=True, exist_ok=True)
+    for n in notes:
+        say(f"[yellow]note:[/] {n}")
+    with tempfile.TemporaryDirectory(prefix="coopmap_demo_") as tmp:
+        say(f"1/5 loading the model {weights_path} ({cfg.backend})")
+        sim_det, real_det, card = _load_detectors(weights_path, cfg, Path(tmp))  # 2. load
+        lap("load model")
+        say(f"2/5 Table 1: {cfg.samples} fresh synthetic test scans")
+        evaluation, t_gen, t_eval = _table1(sim_det, cfg, progress)  # 3. Table 1
+        evaluation.write(out / "evaluation")
+        steps["generate test split"], steps["evaluate (Table 1)"] = t_gen, t_eval
+        t = time.perf_counter()
+        path_name = "the ROS 2 message path" if use_ros else "in-process"
+        say(f"3/5 Table 3: scenario {cfg.scenario}, {cfg.duration:g} s, cnn via {path_name}")
+        sim_det.keep_bev = True
+        scenario, source, bag = _scenario(sim_det, cfg, use_ros, out, progress)  # 4. Table 3
+        lap("scenario (Table 3)")
+        say("4/5 the real XT-32 scan")
+        real, real_summary = _real_scan(real_det, real_path)  # 5. real scan
+        lap("real scan")
+    say("5/5 pictures and report")
+    files = _pictures(out, source, real, real_det.geometry, out / "scenario")  # 6. report
+    files["instances.csv"] = _write_instances(out / "instances.csv", scenario.builder)
+    if bag is not None:
+        files[BAG_NAME] = bag
+    result = DemoResult(
+        out, files, cfg, weights_path, use_ros, notes, evaluation, scenario,
+        _stages(source, scenario), steps, real_summary,
+    )  # fmt: skip
+    lap("pictures and report")
+    report = build_report(result, card, _versions())
+    files["report.md"] = out / "report.md"
+    files["report.md"].write_text(report.to_markdown())
+    files["report.html"] = out / "report.html"
+    files["report.html"].write_text(report.to_html(out))
+    return result
+
+
+def summary_rows(result: DemoResult) -> Sequence[tuple[str, str, str]]:
+    """(figure, ours, paper's) rows of the short summary the CLI prints."""
+    from coopmap.report_html import summary_figures
+
+    return summary_figures(result)
