@@ -2,7 +2,7 @@
 # Sized to finish within 3 minutes on a 2-core CPU once the venv exists.
 scenario: paper1
 duration: 10.0        # simulated seconds of the scenario (100 ticks at 10 Hz)
-samples: 60           # fresh synthetic test scans for Table 1
+samples: 80           # fresh synthetic test scans for Table 1
 test_seed: 2026
 backend: onnx         # onnxruntime is about twice as fast as PyTorch on this CPU
 threads: 2

@@ -1,5 +1,5 @@
 # The run that produced the shipped models/coopmap_fast.pt (cpu_small with a cheaper
-# validation: 160 val samples every epoch, since an epoch takes ~30 min on this CPU).
+# validation: 160 val samples every epoch, since an epoch takes ~20 min on this CPU).
 # The fast preset on the 2-core development machine: a smaller effective batch (16)
 # gives 4x more optimizer steps per wall-hour than the paper's 64; one loader worker
 # encodes BEV images while the main process trains on ONE thread (measured on the shared
@@ -21,6 +21,10 @@ max_iterations: null
 log_every: 5
 tensorboard: true
 loss_weights: null
+# Epochs 1-2 of the shipped run used the paper's Lovasz-softmax alone; its segmentation
+# painted the empty background (mIoU 0.04 after epoch 1), so epochs 3-4 were resumed
+# with cross-entropy added (dense per-pixel gradients).
+seg_loss: lovasz+ce
 model_overrides: {}
 augment:
   enabled: true

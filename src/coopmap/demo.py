@@ -61,7 +61,7 @@ class DemoConfig(StrictModel):
     """Scenario name or YAML file (:func:`coopmap.scenario.load_scenario`)."""
     duration: float = Field(default=10.0, gt=0)
     """Simulated seconds of the scenario."""
-    samples: int = Field(default=60, ge=1)
+    samples: int = Field(default=80, ge=1)
     """Fresh synthetic test samples for Table 1."""
     test_seed: int = 2026
     """Seed of the test split (its scenes never meet the training split's)."""
@@ -408,17 +408,12 @@ def _model_card(path: Path, model: Any, meta: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-class _Split:
+class _Split(list[Any]):
     """A list of samples with the label maps' geometry (what evaluate_split reads)."""
 
     def __init__(self, samples: list[Any], geometry: Any) -> None:
-        self.samples, self.geometry = samples, geometry
-
-    def __len__(self) -> int:
-        return len(self.samples)
-
-    def __getitem__(self, i: int) -> Any:
-        return self.samples[i]
+        super().__init__(samples)
+        self.geometry = geometry
 
 
 def _table1(detector: Any, cfg: DemoConfig, progress: bool) -> tuple[Any, float, float]:
@@ -463,7 +458,13 @@ def _scenario(
     )
     try:
         result = run_scenario(
-            world, source, out / "scenario", mapping, cfg.duration, cfg.gif, progress
+            world,
+            source,
+            out / "scenario",
+            mapping_config=mapping,
+            duration=cfg.duration,
+            gif=cfg.gif,
+            progress=progress,
         )
     finally:
         if bag is not None:
@@ -499,19 +500,28 @@ def _detector_picture(
     geometry: Any,
     truth: Boxes | None,
     titles: tuple[str, str],
+    scale: int = 2,
 ) -> np.ndarray:
-    """BEV with boxes (white: ground truth) beside the segmentation, display orientation."""
+    """BEV with boxes (white: ground truth) beside the segmentation, display orientation.
+
+    The BEV is drawn ``scale`` times its grid with every point ``scale`` pixels wide
+    (a grey dilation), so that single LiDAR returns stay visible when the page shrinks it.
+    """
+    from scipy.ndimage import grey_dilation
+
     from coopmap.viz import bev_to_rgb, blend, draw_boxes, hstack_images, seg_to_rgb, to_display
 
-    img = bev_to_rgb(bev)
+    rgb = np.repeat(np.repeat(bev_to_rgb(bev), scale, axis=0), scale, axis=1)
+    rgb = grey_dilation(rgb, size=(scale, scale, 1))
+    img = rgb
     if truth is not None and len(truth):
-        img = draw_boxes(img, truth, geometry, color=(235, 235, 235), width=1, labels=False)
-    img = draw_boxes(img, boxes, geometry, width=2)
+        img = draw_boxes(img, truth, geometry, color=(235, 235, 235), width=scale, labels=False)
+    img = draw_boxes(img, boxes, geometry, width=scale + 1)
     k = img.shape[0] // class_map.shape[0]
     seg = np.repeat(np.repeat(seg_to_rgb(class_map), k, axis=0), k, axis=1)
-    seg = blend(seg, bev_to_rgb(bev), 0.25)
-    seg = draw_boxes(seg, boxes, geometry, width=1, labels=False)
-    return hstack_images([to_display(img), to_display(seg)], pad=6, titles=list(titles))
+    seg = blend(seg, rgb, 0.3)
+    seg = draw_boxes(seg, boxes, geometry, width=scale, labels=False)
+    return hstack_images([to_display(img), to_display(seg)], pad=8, titles=list(titles))
 
 
 def _pictures(
@@ -665,8 +675,8 @@ def run_demo(
         evaluation.write(out / "evaluation")
         steps["generate test split"], steps["evaluate (Table 1)"] = t_gen, t_eval
         t = time.perf_counter()
-        path_name = "the ROS 2 message path" if use_ros else "in-process"
-        say(f"3/5 Table 3: scenario {cfg.scenario}, {cfg.duration:g} s, cnn via {path_name}")
+        path_name = "the ROS 2 message path" if use_ros else "the in-process core"
+        say(f"3/5 Table 3: scenario {cfg.scenario}, {cfg.duration:g} s, cnn through {path_name}")
         sim_det.keep_bev = True
         scenario, source, bag = _scenario(sim_det, cfg, use_ros, out, progress)  # 4. Table 3
         lap("scenario (Table 3)")

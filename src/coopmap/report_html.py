@@ -21,6 +21,7 @@ from typing import Any
 
 __all__ = [
     "PAPER_TABLE4",
+    "Bullets",
     "Figure",
     "Figures",
     "KeyFigures",
@@ -85,6 +86,13 @@ class Figures:
 
 
 @dataclass
+class Bullets:
+    """A bulleted list; items know the same marks as a paragraph."""
+
+    items: list[str]
+
+
+@dataclass
 class KeyFigures:
     """Headline figures: (label, ours, paper's or "-"); cards in HTML, a table in Markdown."""
 
@@ -98,7 +106,7 @@ class Row:
     blocks: list[Paragraph | Table | Figures]
 
 
-Block = Paragraph | Table | Figures | KeyFigures | Row
+Block = Paragraph | Bullets | Table | Figures | KeyFigures | Row
 
 
 @dataclass
@@ -171,6 +179,8 @@ def _block_markdown(b: Block) -> list[str]:
         return _block_markdown(Table(["", "ours", "paper"], rows))
     if isinstance(b, Paragraph):
         return [b.text]
+    if isinstance(b, Bullets):
+        return [f"- {item}" for item in b.items]
     if isinstance(b, Table):
         out = ["| " + " | ".join(b.header) + " |", "|" + "---|" * len(b.header)]
         for k, row in enumerate(b.rows):
@@ -220,6 +230,8 @@ def _block_html(b: Block, base: Path) -> str:
         return f'<div class="cards">{cards}</div>'
     if isinstance(b, Paragraph):
         return f"<p>{_inline_html(b.text)}</p>"
+    if isinstance(b, Bullets):
+        return "<ul>" + "".join(f"<li>{_inline_html(i)}</li>" for i in b.items) + "</ul>"
     if isinstance(b, Table):
         head = "".join(f"<th>{_inline_html(h)}</th>" for h in b.header)
         rows = []
@@ -266,10 +278,10 @@ padding:1px 4px;border-radius:3px}
 table{border-collapse:collapse;font-size:13.5px;min-width:50%}
 caption{caption-side:bottom;text-align:left;color:var(--muted);font-size:12.5px;padding-top:6px}
 th{background:#27313f;color:#fff;font-weight:600;text-align:left;padding:6px 10px;white-space:nowrap}
-td{padding:4px 10px;border-bottom:1px solid var(--line);white-space:nowrap}
+td{padding:4px 10px;border-bottom:1px solid var(--line)}
 tbody tr:nth-child(even){background:var(--band)}
 tr.em td{font-weight:700;border-top:2px solid #9aa3ad}
-td.num{text-align:right;font-variant-numeric:tabular-nums}
+td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .ours{font-weight:600}
 .paper{color:var(--muted);font-size:12px;font-weight:400}
 .paper::before{content:"("}.paper::after{content:")"}
@@ -279,12 +291,14 @@ figure img{display:block;max-width:100%;border:1px solid var(--line);border-radi
 background:#111}
 .row{display:flex;flex-wrap:wrap;gap:24px;align-items:flex-start}
 .row .tw{margin-top:0}
-.cards{display:flex;flex-wrap:wrap;gap:12px;margin:14px 0 6px}
-.card{flex:1 1 150px;background:var(--band);border-left:4px solid var(--accent);
-padding:10px 14px;border-radius:4px}
-.card .v{font-size:24px;font-weight:700;font-variant-numeric:tabular-nums}
+.cards{display:grid;grid-template-columns:repeat(auto-fill,minmax(132px,1fr));gap:10px;
+margin:14px 0 6px}
+.card{background:var(--band);border-left:4px solid var(--accent);padding:8px 12px;
+border-radius:4px}
+.card .v{font-size:20px;font-weight:700;font-variant-numeric:tabular-nums;white-space:nowrap}
 .card .k{font-size:12.5px;color:#39424e}
 .card .p{font-size:12px;color:var(--muted)}
+ul{margin:6px 0 10px;padding-left:22px}li{margin:3px 0}
 figcaption{font-size:12.5px;color:var(--muted);margin-top:4px;max-width:640px}
 """
 
@@ -390,12 +404,16 @@ def _table1(ev: Any) -> list[Block]:
             "by the paper's protocol (raw precision-recall curve, classes with AP 0 left out of "
             "the mean); the standard column is the VOC/DOTA rule for comparison."
         ),
-        Table(header, rows, emphasis=(len(rows) - 1,)),
-        Table(
-            ["mAP", "paper protocol (%)", "standard protocol (%)"],
-            maps,
-            caption="mAP over IoU thresholds: 0.5; 0.1 to 0.9 in steps of 0.1; 0.5 to 0.95 "
-            "in steps of 0.05.",
+        Row(
+            [
+                Table(header, rows, emphasis=(len(rows) - 1,)),
+                Table(
+                    ["mAP", "paper protocol (%)", "standard protocol (%)"],
+                    maps,
+                    caption="mAP over IoU thresholds: 0.5; 0.1 to 0.9 in steps of 0.1; "
+                    "0.5 to 0.95 in steps of 0.05.",
+                ),
+            ]
         ),
     ]
 
@@ -488,6 +506,45 @@ def _table3(m: dict[str, Any]) -> list[Block]:
     return blocks
 
 
+def _instance_table(rows: list[dict[str, Any]], limit: int = 24) -> list[Block]:
+    """The map builder's instance table at the last tick (also ``instances.csv``)."""
+    body: list[list[Cell]] = [
+        [
+            str(r["id"]),
+            str(r["class"]),
+            f"{r['x']:.2f}",
+            f"{r['y']:.2f}",
+            f"{r['yaw']:.2f}",
+            f"{math.hypot(float(r['vx']), float(r['vy'])):.2f}",
+            f"{float(r['confidence']):.2f}",
+            str(r["seen_by"]) or "-",
+            str(r["state"]),
+            str(r["hits"]),
+        ]
+        for r in rows[:limit]
+    ]
+    more = f" (first {limit} of {len(rows)})" if len(rows) > limit else ""
+    return [
+        Table(
+            [
+                "id",
+                "class",
+                "x (m)",
+                "y (m)",
+                "yaw (rad)",
+                "speed (m/s)",
+                "confidence",
+                "seen by",
+                "state",
+                "hits",
+            ],
+            body,
+            caption=f"The instance table at the last tick{more}, map frame; the detection "
+            "robots are instances too (their own poses). All rows: instances.csv.",
+        )
+    ]
+
+
 def _table4(stages: dict[str, float], ros: bool) -> list[Block]:
     rows: list[list[Cell]] = [
         [_TABLE4_NAMES[k], Pair(_f(stages.get(k), "{:.4f}"), _f(PAPER_TABLE4[k], "{:.4f}"))]
@@ -524,8 +581,6 @@ def build_report(result: Any, card: dict[str, Any], versions: dict[str, str]) ->
     m = result.scenario.metrics
     ev = result.evaluation
     cfg = result.config
-    det, seg = ev.detection, ev.segmentation
-    trk = m.get("tracking") or {}
     lead = (
         f"The whole coopmap system on scenario `{m['scenario']}`: simulated XT-32 scans of "
         f"{len(m['robots'])} robots -> BEV -> CNN -> "
@@ -553,9 +608,16 @@ def build_report(result: Any, card: dict[str, Any], versions: dict[str, str]) ->
                     Figure("map_semantic_gt.png", "ground truth, semantic", 310, True),
                 ]
             ),
-            Figures([Figure("run.gif", "the run: fused instance map every 0.5 s", 420)])
-            if "run.gif" in result.files
-            else Paragraph("(no GIF: switched off in the demo config)"),
+            Figures(
+                [
+                    Figure(f, caption, 310 if f == "run.gif" else None)
+                    for f, caption in (
+                        ("run.gif", "the run: the fused instance map, ids on the instances"),
+                        ("errors.png", "localisation errors over the run (the paper's Figure 5)"),
+                    )
+                    if f in result.files
+                ]
+            ),
         ],
     )
     report.sections.append(glance)
@@ -579,33 +641,27 @@ def build_report(result: Any, card: dict[str, Any], versions: dict[str, str]) ->
     model_rows: list[list[Cell]] = [[k.replace("_", " "), _card_value(v)] for k, v in card.items()]
     step_rows: list[list[Cell]] = [[k, f"{v:.1f}"] for k, v in result.steps.items()]
     step_rows.append(["total", f"{result.wall_s:.1f}"])
-    what = Section(
-        "What ran",
-        [
-            Row(
-                [
-                    Table(["run", ""], ran),
-                    Table(["model card", ""], model_rows),
-                    Table(["library", "version"], [[k, v] for k, v in versions.items()]),
-                    Table(
-                        ["demo step", "wall time (s)"], step_rows, emphasis=(len(step_rows) - 1,)
-                    ),
-                ]
-            )
-        ]
-        + [Paragraph(f"**Note:** {n}") for n in result.notes],
-    )
+    what_blocks: list[Block] = [
+        Row(
+            [
+                Table(["run", ""], ran),
+                Table(["model card", ""], model_rows),
+                Table(["library", "version"], [[k, v] for k, v in versions.items()]),
+                Table(["demo step", "wall time (s)"], step_rows, emphasis=(len(step_rows) - 1,)),
+            ]
+        )
+    ]
+    what_blocks += [Paragraph(f"**Note:** {n}") for n in result.notes]
+    what = Section("What ran", what_blocks)
     report.sections.append(what)
     t3 = _table3(m)
-    if "errors.png" in result.files:
-        t3.append(
-            Figures([Figure("errors.png", "localisation errors over time (paper, Figure 5)")])
-        )
+    if result.scenario.builder is not None:
+        t3 += _instance_table(result.scenario.builder.table())
     report.sections.append(Section("Table 3: merged map and localisation", t3))
     frames = [
         Figure(p.name, f"{p.stem.removeprefix('frame_')}: BEV (intensity, height, density) with "
                "predicted boxes (class colours) and visible ground truth (white); predicted "
-               "segmentation", 660)
+               "segmentation", 635)
         for k, p in sorted(result.files.items())
         if k.startswith("frame_")
     ]  # fmt: skip
@@ -643,6 +699,24 @@ def build_report(result: Any, card: dict[str, Any], versions: dict[str, str]) ->
             ],
         )
     )
+    limits = [
+        f"The network is the `{card.get('preset', '-')}` preset ({card.get('backbone', '-')}, "
+        f"input {card.get('grid', '-')}), trained on a CPU, not the paper's ResNet-50 at "
+        "608 x 608 trained on a GPU; Table 1 uses "
+        f"{ev.n_samples} test scans, the paper's test set 1,965.",
+        "Table 3 of the paper covers its scenarios 1 and 2 together; this run is one "
+        f"scenario of {m['duration_s']:g} s, so only its classes have rows.",
+        (
+            "The ROS 2 part runs the nodes' message conversions and CDR serialization in "
+            "this process, deterministically; it starts no DDS graph (`coopmap ros launch` "
+            "does, with one process per node)."
+            if result.ros
+            else "ROS 2 did not run: the core ran in-process without the message path."
+        ),
+        "Table 4: our CPU against the paper's GPU machine; the paper's PointCloud2 "
+        "conversion was a Python loop, ours is a NumPy view.",
+    ]
+    report.sections.append(Section("Limits of this run", [Bullets(limits)]))
     files = [
         ["report.md, report.html", "this report"],
         ["map_instance.png, map_semantic.png, map_occupancy.png", "the three map modes"],
@@ -659,23 +733,41 @@ def build_report(result: Any, card: dict[str, Any], versions: dict[str, str]) ->
                 "Foxglove Studio or `ros2 bag play`",
             ]
         )
-    report.sections.append(Section("Files", [Table(["file", "content"], files)]))  # type: ignore[arg-type]
+    report.sections.append(
+        Section(
+            "Files",
+            [
+                Table(["file", "content"], files),  # type: ignore[arg-type]
+                Paragraph(
+                    "Reproduce: `make demo` (or `coopmap demo --out demo_out`; `--duration`, "
+                    "`--samples`, `--weights`, `--no-ros`). Open the bag in Foxglove Studio "
+                    "(Open local file -> the .mcap; 3D panel in frame `map`) or replay it with "
+                    "`ros2 bag play`."
+                ),
+            ],
+        )
+    )
     return report
 
 
 def summary_figures(result: Any) -> list[tuple[str, str, str]]:
-    """(figure, ours, paper's) for the CLI's short summary table."""
+    """(figure, ours, paper's or "-") of the headline cards and the CLI's summary table."""
     m, ev = result.scenario.metrics, result.evaluation
     trk = m.get("tracking") or {}
     loc = m["localization"]
-    st = result.stages
+    seg = ev.segmentation
+
+    def pct(v: float) -> str:
+        return _f(v, "{:.1f} %", 100)
+
     return [
-        ("Table 1 mAP@0.5 (%)", f"{100 * ev.detection.map('paper'):.1f}", "94.70"),
-        ("Table 1 seg. mIoU w/o bg (%)", f"{100 * ev.segmentation.miou_without_background:.1f}", "68.79"),
-        ("Table 3 map IoU (%)", f"{100 * m['map']['mean_iou']:.1f}", "70.22"),
-        ("Table 3 x / y error (m)", f"{loc['x_err']:.3f} / {loc['y_err']:.3f}", "0.030 / 0.027"),
-        ("Table 3 yaw error (rad)", f"{loc['yaw_err']:.3f}", "0.135"),
-        ("ID switches / MOTA / IDF1", f"{trk.get('id_switches', '-')} / {trk.get('mota', math.nan):.3f} / {trk.get('idf1', math.nan):.3f}", "-"),
-        ("Table 4 prediction (s)", f"{st['prediction']:.4f}", "0.0406"),
-        ("demo wall time (s)", f"{result.wall_s:.0f}", "-"),
+        ("mAP@0.5, test set (Table 1)", pct(ev.detection.map("paper")), "94.7 %"),
+        ("segmentation mIoU (Table 1)", pct(seg.miou_without_background), "68.8 %"),
+        ("merged-map IoU (Table 3)", pct(m["map"]["mean_iou"]), "70.2 %"),
+        ("x / y error, m (Table 3)", f"{loc['x_err']:.3f} / {loc['y_err']:.3f}", "0.030 / 0.027"),
+        ("yaw error, rad (Table 3)", f"{loc['yaw_err']:.3f}", "0.135"),
+        ("ID switches (tracking)", str(trk.get("id_switches", "-")), "-"),
+        ("MOTA / IDF1 (tracking)", f"{_f(trk.get('mota'), '{:.2f}')} / {_f(trk.get('idf1'), '{:.2f}')}", "-"),
+        ("prediction per scan, s (Table 4)", f"{result.stages['prediction']:.3f}", "0.041"),
+        ("demo wall time, s", f"{result.wall_s:.0f}", "-"),
     ]  # fmt: skip

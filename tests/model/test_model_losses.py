@@ -142,3 +142,14 @@ def test_reference_values() -> None:
     assert lovasz_softmax(perfect, labels).item() == pytest.approx(0.0, abs=1e-6)
     assert lovasz_softmax(perfect, torch.full_like(labels, 255)).item() == 0.0
     assert lovasz_softmax(-perfect, labels).item() > 0.9
+
+
+def test_lovasz_plus_ce_is_the_sum_of_both() -> None:
+    bev, boxes, seg = synthetic_sample(3)
+    targets = collate_targets([encode_targets(boxes, seg.astype(np.uint8), GEO)])
+    torch.manual_seed(0)
+    outputs = build_model("fast", geometry=GEO).eval()(torch.from_numpy(bev[None]))
+    parts = {name: CoopLoss(seg_loss=name)(outputs, targets)["seg"] for name in ("lovasz", "ce", "lovasz+ce")}
+    assert torch.allclose(parts["lovasz+ce"], parts["lovasz"] + parts["ce"], atol=1e-6)
+    with pytest.raises(Exception, match="seg_loss must be"):
+        CoopLoss(seg_loss="dice")  # type: ignore[arg-type]

@@ -30,7 +30,7 @@ def register(app: typer.Typer) -> None:
             "the ROS 2 wheels are installed; otherwise the core runs in-process).",
         ),
         samples: int | None = typer.Option(
-            None, help="Fresh synthetic test scans for Table 1 (default: the config's, 60)."
+            None, help="Fresh synthetic test scans for Table 1 (default: the config's, 80)."
         ),
         scenario: str | None = typer.Option(None, help="Scenario name or YAML (default paper1)."),
         config: Path | None = typer.Option(

@@ -123,11 +123,13 @@ class CoopLoss(nn.Module):
     """
 
     def __init__(
-        self, weights: LossWeights | None = None, seg_loss: Literal["lovasz", "ce"] = "lovasz"
+        self,
+        weights: LossWeights | None = None,
+        seg_loss: Literal["lovasz", "ce", "lovasz+ce"] = "lovasz",
     ) -> None:
         super().__init__()
-        if seg_loss not in ("lovasz", "ce"):
-            raise ModelError(f"seg_loss must be 'lovasz' or 'ce', got {seg_loss!r}")
+        if seg_loss not in ("lovasz", "ce", "lovasz+ce"):
+            raise ModelError(f"seg_loss must be 'lovasz', 'ce' or 'lovasz+ce', got {seg_loss!r}")
         self.weights = weights if weights is not None else LossWeights()
         self.seg_loss = seg_loss
 
@@ -147,12 +149,13 @@ class CoopLoss(nn.Module):
             denom = mask.sum() * pred.shape[-1] + 1e-4
             losses[name] = (per_elem * mask.unsqueeze(-1)).sum() / denom
         seg_labels = targets["seg"].long()
-        if self.seg_loss == "lovasz":
-            losses["seg"] = lovasz_softmax(outputs["seg"], seg_labels)
-        elif (seg_labels != IGNORE_INDEX).any():
-            losses["seg"] = F.cross_entropy(outputs["seg"], seg_labels, ignore_index=IGNORE_INDEX)
-        else:
-            losses["seg"] = outputs["seg"].sum() * 0.0
+        seg = outputs["seg"].sum() * 0.0
+        if "lovasz" in self.seg_loss:
+            seg = seg + lovasz_softmax(outputs["seg"], seg_labels)
+        if "ce" in self.seg_loss and (seg_labels != IGNORE_INDEX).any():
+            # dense per-pixel gradients: Lovasz alone learns the empty background slowly
+            seg = seg + F.cross_entropy(outputs["seg"], seg_labels, ignore_index=IGNORE_INDEX)
+        losses["seg"] = seg
         w = self.weights
         losses["total"] = sum(getattr(w, name) * losses[name] for name in LOSS_NAMES)  # type: ignore[assignment]
         return losses

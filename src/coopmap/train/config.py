@@ -109,6 +109,10 @@ class TrainConfig(StrictModel):
     )
     tensorboard: bool = True
     loss_weights: dict[str, float] | None = None
+    seg_loss: Literal["lovasz", "ce", "lovasz+ce"] = Field(
+        default="lovasz",
+        description="segmentation loss: the paper's Lovasz-softmax, cross-entropy, or their sum",
+    )
     model_overrides: dict[str, object] = Field(default_factory=dict)
     augment: AugmentConfig = Field(default_factory=AugmentConfig)
     optim: OptimConfig = Field(default_factory=OptimConfig)

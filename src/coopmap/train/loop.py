@@ -528,7 +528,7 @@ class Trainer:
 
         self.model = build_model(cfg.preset, **cfg.model_overrides)  # type: ignore[arg-type]
         self.model_cfg = self.model.config
-        self.loss_fn = CoopLoss(LossWeights(**(cfg.loss_weights or {})))
+        self.loss_fn = CoopLoss(LossWeights(**(cfg.loss_weights or {})), seg_loss=cfg.seg_loss)
         self._setup_data()
 
         cuda = info.device.type == "cuda"
