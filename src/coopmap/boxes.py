@@ -38,21 +38,33 @@ class Boxes:
 
     cls: np.ndarray
     params: np.ndarray
-    score: np.ndarray = field(default=None)  # type: ignore[assignment]
-    ids: np.ndarray = field(default=None)  # type: ignore[assignment]
+    score: np.ndarray = field(default=None)  # type: ignore[arg-type]  # None -> ones
+    ids: np.ndarray = field(default=None)  # type: ignore[arg-type]  # None -> -1
     frame: str = "sensor"
 
     def __post_init__(self) -> None:
         self.params = np.asarray(self.params, dtype=np.float64).reshape(-1, 7)
         n = len(self.params)
         self.cls = np.asarray(self.cls, dtype=np.int64).reshape(-1)
-        self.score = np.ones(n, np.float32) if self.score is None else np.asarray(self.score, dtype=np.float32).reshape(-1)
-        self.ids = np.full(n, -1, np.int64) if self.ids is None else np.asarray(self.ids, dtype=np.int64).reshape(-1)
+        self.score = (
+            np.ones(n, np.float32)
+            if self.score is None
+            else np.asarray(self.score, dtype=np.float32).reshape(-1)
+        )
+        self.ids = (
+            np.full(n, -1, np.int64)
+            if self.ids is None
+            else np.asarray(self.ids, dtype=np.int64).reshape(-1)
+        )
         for name in ("cls", "score", "ids"):
             if len(getattr(self, name)) != n:
-                raise ValueError(f"Boxes.{name} has {len(getattr(self, name))} entries, params has {n}")
+                raise ValueError(
+                    f"Boxes.{name} has {len(getattr(self, name))} entries, params has {n}"
+                )
         if n and (self.cls.min() < 0 or self.cls.max() >= NUM_CLASSES):
-            raise ValueError(f"Boxes.cls must lie in 0..{NUM_CLASSES - 1}, got {sorted(set(self.cls.tolist()))}")
+            raise ValueError(
+                f"Boxes.cls must lie in 0..{NUM_CLASSES - 1}, got {sorted(set(self.cls.tolist()))}"
+            )
         if not np.isfinite(self.params).all():
             bad = np.flatnonzero(~np.isfinite(self.params).all(axis=1))
             raise ValueError(f"Boxes.params has non-finite values in rows {bad.tolist()}")
@@ -63,10 +75,17 @@ class Boxes:
         return cls(np.zeros(0, np.int64), np.zeros((0, 7)), frame=frame)
 
     @classmethod
-    def from_rows(cls, rows: Iterable[Sequence[float]], frame: str = "sensor", with_score: bool = False) -> Boxes:
+    def from_rows(
+        cls, rows: Iterable[Sequence[float]], frame: str = "sensor", with_score: bool = False
+    ) -> Boxes:
         """From rows ``class x y z w l h yaw [score]`` (the label / detection line format)."""
         arr = np.asarray(list(rows), dtype=np.float64).reshape(-1, 9 if with_score else 8)
-        return cls(arr[:, 0].round().astype(np.int64), arr[:, 1:8], arr[:, 8] if with_score else None, frame=frame)
+        return cls(
+            arr[:, 0].round().astype(np.int64),
+            arr[:, 1:8],
+            arr[:, 8] if with_score else None,  # type: ignore[arg-type]
+            frame=frame,
+        )
 
     @classmethod
     def concat(cls, items: Sequence[Boxes]) -> Boxes:
@@ -90,7 +109,9 @@ class Boxes:
     def __getitem__(self, idx: int | slice | np.ndarray | Sequence[int]) -> Boxes:
         if isinstance(idx, int | np.integer):
             idx = [int(idx)]
-        return Boxes(self.cls[idx], self.params[idx], self.score[idx], self.ids[idx], frame=self.frame)
+        return Boxes(
+            self.cls[idx], self.params[idx], self.score[idx], self.ids[idx], frame=self.frame
+        )
 
     def __repr__(self) -> str:
         return f"Boxes(n={len(self)}, frame={self.frame!r})"
@@ -117,7 +138,13 @@ class Boxes:
 
     def with_(self, **changes: object) -> Boxes:
         """A copy with some attributes replaced (``params``, ``score``, ``frame`` ...)."""
-        kw = {"cls": self.cls, "params": self.params, "score": self.score, "ids": self.ids, "frame": self.frame}
+        kw = {
+            "cls": self.cls,
+            "params": self.params,
+            "score": self.score,
+            "ids": self.ids,
+            "frame": self.frame,
+        }
         kw.update(changes)
         return Boxes(**kw)  # type: ignore[arg-type]
 
@@ -189,7 +216,9 @@ class Boxes:
         the row axis is +x and the column axis is +y.
         """
         uv = geometry.metres_to_pixels(self.xy)
-        return np.stack([uv[:, 0], uv[:, 1], self.w / geometry.res_y, self.l / geometry.res_x, self.yaw], axis=1)
+        return np.stack(
+            [uv[:, 0], uv[:, 1], self.w / geometry.res_y, self.l / geometry.res_x, self.yaw], axis=1
+        )
 
     @classmethod
     def from_pixels(
@@ -218,4 +247,4 @@ class Boxes:
             ],
             axis=1,
         )
-        return cls(cls_ids, params, score, frame=frame)
+        return cls(cls_ids, params, score, frame=frame)  # type: ignore[arg-type]

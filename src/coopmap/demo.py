@@ -333,8 +333,9 @@ def _check(
         raise ModelError(
             f"model file {path} does not exist"
             + (
-                " (the shipped model; train it with `coopmap train --config configs/train/"
-                "cpu_ship.yaml` or pass --weights FILE)"
+                " (the shipped model; train one with `coopmap train --data data/sim --out "
+                "runs/ship --config configs/train/cpu_ship.yaml` and copy runs/ship/best.pt "
+                "there, or pass --weights FILE)"
                 if weights is None
                 else ""
             )

@@ -17,10 +17,16 @@ __all__ = ["Pose2D", "angle_diff", "wrap_angle"]
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles (rad) to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi if isinstance(a, np.ndarray) else (a + math.pi) % (2 * math.pi) - math.pi
+    return (
+        (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+        if isinstance(a, np.ndarray)
+        else (a + math.pi) % (2 * math.pi) - math.pi
+    )
 
 
-def angle_diff(a: np.ndarray | float, b: np.ndarray | float, period: float = 2 * math.pi) -> np.ndarray:
+def angle_diff(
+    a: np.ndarray | float, b: np.ndarray | float, period: float = 2 * math.pi
+) -> np.ndarray:
     """Absolute smallest difference |a - b| (rad) modulo ``period`` (pi for symmetric classes)."""
     d = np.abs((np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)) % period)
     return np.minimum(d, period - d)

@@ -58,6 +58,12 @@ def test_checkpoint_round_trip_fp32_and_fp16(model, tmp_path: Path) -> None:
     same = build_model("fast", weights=tmp_path / "m.pt", geometry=GEO).eval()
     with torch.no_grad():
         assert torch.equal(same(x)["hm_cen"], ref["hm_cen"])
+    save_checkpoint(tmp_path / "z.pt", model, half=True, compress=True, epoch=3)
+    assert (tmp_path / "z.pt").read_bytes()[:2] == b"\x1f\x8b"  # gzip
+    zipped, meta = load_checkpoint(tmp_path / "z.pt")
+    assert meta == {"epoch": 3}
+    with torch.no_grad():
+        assert torch.equal(zipped(x)["seg"], half(x)["seg"])
 
 
 def test_checkpoint_errors(tmp_path: Path) -> None:

@@ -149,7 +149,10 @@ def test_lovasz_plus_ce_is_the_sum_of_both() -> None:
     targets = collate_targets([encode_targets(boxes, seg.astype(np.uint8), GEO)])
     torch.manual_seed(0)
     outputs = build_model("fast", geometry=GEO).eval()(torch.from_numpy(bev[None]))
-    parts = {name: CoopLoss(seg_loss=name)(outputs, targets)["seg"] for name in ("lovasz", "ce", "lovasz+ce")}
+    parts = {
+        name: CoopLoss(seg_loss=name)(outputs, targets)["seg"]
+        for name in ("lovasz", "ce", "lovasz+ce")
+    }
     assert torch.allclose(parts["lovasz+ce"], parts["lovasz"] + parts["ce"], atol=1e-6)
     with pytest.raises(Exception, match="seg_loss must be"):
         CoopLoss(seg_loss="dice")  # type: ignore[arg-type]

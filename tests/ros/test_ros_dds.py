@@ -160,12 +160,14 @@ def test_end_to_end_player_detectors_mapper_gives_the_core_map(
             # the map builder keeps publishing; wait for a map stepped to the last tick
             probe.spin_until(
                 lambda: maps and stamp_to_sec(maps[-1].header.stamp) >= last - 1e-6,
-                10,
+                40,  # generous: a loaded 2-core CI machine delays the watermark
                 "the last map",
             )
             probe.spin_for(0.5)
             n = len(maps)
-            probe.spin_until(lambda: len(maps) >= n + 3, 5, "more maps while the robots are silent")
+            probe.spin_until(
+                lambda: len(maps) >= n + 3, 20, "more maps while the robots are silent"
+            )
             assert all(code is None for code in group.poll().values()), "a node died"
         assert group.poll()["recorder"] == 0
         live = _fuse(

@@ -41,7 +41,9 @@ class BEVGeometry(StrictModel):
     def _check(self) -> BEVGeometry:
         for lo, hi in (("min_x", "max_x"), ("min_y", "max_y"), ("min_z", "max_z")):
             if not getattr(self, hi) > getattr(self, lo):
-                raise ValueError(f"{hi} ({getattr(self, hi)}) must be greater than {lo} ({getattr(self, lo)})")
+                raise ValueError(
+                    f"{hi} ({getattr(self, hi)}) must be greater than {lo} ({getattr(self, lo)})"
+                )
         for name in ("rows", "cols"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -68,7 +70,9 @@ class BEVGeometry(StrictModel):
 
     def scaled(self, rows: int, cols: int | None = None) -> BEVGeometry:
         """The same region on a grid of ``rows`` x ``cols`` cells (e.g. the network output)."""
-        return self.model_copy(update={"rows": int(rows), "cols": int(cols if cols is not None else rows)})
+        return self.model_copy(
+            update={"rows": int(rows), "cols": int(cols if cols is not None else rows)}
+        )
 
     def downsampled(self, factor: int) -> BEVGeometry:
         """The same region with ``factor`` times fewer cells per side (down ratio 4 -> 152 x 152)."""

@@ -4,10 +4,15 @@ Layout (a ``torch.save`` dict, loadable with ``weights_only=True``)::
 
     {"format": "coopmap-model", "version": 1, "config": ModelConfig as JSON dict,
      "state_dict": {...}, "meta": {"epoch": ..., "metrics": ..., ...}}
+
+A file may also be that ``torch.save`` archive compressed with gzip (``compress=True``;
+the shipped model is, to stay under 25 MB); :func:`read_checkpoint` tells by the magic.
 """
 
 from __future__ import annotations
 
+import gzip
+import io
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +27,7 @@ __all__ = ["default_weights_path", "load_checkpoint", "read_checkpoint", "save_c
 
 FORMAT = "coopmap-model"
 VERSION = 1
+_GZIP_MAGIC = b"\x1f\x8b"
 
 
 def default_weights_path() -> Path:
@@ -29,27 +35,34 @@ def default_weights_path() -> Path:
     return CONFIG_DIR.parent / "models" / "coopmap_fast.pt"
 
 
-def save_checkpoint(path: str | Path, model: CoopNet, half: bool = False, **meta: Any) -> None:
+def save_checkpoint(
+    path: str | Path, model: CoopNet, half: bool = False, compress: bool = False, **meta: Any
+) -> None:
     """Write ``model`` (config + state dict) and ``meta`` (plain Python values) to ``path``.
 
     ``half=True`` stores floating-point tensors as float16 (half the size);
-    :func:`load_checkpoint` turns them back into float32.
+    :func:`load_checkpoint` turns them back into float32. ``compress=True`` gzips the
+    archive (about 8 % smaller for float16 weights).
     """
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
     if half:
         state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(
-        {
-            "format": FORMAT,
-            "version": VERSION,
-            "config": model.config.model_dump(mode="json"),
-            "state_dict": state,
-            "meta": meta,
-        },
-        path,
-    )
+    payload = {
+        "format": FORMAT,
+        "version": VERSION,
+        "config": model.config.model_dump(mode="json"),
+        "state_dict": state,
+        "meta": meta,
+    }
+    if compress:
+        buffer = io.BytesIO()
+        torch.save(payload, buffer)
+        with gzip.open(path, "wb", compresslevel=9) as f:
+            f.write(buffer.getvalue())
+    else:
+        torch.save(payload, path)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any] | None:
@@ -62,7 +75,10 @@ def read_checkpoint(path: str | Path) -> dict[str, Any] | None:
     if not p.is_file():
         raise ModelError(f"weights file {p} does not exist")
     try:
-        data = torch.load(p, map_location="cpu", weights_only=True)
+        with p.open("rb") as f:
+            gzipped = f.read(2) == _GZIP_MAGIC
+        source: Any = io.BytesIO(gzip.decompress(p.read_bytes())) if gzipped else p
+        data = torch.load(source, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises several types for corrupt files
         raise ModelError(f"cannot read weights file {p}: {err}") from None
     if isinstance(data, dict) and data.get("format") == FORMAT:
