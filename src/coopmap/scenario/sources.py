@@ -206,6 +206,7 @@ class CnnSource:
         from coopmap.detect import Detector
 
         detector_kw.setdefault("keep_bev", False)
+        detector_kw.setdefault("backend", "onnx")  # about 2x faster than torch on a CPU
         self.detector = detector if detector is not None else Detector(weights, **detector_kw)
         self.timings: list[dict[str, float]] = []
 
