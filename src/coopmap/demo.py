@@ -392,21 +392,28 @@ def _load_detectors(weights: Path, cfg: DemoConfig, tmp: Path) -> tuple[Any, Any
 
 
 def _model_card(path: Path, model: Any, meta: dict[str, Any]) -> dict[str, Any]:
+    """The report's model card: the architecture and what the checkpoint's meta tells."""
     cfg = model.config
     train = meta.get("train_config") or {}
-    return {
+    card: dict[str, Any] = {
         "file": str(path),
         "size_mb": round(path.stat().st_size / 1e6, 1),
-        "preset": meta.get("preset", "-"),
+        "preset": meta.get("preset", train.get("preset", "-")),
         "backbone": cfg.backbone,
         "parameters": sum(p.numel() for p in model.parameters()),
         "grid": f"{cfg.geometry.rows} x {cfg.geometry.cols} -> "
         f"{cfg.output_geometry.rows} x {cfg.output_geometry.cols}",
-        "epoch": meta.get("epoch", "-"),
-        "epochs_planned": train.get("epochs", "-"),
-        "val_loss": meta.get("val_loss"),
-        "step": meta.get("step", "-"),
     }
+    keys: tuple[str, ...] = ("dataset", "train_samples", "val_samples", "epochs", "epoch")
+    keys += ("best_epoch", "val_loss", "wall_time_min", "test_set")
+    card.update({k: meta[k] for k in keys if meta.get(k) is not None})
+    if "epochs" not in card and "epochs" in train:
+        card["epochs"] = train["epochs"]
+    for k, v in (meta.get("test_metrics") or {}).items():
+        card[f"card test {k}"] = v
+    if (path.parent / "README.md").is_file():
+        card["card file"] = str(path.parent / "README.md")
+    return card
 
 
 class _Split(list[Any]):

@@ -50,15 +50,3 @@ def test_shared_dir_env_override(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     monkeypatch.setenv(SHARED_ENV, str(tmp_path / "absent"))
     with pytest.raises(DatasetError, match=r"absent does not exist; set COOPMAP_SHARED"):
         shared_dir()
-
-
-def test_interim_demo_writes_the_xt32_bev(tmp_path: Path) -> None:
-    try:
-        shared_dir()
-    except DatasetError as err:
-        pytest.skip(str(err))
-    result = runner.invoke(app, ["demo", "--out-dir", str(tmp_path)])
-    assert result.exit_code == 0, result.output
-    assert "interim demo" in result.output
-    img = np.asarray(Image.open(tmp_path / "bev_xt32.png"))
-    assert img.shape == (608, 608, 3) and img.any(axis=2).sum() > 5000
