@@ -16,7 +16,7 @@ from pydantic import model_validator
 
 from coopmap.config import StrictModel
 
-__all__ = ["BEVGeometry"]
+__all__ = ["BEVGeometry", "majority_vote"]
 
 
 class BEVGeometry(StrictModel):
@@ -101,3 +101,39 @@ class BEVGeometry(StrictModel):
         x = self.min_x + (np.arange(self.rows) + 0.5) * self.res_x
         y = self.min_y + (np.arange(self.cols) + 0.5) * self.res_y
         return x, y
+
+
+def majority_vote(
+    labels: np.ndarray,
+    rows: np.ndarray,
+    cols: np.ndarray,
+    out_shape: tuple[int, int],
+    num_values: int,
+    ignore: int | None = None,
+) -> np.ndarray:
+    """Reduce a fine label map to a coarse grid: each fine cell votes for one coarse cell.
+
+    Args:
+        labels: (H, W) integer labels in [0, num_values) (or ``ignore``, which does not vote).
+        rows: (H,) int coarse row of each fine row (out-of-grid rows do not vote).
+        cols: (W,) int coarse column of each fine column.
+        out_shape: (h, w) of the coarse grid.
+        num_values: number of label values.
+        ignore: a label that does not vote; cells without votes get it (else value 0).
+
+    Returns:
+        (h, w) int64 majority labels; ties go to the smaller value.
+    """
+    h, w = int(out_shape[0]), int(out_shape[1])
+    rr, cc = np.meshgrid(np.asarray(rows, np.int64), np.asarray(cols, np.int64), indexing="ij")
+    valid = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+    if ignore is not None:
+        valid &= labels != ignore
+    cell = rr[valid] * w + cc[valid]
+    votes = np.bincount(
+        cell * num_values + labels[valid].astype(np.int64), minlength=h * w * num_values
+    ).reshape(h * w, num_values)
+    out = votes.argmax(axis=1)
+    if ignore is not None:
+        out[votes.sum(axis=1) == 0] = ignore
+    return out.reshape(h, w)

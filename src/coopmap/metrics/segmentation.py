@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from coopmap.bev.geometry import majority_vote
 from coopmap.classes import CLASS_NAMES, NUM_SEG_CLASSES
 
 __all__ = [
@@ -75,11 +76,7 @@ def reduce_majority(
         return seg.astype(np.uint8)
     rows = ((np.arange(h_in) + 0.5) * h / h_in).astype(np.int64)  # coarse row of each fine row
     cols = ((np.arange(w_in) + 0.5) * w / w_in).astype(np.int64)
-    cell = rows[:, None] * w + cols[None, :]  # [H, W] coarse cell index
-    votes = np.bincount(
-        (cell * num_values + seg.astype(np.int64)).ravel(), minlength=h * w * num_values
-    ).reshape(h * w, num_values)
-    return votes.argmax(axis=1).reshape(h, w).astype(np.uint8)
+    return majority_vote(seg, rows, cols, (h, w), num_values).astype(np.uint8)
 
 
 def confusion_matrix(

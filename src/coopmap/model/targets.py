@@ -22,7 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from coopmap.bev.geometry import BEVGeometry
+from coopmap.bev.geometry import BEVGeometry, majority_vote
 from coopmap.boxes import Boxes
 from coopmap.classes import NUM_CLASSES, NUM_SEG_CLASSES, yaw_symmetric_mask
 from coopmap.errors import ModelError
@@ -97,15 +97,7 @@ def reduce_seg_majority(
     uv_c = out_geometry.metres_to_pixels(np.stack([np.zeros_like(y), y], axis=1))[:, 1]
     rows = np.floor(uv_r).astype(np.int64)
     cols = np.floor(uv_c).astype(np.int64)
-    rr, cc = np.meshgrid(rows, cols, indexing="ij")
-    valid = known & (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-    cell = rr[valid] * w + cc[valid]
-    votes = np.bincount(
-        cell * NUM_SEG_CLASSES + seg[valid].astype(np.int64), minlength=h * w * NUM_SEG_CLASSES
-    ).reshape(h * w, NUM_SEG_CLASSES)
-    out = votes.argmax(axis=1)
-    out[votes.sum(axis=1) == 0] = IGNORE_INDEX
-    return out.reshape(h, w).astype(np.int64)
+    return majority_vote(seg, rows, cols, (h, w), NUM_SEG_CLASSES, ignore=IGNORE_INDEX)
 
 
 def _canonical_yaw(cls: np.ndarray, yaw: np.ndarray) -> np.ndarray:
