@@ -20,7 +20,8 @@ __all__ = ["StrictModel", "config_from_dict", "load_config", "preset_path"]
 
 M = TypeVar("M", bound=BaseModel)
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
+CONFIG_DIR = Path(str(resources.files("coopmap"))) / "configs"
+"""The presets shipped inside the package (``coopmap/configs/<kind>/<name>.yaml``)."""
 
 
 class StrictModel(BaseModel):
@@ -51,11 +52,10 @@ def config_from_dict(model: type[M], data: dict[str, Any] | None, source: str = 
 
 
 def preset_path(name: str, kind: str) -> Path:
-    """Path of the YAML preset ``configs/<kind>/<name>.yaml`` (raises ConfigError if absent)."""
-    for base in (CONFIG_DIR, Path(str(resources.files("coopmap"))) / "configs"):
-        p = base / kind / f"{name}.yaml"
-        if p.is_file():
-            return p
+    """Path of the packaged YAML preset ``<kind>/<name>.yaml`` (raises ConfigError if absent)."""
+    p = CONFIG_DIR / kind / f"{name}.yaml"
+    if p.is_file():
+        return p
     raise ConfigError(f"no {kind} preset named {name!r} (looked for configs/{kind}/{name}.yaml)")
 
 

@@ -76,8 +76,8 @@ class DemoConfig(StrictModel):
     points_every: int = Field(default=5, ge=1)
     """Ticks between the clouds of the bag (/<robot>/points: ~1 MB per scan; every other
     topic has every tick)."""
-    real_scan: str = "data/real/xt32_office.pcd"
-    """The real scan: absolute, or relative to the shared data folder."""
+    real_scan: str = "xt32_office.pcd"
+    """The real scan: an absolute path, or the name of a packaged scan (``coopmap.paths.real_scans_dir``)."""
     gif: bool = True
 
 
@@ -324,7 +324,7 @@ def _check(
     weights: str | Path | None, ros: bool | None, cfg: DemoConfig
 ) -> tuple[Path, Path, bool, list[str]]:
     """Step 1: the model file, the real scan, the ROS 2 wheels; returns them and notes."""
-    from coopmap.paths import models_dir, shared_dir
+    from coopmap.paths import models_dir, real_scan
     from coopmap.ros import ros_available
 
     notes: list[str] = []
@@ -334,7 +334,7 @@ def _check(
             f"model file {path} does not exist"
             + (
                 " (the shipped model; train one with `coopmap train --data data/sim --out "
-                "runs/ship --config configs/train/cpu_ship.yaml` and copy runs/ship/best.pt "
+                "runs/ship --config cpu_ship` and copy runs/ship/best.pt "
                 "there, or pass --weights FILE)"
                 if weights is None
                 else ""
@@ -342,7 +342,7 @@ def _check(
         )
     real = Path(cfg.real_scan)
     if not real.is_absolute():
-        real = shared_dir() / real
+        real = real_scan(real.name)
     if not real.is_file():
         raise DatasetError(f"the real scan {real} does not exist (demo config real_scan)")
     have_ros = ros_available()

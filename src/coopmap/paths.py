@@ -1,43 +1,92 @@
-"""Where things live: the repository, the shared data folder, the trained models.
+"""Where things live: the packaged presets, the shipped models, the real example scans.
 
-The shared data (``shared/``: real scans, the paper) sit beside the repository as
-``../shared`` (the repository is ``/work/main`` here; CI clones it elsewhere with
-``shared/`` as a sibling folder). The environment variable ``COOPMAP_SHARED`` overrides it.
+Everything the product needs ships inside the package (``coopmap/configs``,
+``coopmap/models``, ``coopmap/data/real``), so a wheel installed anywhere works. Two
+environment variables override the packaged folders:
+
+* ``COOPMAP_MODELS``: a folder holding ``coopmap_fast.pt`` (and other weights);
+* ``COOPMAP_SHARED``: a development data folder with ``data/real`` (the real scans).
 """
 
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
 from coopmap.errors import DatasetError
 
-__all__ = ["SHARED_ENV", "models_dir", "repo_root", "shared_dir"]
+__all__ = [
+    "MODELS_ENV",
+    "SHARED_ENV",
+    "models_dir",
+    "package_dir",
+    "real_scan",
+    "real_scans_dir",
+    "repo_root",
+    "shared_dir",
+]
 
 SHARED_ENV = "COOPMAP_SHARED"
+MODELS_ENV = "COOPMAP_MODELS"
+
+
+def package_dir() -> Path:
+    """The installed ``coopmap`` package folder."""
+    return Path(str(resources.files("coopmap")))
 
 
 def repo_root() -> Path:
-    """The repository's root folder (the one holding pyproject.toml)."""
+    """The source checkout's root (holding pyproject.toml); only meaningful in a checkout."""
     return Path(__file__).resolve().parents[2]
 
 
 def shared_dir() -> Path:
-    """The shared data folder: ``$COOPMAP_SHARED`` if set, else ``<repo>/../shared``.
+    """The development data folder named by ``$COOPMAP_SHARED``.
 
     Raises:
-        DatasetError: the folder does not exist (names the path and the variable).
+        DatasetError: the variable is unset or names no folder (names the path).
     """
     env = os.environ.get(SHARED_ENV)
-    path = Path(env).expanduser() if env else repo_root().parent / "shared"
+    if not env:
+        raise DatasetError(f"{SHARED_ENV} is not set; it names a folder holding data/real")
+    path = Path(env).expanduser()
     if not path.is_dir():
-        raise DatasetError(
-            f"shared data folder {path} does not exist; set {SHARED_ENV} to the folder "
-            "that holds data/real (the real LiDAR scans)"
-        )
+        raise DatasetError(f"{SHARED_ENV}={env!r}: folder {path} does not exist")
     return path.resolve()
 
 
+def real_scans_dir() -> Path:
+    """The real example scans: ``$COOPMAP_SHARED/data/real`` if set, else the packaged ones."""
+    if os.environ.get(SHARED_ENV):
+        return shared_dir() / "data" / "real"
+    return package_dir() / "data" / "real"
+
+
+def real_scan(name: str) -> Path:
+    """Path of the real scan ``name`` (e.g. ``"xt32_office.pcd"``).
+
+    Raises:
+        DatasetError: no such scan (lists the ones there are).
+    """
+    folder = real_scans_dir()
+    path = folder / name
+    if not path.is_file():
+        have = sorted(p.name for p in folder.glob("*.pcd")) if folder.is_dir() else []
+        raise DatasetError(f"no real scan {name!r} in {folder}; there are {have}")
+    return path
+
+
 def models_dir() -> Path:
-    """``<repo>/models``: trained weights and exported networks."""
-    return repo_root() / "models"
+    """Trained weights: ``$COOPMAP_MODELS`` if set, else the package's ``models`` folder.
+
+    Raises:
+        DatasetError: ``$COOPMAP_MODELS`` names no folder.
+    """
+    env = os.environ.get(MODELS_ENV)
+    if env:
+        path = Path(env).expanduser()
+        if not path.is_dir():
+            raise DatasetError(f"{MODELS_ENV}={env!r}: folder {path} does not exist")
+        return path
+    return package_dir() / "models"

@@ -1,18 +1,14 @@
-"""Fixtures of the BEV tests: the real scans from the shared data folder."""
+"""Fixtures of the BEV tests: the packaged real scans."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from coopmap.errors import DatasetError
 from coopmap.io import read_points
-from coopmap.paths import shared_dir
+from coopmap.paths import real_scan
 
 
 @pytest.fixture(scope="session")
 def xt32_points() -> np.ndarray:
-    try:
-        return read_points(shared_dir() / "data" / "real" / "xt32_office.pcd")
-    except DatasetError as err:
-        pytest.skip(str(err))
+    return read_points(real_scan("xt32_office.pcd"))

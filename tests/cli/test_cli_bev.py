@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from coopmap.cli import app
 from coopmap.errors import CoopmapError, DatasetError
 from coopmap.io import write_points
-from coopmap.paths import SHARED_ENV, shared_dir
+from coopmap.paths import SHARED_ENV, package_dir, real_scans_dir, shared_dir
 
 runner = CliRunner()
 
@@ -48,5 +48,10 @@ def test_shared_dir_env_override(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     monkeypatch.setenv(SHARED_ENV, str(tmp_path))
     assert shared_dir() == tmp_path.resolve()
     monkeypatch.setenv(SHARED_ENV, str(tmp_path / "absent"))
-    with pytest.raises(DatasetError, match=r"absent does not exist; set COOPMAP_SHARED"):
+    with pytest.raises(DatasetError, match=r"COOPMAP_SHARED=.*absent does not exist"):
         shared_dir()
+    monkeypatch.delenv(SHARED_ENV)
+    with pytest.raises(DatasetError, match=r"COOPMAP_SHARED is not set"):
+        shared_dir()
+    assert real_scans_dir() == package_dir() / "data" / "real"
+    assert (real_scans_dir() / "xt32_office.pcd").is_file()

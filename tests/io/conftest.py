@@ -6,13 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from coopmap.errors import DatasetError
-from coopmap.paths import shared_dir
+from coopmap.paths import real_scans_dir
 
 
 @pytest.fixture(scope="session")
 def real_dir() -> Path:
-    try:
-        return shared_dir() / "data" / "real"
-    except DatasetError as err:
-        pytest.skip(str(err))
+    return real_scans_dir()

@@ -75,7 +75,7 @@ def test_checkpoint_errors(tmp_path: Path) -> None:
     (tmp_path / "junk.pt").write_bytes(b"not a torch file")
     with pytest.raises(ModelError, match="cannot read weights file"):
         load_checkpoint(tmp_path / "junk.pt")
-    assert default_weights_path().parts[-2:] == ("models", "coopmap_fast.pt")
+    assert default_weights_path().parts[-3:] == ("coopmap", "models", "coopmap_fast.pt")
 
 
 def test_onnx_parity(model, tmp_path: Path) -> None:

@@ -67,7 +67,7 @@ def register(app: typer.Typer) -> None:
 
         Examples:
 
-            coopmap bev ../shared/data/real/xt32_office.pcd --ground-relative --out xt32.png
+            coopmap bev src/coopmap/data/real/xt32_office.pcd --ground-relative --out xt32.png
 
             coopmap bev scan.bin --config fast --out scan.png
         """

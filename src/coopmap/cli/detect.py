@@ -34,7 +34,7 @@ SCAN_SUFFIXES: tuple[str, ...] = (".bin", ".pcd", ".npy")
 
 EPILOG = """Examples:
 
-  coopmap detect ../shared/data/real/xt32_office.pcd --out runs/detect      # a real scan
+  coopmap detect src/coopmap/data/real/xt32_office.pcd --out runs/detect      # a real scan
 
   coopmap detect data/test/lidar --out runs/detect_test --score-threshold 0.4
 

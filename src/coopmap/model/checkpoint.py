@@ -31,8 +31,10 @@ _GZIP_MAGIC = b"\x1f\x8b"
 
 
 def default_weights_path() -> Path:
-    """``models/coopmap_fast.pt`` in the repository: the shipped model."""
-    return CONFIG_DIR.parent / "models" / "coopmap_fast.pt"
+    """The shipped model: ``coopmap_fast.pt`` in :func:`coopmap.paths.models_dir`."""
+    from coopmap.paths import models_dir
+
+    return models_dir() / "coopmap_fast.pt"
 
 
 def save_checkpoint(

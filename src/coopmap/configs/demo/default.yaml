@@ -10,5 +10,5 @@ score_threshold: 0.3  # the paper's
 snapshot_time: null   # per-robot frames at the middle of the run
 map_every: 1          # map messages in the bag every tick (10 Hz, like the map builder node)
 points_every: 5       # clouds in the bag every 5th tick (2 Hz; ~1 MB each); all else at 10 Hz
-real_scan: data/real/xt32_office.pcd
+real_scan: xt32_office.pcd
 gif: true
