@@ -1,3 +1,6 @@
+"""``python -m coopmap.cli``: the command line."""
+
 from coopmap.cli import main
 
-main()
+if __name__ == "__main__":
+    main()
