@@ -7,6 +7,14 @@ coopmap layout (written by ``coopmap generate``), per split directory ``DIR/<spl
     label/NNNNNN.txt          one line per object: class_id x y z w l h yaw (m, rad, sensor)
     seg_labels/NNNNNN.png     (H, W) uint8 class id + 1, 0 background
     instances/NNNNNN.png      (H, W) uint16 instance id, 0 none
+    calib/NNNNNN.txt          optional: ``height roll pitch`` of the sensor over the floor
+                              (m, rad; :class:`coopmap.ground.FloorPose`)
+
+Without a calib file the sensor is the paper's: 0.5 m above a level floor, and the
+sensor frame is the levelled frame. With one, ``lidar`` holds the raw (tilted, lifted)
+sensor-frame scan and the labels are in the levelled frame (floor at the BEV's
+``min_z``, see :mod:`coopmap.ground`): level the points with
+:func:`coopmap.ground.level_points` before encoding them.
 
 The k-th label line (1-based) is the object whose pixels carry instance id k.
 
@@ -33,6 +41,7 @@ from PIL import Image
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.errors import DatasetError
+from coopmap.ground import FloorPose
 
 __all__ = [
     "LAYOUTS",
@@ -40,6 +49,7 @@ __all__ = [
     "Sample",
     "atomic_write_bytes",
     "format_label_lines",
+    "read_calib_file",
     "read_label_file",
     "sample_paths",
     "write_sample",
@@ -50,7 +60,13 @@ AUTHORS_PIXEL_SIZE = 10.0 / 608.0
 """Metres per BEV pixel of the authors' label dimensions d1, d2."""
 
 # subdirectory names per modality; the authors' layout accepts a few spellings
-_DIRS = {"lidar": "lidar", "label": "label", "seg": "seg_labels", "instances": "instances"}
+_DIRS = {
+    "lidar": "lidar",
+    "label": "label",
+    "seg": "seg_labels",
+    "instances": "instances",
+    "calib": "calib",
+}
 _AUTHORS_DIRS = {
     "lidar": ("lidar", "velodyne", "lidar_bin"),
     "label": ("label", "labels", "annotations", "label_2"),
@@ -68,6 +84,9 @@ class Sample:
         boxes: ground-truth boxes in the sensor frame, score 1, ids = instance ids.
         seg: (H, W) uint8 class id + 1 (0 background) on the split's BEV geometry.
         instances: (H, W) uint16 instance id (0 none).
+        floor: the sensor's pose over the floor when the scan is tilted or not at the
+            nominal height (then ``points`` are raw sensor-frame points and ``boxes``
+            are in the levelled frame); None = nominal, sensor frame = levelled frame.
     """
 
     name: str
@@ -75,6 +94,7 @@ class Sample:
     boxes: Boxes
     seg: np.ndarray | None = None
     instances: np.ndarray | None = None
+    floor: FloorPose | None = None
 
 
 def sample_paths(split_dir: Path, name: str) -> dict[str, Path]:
@@ -85,6 +105,7 @@ def sample_paths(split_dir: Path, name: str) -> dict[str, Path]:
         "label": split_dir / _DIRS["label"] / f"{name}.txt",
         "seg": split_dir / _DIRS["seg"] / f"{name}.png",
         "instances": split_dir / _DIRS["instances"] / f"{name}.png",
+        "calib": split_dir / _DIRS["calib"] / f"{name}.txt",
     }
 
 
@@ -137,6 +158,11 @@ def write_sample(split_dir: Path, name: str, sample: Sample) -> None:
     if sample.instances is not None:
         inst = np.ascontiguousarray(sample.instances, dtype=np.uint16)
         atomic_write_bytes(paths["instances"], _png_bytes(inst))
+    if sample.floor is not None:
+        fl = sample.floor
+        atomic_write_bytes(
+            paths["calib"], f"{fl.height:.6f} {fl.roll:.8f} {fl.pitch:.8f}\n".encode()
+        )
     atomic_write_bytes(paths["label"], format_label_lines(sample.boxes).encode())
 
 
@@ -172,6 +198,26 @@ def read_label_file(
     except ValueError as err:
         raise DatasetError(f"{path}: {err}") from None
     return boxes.with_(ids=np.arange(1, len(boxes) + 1, dtype=np.int64))
+
+
+def read_calib_file(path: Path) -> FloorPose:
+    """Read ``height roll pitch`` (m, rad) of a calib file into a :class:`FloorPose`."""
+    try:
+        text = Path(path).read_text()
+    except (OSError, UnicodeDecodeError) as err:
+        raise DatasetError(f"cannot read calib file {path}: {err}") from None
+    parts = text.split()
+    try:
+        h, roll, pitch = (float(v) for v in parts)
+    except ValueError:
+        raise DatasetError(
+            f"{path}: expected 3 numbers 'height roll pitch', got {text[:200]!r}"
+        ) from None
+    if not (np.isfinite([h, roll, pitch]).all() and h > 0 and abs(roll) < 1.0 and abs(pitch) < 1.0):
+        raise DatasetError(
+            f"{path}: implausible sensor pose height {h} m, roll {roll} rad, pitch {pitch} rad"
+        )
+    return FloorPose(h, roll, pitch)
 
 
 def _read_png(path: Path, dtype: type, shape: tuple[int, int]) -> np.ndarray:
@@ -221,6 +267,7 @@ class DatasetSplit(collections.abc.Sequence[Sample]):
         else:
             self._dirs = {k: self._find_dir(k, names) for k, names in _AUTHORS_DIRS.items()}
             self._dirs["instances"] = self.root / _DIRS["instances"]
+            self._dirs["calib"] = self.root / _DIRS["calib"]
         geo = self.meta.get("geometry")
         try:
             self.geometry = BEVGeometry(**geo) if geo else BEVGeometry()
@@ -268,4 +315,6 @@ class DatasetSplit(collections.abc.Sequence[Sample]):
         shape = self.geometry.shape
         seg = _read_png(seg_path, np.uint8, shape) if seg_path.is_file() else None
         inst = _read_png(inst_path, np.uint16, shape) if inst_path.is_file() else None
-        return Sample(name, raw.reshape(-1, 4), boxes, seg, inst)
+        calib = self._dirs["calib"] / f"{name}.txt"
+        floor = read_calib_file(calib) if calib.is_file() else None
+        return Sample(name, raw.reshape(-1, 4), boxes, seg, inst, floor)

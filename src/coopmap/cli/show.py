@@ -37,7 +37,10 @@ def render_sample(
         raise DatasetError(f"--index {index} is out of range: {split_dir} has {len(split)} samples")
     s = split[index]
     g = split.geometry
-    panels = [to_display(draw_boxes(bev_to_rgb(encode(s.points, g)), s.boxes, g))]
+    from coopmap.ground import level_points
+
+    pts = s.points if s.floor is None else level_points(s.points, s.floor)  # labels: levelled
+    panels = [to_display(draw_boxes(bev_to_rgb(encode(pts, g)), s.boxes, g))]
     titles = [f"{s.name}: BEV + {len(s.boxes)} boxes"]
     if s.seg is not None:
         panels.append(to_display(draw_boxes(seg_to_rgb(s.seg), s.boxes, g, labels=False)))

@@ -35,7 +35,7 @@ from coopmap.config import StrictModel, load_config, preset_path
 from coopmap.dataset import Sample, atomic_write_bytes, read_label_file, sample_paths, write_sample
 from coopmap.errors import DatasetError
 from coopmap.sim.labels import MIN_CELLS, SampleLabels, make_labels
-from coopmap.sim.lidar import LidarProfile, lidar_profile
+from coopmap.sim.lidar import LidarProfile, ScanEffects, lidar_profile
 from coopmap.sim.scene import Scene, SceneConfig, sample_scene
 
 __all__ = [
@@ -64,16 +64,38 @@ class GeneratorConfig(StrictModel):
     scene: SceneConfig = Field(default_factory=lambda: SceneConfig())
     lidar: str | LidarProfile = "xt32"
     """A preset name of :data:`coopmap.sim.lidar.LIDAR_PRESETS` or an inline profile."""
+    lidar_mix: dict[str, float] = Field(default_factory=dict)
+    """Preset name -> weight: each sample draws its sensor from these (empty: ``lidar``)."""
+    effects: ScanEffects = Field(default_factory=lambda: ScanEffects())
+    """Mixed edge pixels, dark-surface misses, intensity calibration (off by default)."""
     geometry: BEVGeometry = Field(default_factory=lambda: BEVGeometry())
     min_cells: int = Field(default=MIN_CELLS, ge=0)
 
     def profile(self) -> LidarProfile:
         return self.lidar if isinstance(self.lidar, LidarProfile) else lidar_profile(self.lidar)
 
+    def draw_profile(self, rng: np.random.Generator) -> LidarProfile:
+        """The sample's sensor: one of ``lidar_mix`` by weight, or :meth:`profile`."""
+        if not self.lidar_mix:
+            return self.profile()
+        names = sorted(self.lidar_mix)
+        w = np.array([self.lidar_mix[n] for n in names], dtype=np.float64)
+        if (w < 0).any() or w.sum() <= 0:
+            raise DatasetError(
+                f"lidar_mix weights must be >= 0 with a positive sum: {self.lidar_mix}"
+            )
+        return lidar_profile(names[int(rng.choice(len(names), p=w / w.sum()))])
+
 
 def load_generator_config(path: str | Path | None = None) -> GeneratorConfig:
-    """The generator configuration in ``path`` (default: the ``default`` sim preset)."""
-    return load_config(GeneratorConfig, path or preset_path("default", "sim"))
+    """The generator configuration in ``path``: a YAML file or a sim preset name
+    (``default``, ``randomised``); default: the ``default`` preset."""
+    if path is None:
+        return load_config(GeneratorConfig, preset_path("default", "sim"))
+    p = Path(path)
+    if not p.is_file() and p.suffix == "" and "/" not in str(path):
+        p = preset_path(str(path), "sim")
+    return load_config(GeneratorConfig, p)
 
 
 def split_counts(num: int) -> dict[str, int]:
@@ -101,10 +123,17 @@ class SampleResult:
     points: np.ndarray
     point_ids: np.ndarray
     labels: SampleLabels
+    randomised_mount: bool = False
 
     def to_sample(self) -> Sample:
+        floor = self.scene.floor_pose() if self.randomised_mount else None
         return Sample(
-            self.name, self.points, self.labels.boxes, self.labels.seg, self.labels.instances
+            self.name,
+            self.points,
+            self.labels.boxes,
+            self.labels.seg,
+            self.labels.instances,
+            floor,
         )
 
 
@@ -119,13 +148,19 @@ def make_sample(
     layout = int(rng.integers(cfg.scene.hall.layouts))
     hall_seed = int(sample_seed(seed, split, layout, kind=1).generate_state(1)[0])
     scene = sample_scene(cfg.scene, rng, hall_seed=hall_seed)
-    points, ids = scene.raycaster(nthreads).scan(scene.sensor_pose(), cfg.profile(), rng)
+    profile = cfg.draw_profile(rng)
+    effects = cfg.effects if cfg.effects.active else None
+    points, ids = scene.raycaster(nthreads).scan(scene.sensor_pose(), profile, rng, effects)
     labels = make_labels(scene, points, ids, cfg.geometry, cfg.min_cells, nthreads)
-    return SampleResult(f"{index:06d}", scene, points, ids, labels)
+    return SampleResult(
+        f"{index:06d}", scene, points, ids, labels, randomised_mount=cfg.scene.mount.random
+    )
 
 
 def _is_complete(split_dir: Path, name: str) -> bool:
-    return all(p.is_file() for p in sample_paths(split_dir, name).values())
+    # the label file is written last; the calib file exists only for randomised mounts
+    paths = sample_paths(split_dir, name)
+    return all(p.is_file() for k, p in paths.items() if k != "calib")
 
 
 # worker state: set once per process by the pool initialiser

@@ -6,7 +6,10 @@ Given a :class:`~coopmap.sim.scene.Scene` and the scan's points with their insta
    the BEV region holding at least one of its points);
 2. keep the objects with at least ``min_cells`` (15, as the authors) occupied cells;
    the rest are dropped from the labels *and* the masks;
-3. box per kept object in the sensor frame: the asset's bounding box (x, y, z = centre
+   (the points are first levelled, :func:`coopmap.ground.level_points`, so a tilted
+   or raised sensor is labelled like the paper's);
+3. box per kept object in the levelled frame (the sensor frame of a level LiDAR 0.5 m
+   above the floor, :mod:`coopmap.ground`): the asset's bounding box (x, y, z = centre
    height, w, l, h, yaw); the kept objects are renumbered 1..K in label order;
 4. segmentation = the full top-down footprint of every kept object: one downward ray per
    BEV cell centre (only the cells under some kept box are cast) against the kept
@@ -23,6 +26,7 @@ import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
+from coopmap.ground import level_points
 
 if TYPE_CHECKING:
     from coopmap.sim.scene import Scene
@@ -155,7 +159,7 @@ def make_labels(
 
     Args:
         scene: the scene that was scanned (object ``instance_id`` = index + 1).
-        points: (N, 4) float32 sensor-frame scan.
+        points: (N, 4) float32 sensor-frame scan (tilted / raised as the scene's mount).
         point_ids: (N,) int32 scene instance id per point (-1 static).
         geometry: BEV grid of the masks (default: the paper's 608 x 608).
         min_cells: the occupied-cell threshold.
@@ -164,18 +168,20 @@ def make_labels(
     geometry = geometry or BEVGeometry()
     objects = scene.objects
     n_ids = len(objects) + 1
-    n_points, n_cells = occupied_cells(points, point_ids, geometry, n_ids)
+    floor_z = -0.5  # the levelled frame's floor (coopmap.ground)
+    levelled = level_points(points[:, :3], scene.floor_pose(), floor_z)
+    n_points, n_cells = occupied_cells(levelled, point_ids, geometry, n_ids)
     kept = [o for o in objects if n_cells[o.instance_id] >= min_cells]
 
     params = np.array([o.box_params() for o in kept], dtype=np.float64).reshape(-1, 7)
-    params[:, 2] -= scene.sensor_height  # floor frame -> sensor frame
+    params[:, 2] += floor_z  # floor frame -> levelled frame
     boxes = Boxes(
         np.array([o.class_id for o in kept], dtype=np.int64),
         params,
         ids=np.arange(1, len(kept) + 1, dtype=np.int64),
         frame="sensor",
     )
-    lift = np.array([0.0, 0.0, scene.sensor_height])
+    lift = np.array([0.0, 0.0, -floor_z])
     meshes = [(o.world_vertices() - lift, o.faces()) for o in kept]
     values = (
         np.stack([boxes.cls + 1, boxes.ids], axis=1) if len(kept) else np.zeros((0, 2), np.int64)

@@ -30,12 +30,43 @@ __all__ = [
     "LIDAR_PRESETS",
     "LidarProfile",
     "RayCaster",
+    "ScanEffects",
     "lidar_profile",
     "ray_directions",
 ]
 
 STATIC_ID = -1
 """Instance id of points on static structure and unlabelled clutter."""
+
+
+class ScanEffects(StrictModel):
+    """Sensor effects of real LiDARs beyond range noise (all off by default).
+
+    * ``edge_mix``: probability that a return at a depth edge (its azimuth neighbour in
+      the ring more than ``edge_jump`` m away) is a mixed pixel, its range drawn between
+      the two surfaces;
+    * ``dark_dropout``: miss probability of the darkest returns, falling linearly to 0
+      at intensity ``dark_level`` (dark paint, black clothes, rubber);
+    * ``intensity_gain``: a per-scan calibration factor drawn from this range;
+    * ``intensity_off_p``: probability that the scan has no intensity at all (all 0, as
+      drivers that do not report it).
+    """
+
+    edge_mix: float = Field(default=0.0, ge=0.0, le=1.0)
+    edge_jump: float = Field(default=0.3, gt=0.0)
+    dark_dropout: float = Field(default=0.0, ge=0.0, le=1.0)
+    dark_level: float = Field(default=0.12, gt=0.0)
+    intensity_gain: tuple[float, float] = (1.0, 1.0)
+    intensity_off_p: float = Field(default=0.0, ge=0.0, le=1.0)
+
+    @property
+    def active(self) -> bool:
+        return (
+            self.edge_mix > 0
+            or self.dark_dropout > 0
+            or self.intensity_gain != (1.0, 1.0)
+            or self.intensity_off_p > 0
+        )
 
 
 class LidarProfile(StrictModel):
@@ -230,6 +261,7 @@ class RayCaster:
         sensor_pose: np.ndarray,
         profile: LidarProfile,
         rng: np.random.Generator | None = None,
+        effects: ScanEffects | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """One full turn of ``profile`` from ``sensor_pose``.
 
@@ -237,6 +269,8 @@ class RayCaster:
             sensor_pose: (4, 4) homogeneous transform world <- sensor.
             profile: the sensor model.
             rng: draws range noise and dropout; ``None`` gives a noise-free scan.
+            effects: mixed edge pixels, dark-surface misses, intensity calibration
+                (needs ``rng``; None = none).
 
         Returns:
             points: (N, 4) float32 ``[x, y, z, intensity]`` in the sensor frame, m;
@@ -262,6 +296,9 @@ class RayCaster:
         hit = self.cast(rays)
 
         r = hit["t_hit"]
+        fx = effects if (effects is not None and effects.active and rng is not None) else None
+        if fx is not None and fx.edge_mix > 0:
+            r = _mix_edges(r, profile, fx, rng)  # type: ignore[arg-type]
         keep = np.isfinite(r)
         if rng is not None:
             noise = rng.standard_normal(len(r), dtype=np.float32)
@@ -281,4 +318,28 @@ class RayCaster:
         points = np.empty((len(idx), 4), np.float32)
         points[:, :3] = d_sensor[idx] * r[idx, None]
         points[:, 3] = np.clip(refl * cos_inc, 0.0, 1.0)
-        return points, inst_table[gid]
+        ids = inst_table[gid]
+        if fx is not None:
+            assert rng is not None
+            if fx.dark_dropout > 0:
+                p_miss = fx.dark_dropout * np.clip(1.0 - points[:, 3] / fx.dark_level, 0.0, 1.0)
+                seen = rng.random(len(points)) >= p_miss
+                points, ids = points[seen], ids[seen]
+            gain = rng.uniform(*fx.intensity_gain)
+            points[:, 3] = np.clip(points[:, 3] * np.float32(gain), 0.0, 1.0)
+            if rng.random() < fx.intensity_off_p:
+                points[:, 3] = 0.0
+        return points, ids
+
+
+def _mix_edges(
+    r: np.ndarray, profile: LidarProfile, fx: ScanEffects, rng: np.random.Generator
+) -> np.ndarray:
+    """(R,) ranges with mixed pixels at depth edges (ring-major ray order)."""
+    r2 = np.array(r, dtype=np.float32).reshape(profile.channels, profile.azimuth_steps)
+    nxt = np.roll(r2, -1, axis=1)
+    edge = np.isfinite(r2) & np.isfinite(nxt) & (np.abs(nxt - r2) > fx.edge_jump)
+    edge &= rng.random(r2.shape) < fx.edge_mix
+    u = rng.uniform(0.15, 0.85, size=int(edge.sum())).astype(np.float32)
+    r2[edge] = r2[edge] + u * (nxt[edge] - r2[edge])
+    return r2.reshape(-1)

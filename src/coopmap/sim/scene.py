@@ -14,7 +14,11 @@ so the sensor frame is the floor frame lifted by ``sensor_height``.
 4. for each, an asset with per-instance variation and a pose (uniform in the region,
    random yaw), rejected while its footprint (plus ``gap``) hits anything placed before;
 5. unlabelled clutter the same way, so that "something stands on the floor" is no
-   shortcut for "a labelled object".
+   shortcut for "a labelled object" (with ``tall_clutter_p`` > 0 also poles, bollards,
+   shelving uprights, trees, fences and door frames: tall and thin, yet no person);
+6. with ``group_p`` > 0, groups of 2-4 people walking close together;
+7. with ``mount.random``, the sensor's height and tilt (:class:`MountConfig`); the scan is
+   taken in the tilted sensor frame, the labels stay in the levelled frame.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from coopmap.classes import CLASS_NAMES, CLASSES
 from coopmap.config import StrictModel
 from coopmap.errors import SimulationError
 from coopmap.geometry import Pose2D
+from coopmap.ground import FloorPose
 
 if TYPE_CHECKING:
     from coopmap.sim.assets import Asset
@@ -41,6 +46,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "HallConfig",
+    "MountConfig",
     "PlacedObject",
     "RegionConfig",
     "Scene",
@@ -81,6 +87,39 @@ class HallConfig(StrictModel):
     """Robot poses are redrawn (up to 30 times) until this much of the BEV region is free."""
 
 
+class MountConfig(StrictModel):
+    """How the LiDAR is mounted: the paper's fixed 0.5 m, or randomised for transfer.
+
+    With ``random``, each scene draws its height from ``nominal_range`` with probability
+    ``nominal_p`` (robots like the paper's) and from ``height_range`` otherwise, and its
+    roll and pitch uniformly within +-``max_tilt_deg``.
+    """
+
+    random: bool = False
+    height_range: tuple[float, float] = (0.3, 2.0)
+    nominal_range: tuple[float, float] = (0.4, 0.7)
+    nominal_p: float = Field(default=0.4, ge=0.0, le=1.0)
+    max_tilt_deg: float = Field(default=5.0, ge=0.0, le=30.0)
+
+    @model_validator(mode="after")
+    def _check(self) -> MountConfig:
+        for name in ("height_range", "nominal_range"):
+            lo, hi = getattr(self, name)
+            if not 0.0 < lo <= hi:
+                raise ValueError(f"{name} must satisfy 0 < low <= high, got ({lo}, {hi})")
+        return self
+
+    def draw(self, rng: np.random.Generator) -> FloorPose:
+        """One sensor pose over the floor (height m, roll and pitch rad)."""
+        rng_h = self.nominal_range if rng.random() < self.nominal_p else self.height_range
+        tilt = math.radians(self.max_tilt_deg)
+        return FloorPose(
+            float(rng.uniform(*rng_h)),
+            float(rng.uniform(-tilt, tilt)),
+            float(rng.uniform(-tilt, tilt)),
+        )
+
+
 class SceneConfig(StrictModel):
     """How :func:`sample_scene` populates a scene (preset ``configs/sim/default.yaml``)."""
 
@@ -106,6 +145,12 @@ class SceneConfig(StrictModel):
     ego_body: bool = True
     """Add the detection robot's RB-Kairos-like body behind the sensor (unlabelled)."""
     hall: HallConfig = Field(default_factory=lambda: HallConfig())
+    mount: MountConfig = Field(default_factory=lambda: MountConfig())
+    """Sensor height and tilt; ``mount.random`` overrides ``sensor_height``."""
+    tall_clutter_p: float = Field(default=0.0, ge=0.0, le=1.0)
+    """Probability that a clutter item is tall and thin (pole, tree, upright, ...)."""
+    group_p: float = Field(default=0.0, ge=0.0, le=1.0)
+    """Probability that a placed person is joined by 1-3 others walking close by."""
 
     @model_validator(mode="after")
     def _check(self) -> SceneConfig:
@@ -186,6 +231,7 @@ class Scene:
         objects: labelled objects; ``objects[k].instance_id == k + 1``.
         static: hall, clutter and ego body.
         sensor_height: LiDAR height above the floor, m.
+        roll, pitch: the LiDAR's tilt over the floor, rad (:class:`~coopmap.ground.FloorPose`).
         hall_pose: the floor frame's pose in the hall frame (None without a hall).
         hall_seed: seed of the hall layout (None without a hall).
     """
@@ -195,12 +241,16 @@ class Scene:
     sensor_height: float = 0.5
     hall_pose: Pose2D | None = None
     hall_seed: int | None = None
+    roll: float = 0.0
+    pitch: float = 0.0
+
+    def floor_pose(self) -> FloorPose:
+        """The sensor's pose over the floor."""
+        return FloorPose(self.sensor_height, self.roll, self.pitch)
 
     def sensor_pose(self) -> np.ndarray:
-        """(4, 4) float64 floor <- sensor (a pure lift by ``sensor_height``)."""
-        m = np.eye(4)
-        m[2, 3] = self.sensor_height
-        return m
+        """(4, 4) float64 floor <- sensor (lift by ``sensor_height``, tilt by roll/pitch)."""
+        return self.floor_pose().matrix()
 
     def raycaster(self, nthreads: int = 0) -> RayCaster:
         """An Embree scene of every mesh: objects with their ids, static parts with -1."""
@@ -295,13 +345,28 @@ def _ego_template() -> tuple[np.ndarray, np.ndarray]:
 
 
 def _ego_body(rng: np.random.Generator, sensor_height: float) -> StaticPart:
-    """The detection robot's RB-Kairos-sized body below and behind the sensor (x < 0)."""
+    """The detection robot's RB-Kairos-sized body below and behind the sensor (x < 0).
+
+    A sensor higher than ~0.6 m sits on a mast (a thin post on the body's front edge).
+    """
     unit_v, f = _ego_template()
     length, w = rng.uniform(0.72, 0.80), rng.uniform(0.64, 0.70)
     h = sensor_height - rng.uniform(0.04, 0.08)
-    v = unit_v * np.array([length, w, h]) + np.array([-length / 2 - 0.02, 0.0, 0.0])
-    refl = np.full(len(f), rng.uniform(0.3, 0.6), np.float32)
-    return StaticPart("ego/rbkairos_body", v, f, refl)
+    if h <= 0.55:
+        v = unit_v * np.array([length, w, h]) + np.array([-length / 2 - 0.02, 0.0, 0.0])
+        refl = np.full(len(f), rng.uniform(0.3, 0.6), np.float32)
+        return StaticPart("ego/rbkairos_body", v, f, refl)
+    import trimesh
+
+    body_h = float(rng.uniform(0.42, 0.5))
+    v = unit_v * np.array([length, w, body_h]) + np.array([-length / 2 - 0.02, 0.0, 0.0])
+    mast = trimesh.creation.box(extents=(0.06, 0.06, h - body_h))
+    mast.apply_translation((-0.08, 0.0, body_h + (h - body_h) / 2))
+    mv, mf = np.asarray(mast.vertices), np.asarray(mast.faces)
+    verts = np.concatenate([v, mv])
+    faces = np.concatenate([f, mf + len(v)])
+    refl = np.full(len(faces), rng.uniform(0.3, 0.6), np.float32)
+    return StaticPart("ego/rbkairos_body_mast", verts, faces, refl)
 
 
 def _floor(size: float = 80.0) -> StaticPart:
@@ -408,6 +473,7 @@ def sample_scene(cfg: SceneConfig, rng: np.random.Generator, hall_seed: int | No
     """
     from coopmap.sim.assets import make_asset, make_clutter
 
+    mount = cfg.mount.draw(rng) if cfg.mount.random else FloorPose(cfg.sensor_height)
     static: list[StaticPart] = []
     obstacles: list[Polygon] = []
     hall_pose = None
@@ -421,7 +487,7 @@ def sample_scene(cfg: SceneConfig, rng: np.random.Generator, hall_seed: int | No
         hall_seed = None
         static.append(_floor())
     if cfg.ego_body:
-        static.append(_ego_body(rng, cfg.sensor_height))
+        static.append(_ego_body(rng, mount.height))
     obstacles.append(box(-0.85, -0.40, 0.12, 0.40))  # ego footprint keeps others away
 
     wanted: list[int] = []
@@ -441,13 +507,48 @@ def sample_scene(cfg: SceneConfig, rng: np.random.Generator, hall_seed: int | No
         pose = _try_place(asset, cfg.region, obstacles, cfg, rng)
         if pose is not None:
             objects.append(PlacedObject(asset, pose, len(objects) + 1))
+            if class_id == 0 and cfg.group_p > 0 and rng.random() < cfg.group_p:
+                for mate in _walking_group(pose, obstacles, cfg, rng):
+                    objects.append(PlacedObject(mate[0], mate[1], len(objects) + 1))
 
     for _ in range(int(rng.integers(cfg.n_min_clutter, cfg.n_max_clutter + 1))):
-        asset = make_clutter(rng)
+        asset = make_clutter(rng, tall_p=cfg.tall_clutter_p)
         pose = _try_place(asset, cfg.clutter_region, obstacles, cfg, rng)
         if pose is not None:
             v = _place(np.asarray(asset.mesh.vertices), pose)
             static.append(
                 StaticPart(asset.name, v, np.asarray(asset.mesh.faces), asset.reflectivity)
             )
-    return Scene(objects, static, cfg.sensor_height, hall_pose, hall_seed)
+    return Scene(
+        objects, static, mount.height, hall_pose, hall_seed, roll=mount.roll, pitch=mount.pitch
+    )
+
+
+def _walking_group(
+    anchor: Pose2D, obstacles: list[Polygon], cfg: SceneConfig, rng: np.random.Generator
+) -> list[tuple[Asset, Pose2D]]:
+    """1-3 more people beside or behind ``anchor``, heading the same way (0.4-0.9 m apart)."""
+    from coopmap.sim.assets import make_person
+
+    mates: list[tuple[Asset, Pose2D]] = []
+    n = int(rng.integers(1, 4))
+    c, s = math.cos(anchor.yaw), math.sin(anchor.yaw)
+    for _ in range(n):
+        asset = make_person(rng, pose=str(rng.choice(["walk", "walk", "carry", "stand"])))
+        for _try in range(8):
+            # offset in the anchor's frame: beside (lateral) or a step behind
+            if rng.random() < 0.6:
+                du, dv = rng.uniform(-0.3, 0.3), rng.choice([-1.0, 1.0]) * rng.uniform(0.45, 0.9)
+            else:
+                du, dv = -rng.uniform(0.5, 1.0), rng.uniform(-0.5, 0.5)
+            pose = Pose2D(
+                anchor.x + c * du - s * dv,
+                anchor.y + s * du + c * dv,
+                anchor.yaw + float(rng.normal(0.0, 0.2)),
+            )
+            fp = _footprint(asset.dims, pose)
+            if not any(fp.buffer(0.02).intersects(o) for o in obstacles):
+                obstacles.append(fp)
+                mates.append((asset, pose))
+                break
+    return mates

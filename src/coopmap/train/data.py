@@ -27,6 +27,7 @@ from torch.utils.data import Dataset, DistributedSampler, Sampler
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.errors import DatasetError
+from coopmap.ground import FloorPose, level_points
 from coopmap.train.augment import SceneTransform, augment_sample, sample_transform
 from coopmap.train.config import AugmentConfig
 
@@ -66,11 +67,17 @@ Encoder = Callable[..., np.ndarray]
 TargetEncoder = Callable[..., dict[str, np.ndarray]]
 
 
+FLOOR_JITTER = (0.02, 0.004)
+"""Std of the floor height (m) and tilt (rad) error added when levelling a training scan
+with its true mount, so that the network learns to tolerate the floor estimator's error."""
+
+
 @dataclass
 class _Raw:
     points: np.ndarray
     boxes: Boxes
     seg: np.ndarray | None
+    floor: FloorPose | None = None
 
 
 def _default_encoder() -> Encoder:
@@ -147,7 +154,9 @@ class BEVTrainingSet(Dataset):
         if j in self._cache:
             return str(j), self._cache[j]
         s = self.source[j]
-        raw = _Raw(np.asarray(s.points, dtype=np.float32), s.boxes, s.seg)
+        raw = _Raw(
+            np.asarray(s.points, dtype=np.float32), s.boxes, s.seg, getattr(s, "floor", None)
+        )
         if self.cache:
             self._cache[j] = raw
         return getattr(s, "name", str(j)), raw
@@ -158,8 +167,18 @@ class BEVTrainingSet(Dataset):
         name, raw = self._raw(i)
         points, boxes, seg = raw.points, raw.boxes, raw.seg
         transform = SceneTransform()
+        rng = np.random.default_rng([self.seed, epoch, self.indices[i]])
+        if raw.floor is not None:  # a raised / tilted scan: into the levelled frame
+            floor = raw.floor
+            if self.augment is not None:
+                dh, dt = FLOOR_JITTER
+                floor = FloorPose(
+                    floor.height + float(rng.normal(0.0, dh)),
+                    floor.roll + float(rng.normal(0.0, dt)),
+                    floor.pitch + float(rng.normal(0.0, dt)),
+                )
+            points = level_points(points, floor)
         if self.augment is not None:
-            rng = np.random.default_rng([self.seed, epoch, self.indices[i]])
             transform = sample_transform(rng, self.augment)
             points, boxes, seg = augment_sample(
                 points, boxes, seg, transform, self.geometry, self.seg_geometry

@@ -469,12 +469,61 @@ def make_pallet_jack(rng: np.random.Generator, variant: str) -> Asset:
 # --- clutter --------------------------------------------------------------------------------
 
 
-def make_clutter(rng: np.random.Generator) -> Asset:
+TALL_CLUTTER = ("pole", "bollard", "upright_pair", "tree", "fence", "door_frame", "sign_post")
+"""Tall thin unlabelled things that a network could mistake for a person."""
+
+
+def _tall_clutter(rng: np.random.Generator) -> Asset:
+    """A pole, bollard, shelving upright pair, tree, fence panel, door frame or sign post."""
+    kind = str(rng.choice(TALL_CLUTTER))
+    b = MeshBuilder(rng)
+    if kind == "pole":
+        h, r = rng.uniform(1.6, 3.2), rng.uniform(0.03, 0.16)
+        b.cylinder((0, 0, h / 2), r, h, str(rng.choice(["metal", "painted_metal", "concrete"])))
+    elif kind == "bollard":
+        h, r = rng.uniform(0.7, 1.3), rng.uniform(0.05, 0.14)
+        b.cylinder((0, 0, h / 2), r, h, str(rng.choice(["painted_metal", "hi_vis", "metal"])))
+        b.sphere((0, 0, h), r, "painted_metal")
+    elif kind == "upright_pair":  # the front uprights of a shelving bay, with one beam
+        h, gap = rng.uniform(1.8, 3.0), rng.uniform(0.6, 1.1)
+        for y in (-gap / 2, gap / 2):
+            b.box((0, y, h / 2), (0.08, 0.09, h), "painted_metal")
+        b.box((0, 0, rng.uniform(0.3, 1.2)), (0.05, gap, 0.1), "painted_metal")
+    elif kind == "tree":
+        h, r = rng.uniform(1.8, 3.5), rng.uniform(0.05, 0.2)
+        b.cylinder((0, 0, h / 2), r, h, "wood", taper=rng.uniform(0.6, 1.0))
+        if rng.random() < 0.7:
+            c = rng.uniform(0.4, 1.0)
+            b.sphere((0, 0, h + c * 0.6), (c, c, c * 0.8), "cloth")
+    elif kind == "fence":
+        length, h = rng.uniform(1.0, 2.5), rng.uniform(1.0, 2.0)
+        for x in np.linspace(-length / 2, length / 2, int(rng.integers(2, 5))):
+            b.box((x, 0, h / 2), (0.05, 0.05, h), "metal")
+        for z in (0.1, h - 0.05):
+            b.box((0, 0, z), (length, 0.03, 0.04), "metal")
+        for x in np.linspace(-length / 2, length / 2, int(length / 0.12)):
+            b.box((x, 0, h / 2), (0.008, 0.008, h - 0.1), "metal")
+    elif kind == "door_frame":
+        w, h = rng.uniform(0.8, 1.6), rng.uniform(2.0, 2.6)
+        for y in (-w / 2, w / 2):
+            b.box((0, y, h / 2), (0.12, 0.08, h), "painted_metal")
+        b.box((0, 0, h - 0.04), (0.12, w + 0.08, 0.08), "painted_metal")
+    else:  # sign post: a pole with a panel at head height
+        h = rng.uniform(1.6, 2.4)
+        b.cylinder((0, 0, h / 2), 0.03, h, "metal")
+        b.box((0, 0, h - 0.2), (0.03, rng.uniform(0.3, 0.6), rng.uniform(0.3, 0.5)), "hi_vis")
+    return b.build(-1, f"clutter/{kind}", clamp=False)
+
+
+def make_clutter(rng: np.random.Generator, tall_p: float = 0.0) -> Asset:
     """An unlabelled thing on the floor (class_id -1): boxes, barrels, crates, bins, cones.
 
     Sizes span 0.2-2 m so that "something stands on the floor" is no shortcut for "a
-    labelled object".
+    labelled object". With probability ``tall_p`` it is one of :data:`TALL_CLUTTER`
+    instead (no extra random draw when ``tall_p`` is 0).
     """
+    if tall_p > 0 and rng.random() < tall_p:
+        return _tall_clutter(rng)
     kind = str(
         rng.choice(
             [
