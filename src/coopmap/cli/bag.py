@@ -62,8 +62,8 @@ def record(
     Example: coopmap bag record runs/r1 /r1/detections /r1/segmentation --duration 60
     """
     _check_storage(storage)
-    if duration < 0:
-        raise CoopmapError(f"--duration must be >= 0, got {duration}")
+    if not 0 <= duration < float("inf"):  # also NaN
+        raise CoopmapError(f"--duration must be a finite number >= 0, got {duration}")
     if out.exists() and not overwrite:
         raise CoopmapError(f"{out} exists already (pass --overwrite to replace it)")
     _need_ros()
@@ -110,7 +110,7 @@ def play(
 
     Example: coopmap bag play runs/all --clock --rate 2
     """
-    if rate <= 0 or delay < 0:
+    if not (0 < rate < float("inf") and 0 <= delay < float("inf")):  # also NaN
         raise CoopmapError(f"--rate must be > 0 and --delay >= 0, got {rate} and {delay}")
     _need_ros()
     from coopmap.ros.bag_nodes import play as play_bag

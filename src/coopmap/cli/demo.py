@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
 
             coopmap demo --weights runs/ship/best.pt
         """
-        if duration is not None and duration <= 0:
+        if duration is not None and not duration > 0:  # also NaN
             raise ConfigError(f"--duration must be > 0 s, got {duration}")
         if samples is not None and samples < 1:
             raise ConfigError(f"--samples must be >= 1, got {samples}")

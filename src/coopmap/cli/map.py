@@ -81,8 +81,10 @@ def register(app: typer.Typer) -> None:
             raise ScenarioError(
                 f"unknown detector {detector!r}; expected one of {', '.join(DETECTORS)}"
             )
-        if duration is not None and duration <= 0:
+        if duration is not None and not duration > 0:  # also NaN
             raise ScenarioError(f"--duration must be > 0 s, got {duration}")
+        if threads < 1:
+            raise ScenarioError(f"--threads must be >= 1, got {threads}")
 
         import json
 

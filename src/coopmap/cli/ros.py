@@ -57,7 +57,7 @@ def launch(
     """
     if detector not in ("oracle", "cnn"):
         raise CoopmapError(f"--detector must be 'oracle' or 'cnn', got {detector!r}")
-    if duration < 0 or rate <= 0:
+    if not (0 <= duration < float("inf") and 0 < rate < float("inf")):  # also NaN
         raise CoopmapError(f"--duration must be >= 0 and --rate > 0, got {duration} and {rate}")
     _need_ros()
     if detector == "cnn" and weights != "random":
@@ -124,7 +124,7 @@ def ticks_cmd(
     Holds every robot's scan, pose and oracle detections and the hall's static map.
     Example: coopmap ros ticks --scenario paper1 --duration 10 --out paper1.npz
     """
-    if duration <= 0:
+    if not 0 < duration < float("inf"):  # also NaN
         raise CoopmapError(f"--duration must be > 0, got {duration}")
     if out.suffix != ".npz":
         raise CoopmapError(f"--out must end in .npz, got {out}")
@@ -189,7 +189,7 @@ def mapper_cmd(
     use_sim_time: bool = typer.Option(False, help="Follow /clock."),
 ) -> None:
     """Run the central map builder: /ROBOT/detections + /ROBOT/segmentation in, /map out."""
-    if rate <= 0 or slop < 0:
+    if not (0 < rate < float("inf") and 0 <= slop < float("inf")):  # also NaN
         raise CoopmapError(f"--rate must be > 0 and --slop >= 0, got {rate} and {slop}")
     _need_ros()
     from coopmap.ros.mapper_node import main
@@ -216,7 +216,7 @@ def play_cmd(
     seed: int = typer.Option(0, help="Random seed of the scenario."),
 ) -> None:
     """Play a scenario: /ROBOT/points, /ROBOT/pose (and oracle detections) at 10 Hz, /clock."""
-    if rate <= 0 or duration < 0:
+    if not (0 < rate < float("inf") and 0 <= duration < float("inf")):  # also NaN
         raise CoopmapError(f"--rate must be > 0 and --duration >= 0, got {rate} and {duration}")
     _need_ros()
     from coopmap.ros.player_node import main

@@ -20,6 +20,7 @@ record and play bags are in :mod:`coopmap.ros.bag_nodes`. Only :class:`BagWriter
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import shutil
 from collections.abc import Iterable, Iterator, Sequence
@@ -48,6 +49,7 @@ __all__ = [
     "msgtype_of",
     "read_bag",
     "read_robot_frames",
+    "recognised_bag",
     "write_messages",
 ]
 
@@ -78,30 +80,84 @@ def _storage(storage: str) -> StoragePlugin:
     return _STORAGE[storage]
 
 
-def _open_writer(path: Path, storage: str, overwrite: bool) -> Writer:
-    if path.exists():
-        if not overwrite:
+def recognised_bag(path: str | Path) -> bool:
+    """Whether ``path`` is a rosbag2 directory and nothing else (safe to replace).
+
+    True when it is a directory (not a link) whose ``metadata.yaml`` is rosbag2 metadata
+    and whose every other entry is a storage file that metadata lists.
+    """
+    import yaml
+
+    p = Path(path)
+    if p.is_symlink() or not p.is_dir():
+        return False
+    try:
+        meta = yaml.safe_load((p / "metadata.yaml").read_text()[:1_000_000])
+        info = meta["rosbag2_bagfile_information"]
+        listed = {Path(str(f)).name for f in info["relative_file_paths"]}
+        entries = {e.name for e in p.iterdir()}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, ValueError):
+        return False
+    return entries <= listed | {"metadata.yaml"}
+
+
+def _check_replaceable(path: Path, overwrite: bool) -> None:
+    if not (path.exists() or path.is_symlink()):
+        return
+    if not overwrite:
+        raise BagError(
+            f"bag {path} exists already (pass overwrite=True / --overwrite to replace it)"
+        )
+    if not recognised_bag(path):
+        raise BagError(
+            f"refusing to overwrite {path}: it is not a rosbag2 bag written by coopmap or "
+            "ros2 bag (a bag directory holds only metadata.yaml and its storage files); "
+            "remove it yourself or choose another output"
+        )
+
+
+def _check_not_an_input(output: Path, inputs: Sequence[str | Path]) -> None:
+    out = output.resolve()
+    for src in inputs:
+        s = Path(src).resolve()
+        if s == out or out in s.parents:
             raise BagError(
-                f"bag {path} exists already (pass overwrite=True / --overwrite to replace it)"
+                f"the output {output} is {'one of the inputs' if s == out else 'a folder above the input ' + str(src)}; "
+                "choose another --out"
             )
-        shutil.rmtree(path)
-    writer = Writer(path, version=9, storage_plugin=_storage(storage))
-    if (
-        storage == "mcap"
-    ):  # zstd chunks inside the .mcap, as ros2 bag's mcap default; Foxglove reads them
-        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-    writer.open()
-    return writer
 
 
 class _RawWriter:
-    """A rosbags Writer with one connection per (topic, type) made on first use."""
+    """A rosbags Writer with one connection per (topic, type) made on first use.
+
+    The bag is written into a temporary sibling (``.<name>.partial-XXXX/<name>``) and
+    renamed into place by :meth:`close`, so an existing bag at ``path`` is replaced only
+    by a complete one (``overwrite=True``, and only a :func:`recognised_bag`); after an
+    error the partial bag is removed and ``path`` is untouched.
+    """
 
     def __init__(self, path: str | Path, storage: str = "mcap", overwrite: bool = False) -> None:
+        import tempfile
+
         self.path = Path(path)
-        self._writer = _open_writer(self.path, storage, overwrite)
+        plugin = _storage(storage)
+        _check_replaceable(self.path, overwrite)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp_dir = Path(
+            tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
+        )
+        self._writer = Writer(self._tmp_dir / self.path.name, version=9, storage_plugin=plugin)
+        if storage == "mcap":  # zstd chunks inside the .mcap, as ros2 bag's default
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        try:
+            self._writer.open()
+        except BaseException:
+            shutil.rmtree(self._tmp_dir, ignore_errors=True)
+            raise
+        self._overwrite = overwrite
         self._connections: dict[str, Connection] = {}
         self.count = 0
+        self._closed = False
 
     def write_raw(self, topic: str, msgtype: str, timestamp_ns: int, data: bytes) -> None:
         """Write CDR ``data`` of type ``msgtype`` on ``topic`` at ``timestamp_ns``."""
@@ -109,25 +165,54 @@ class _RawWriter:
         if conn is None:
             if msgtype not in _TYPESTORE.types:
                 raise BagError(
-                    f"message type {msgtype!r} of topic {topic} is not in the ROS 2 Kilted type store"
+                    f"message type {msgtype[:200]!r} of topic {topic[:200]} is not in the ROS 2 Kilted type store"
                 )
             conn = self._writer.add_connection(topic, msgtype, typestore=_TYPESTORE)
             self._connections[topic] = conn
         elif conn.msgtype != msgtype:
             raise BagError(
-                f"topic {topic} carries {conn.msgtype} already, cannot write a {msgtype}"
+                f"topic {topic} carries {conn.msgtype} already, cannot write a {msgtype[:200]}"
             )
         self._writer.write(conn, int(timestamp_ns), data)
         self.count += 1
 
     def close(self) -> None:
-        self._writer.close()
+        """Finish the bag and move it to ``path`` (replacing the old bag there)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.close()
+        except BaseException:
+            shutil.rmtree(self._tmp_dir, ignore_errors=True)
+            raise
+        done = self._tmp_dir / self.path.name
+        try:  # checked again: something may have appeared at path meanwhile
+            _check_replaceable(self.path, self._overwrite)
+        except BagError as err:
+            raise BagError(f"{err}; the new bag is kept at {done}") from None
+        if self.path.exists():
+            self.path.rename(self._tmp_dir / ".replaced")
+        done.rename(self.path)
+        shutil.rmtree(self._tmp_dir, ignore_errors=True)
+
+    def abort(self) -> None:
+        """Drop the partial bag; ``path`` stays as it was."""
+        if self._closed:
+            return
+        self._closed = True
+        with contextlib.suppress(Exception):
+            self._writer.close()
+        shutil.rmtree(self._tmp_dir, ignore_errors=True)
 
     def __enter__(self) -> _RawWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
 
 
 class BagWriter(_RawWriter):
@@ -273,10 +358,14 @@ def merge_bags(
     A topic may appear in several inputs if its type is the same everywhere.
 
     Raises:
-        BagError: no inputs, an input that is not a bag, or one topic with two types.
+        BagError: no inputs, an input that is not a bag, one topic with two types, an
+            output that is one of the inputs (or above one), or an existing output
+            without ``overwrite`` or that is not a :func:`recognised_bag`.
     """
     if not inputs:
         raise BagError("merge needs at least one input bag")
+    _check_not_an_input(Path(output), inputs)
+    _check_replaceable(Path(output), overwrite)
     types: dict[str, tuple[str, Path]] = {}
     for path in inputs:
         for topic, info in bag_info(path)["topics"].items():

@@ -51,6 +51,22 @@ SCENARIO_PRESETS: tuple[str, ...] = ("paper1", "paper2", "reid")
 Pose3 = tuple[float, float, float]
 """[x, y, yaw_deg] in the map frame: metres, metres, degrees."""
 
+# Sanity limits: a scenario beyond them would hang or exhaust memory, not run.
+MAX_DURATION = 3600.0
+"""Longest scenario, simulated s."""
+MAX_RATE_HZ = 100.0
+"""Highest tick rate, Hz."""
+MAX_TICKS = 100_000
+"""Most ticks (duration x rate_hz) of one run."""
+MAX_HALL_SIZE = 500.0
+"""Longest hall side, m."""
+MIN_RESOLUTION, MAX_RESOLUTION = 0.01, 1.0
+"""Static-map cell size range, m."""
+MAX_MAP_CELLS = 25_000_000
+"""Most static-map cells (size_x x size_y / resolution^2)."""
+MIN_COMMAND_DURATION = 1e-3
+"""Shortest velocity command, s (a looping list of shorter ones would never end)."""
+
 
 class StaticMotion(StrictModel):
     """Standing still at ``pose`` [x, y, yaw_deg]."""
@@ -68,7 +84,7 @@ class VelocityCommand(StrictModel):
     """Sideways speed (to the left), m/s."""
     wz_deg: float = 0.0
     """Turn rate, deg/s (counter-clockwise)."""
-    duration: float = Field(gt=0)
+    duration: float = Field(ge=MIN_COMMAND_DURATION, le=MAX_DURATION)
 
 
 class VelocityMotion(StrictModel):
@@ -76,7 +92,7 @@ class VelocityMotion(StrictModel):
 
     type: Literal["velocity"] = "velocity"
     pose: Pose3
-    commands: list[VelocityCommand] = Field(min_length=1)
+    commands: list[VelocityCommand] = Field(min_length=1, max_length=10_000)
     repeat: bool = True
 
 
@@ -84,7 +100,7 @@ class WaypointMotion(StrictModel):
     """Driving or walking along a polyline at constant speed."""
 
     type: Literal["waypoints"] = "waypoints"
-    points: list[tuple[float, float]] = Field(min_length=2)
+    points: list[tuple[float, float]] = Field(min_length=2, max_length=10_000)
     speed: float = Field(gt=0)
     """m/s along the path."""
     mode: Literal["loop", "pingpong", "once"] = "loop"
@@ -150,16 +166,26 @@ class ActorSpec(StrictModel):
 class HallSpec(StrictModel):
     """The static hall (walls, racks, optional pillars) from ``coopmap.sim.assets.make_hall``."""
 
-    size_x: float = Field(default=20.0, ge=8.0)
-    size_y: float = Field(default=20.0, ge=8.0)
+    size_x: float = Field(default=20.0, ge=8.0, le=MAX_HALL_SIZE)
+    size_y: float = Field(default=20.0, ge=8.0, le=MAX_HALL_SIZE)
     centre: tuple[float, float] = (0.0, 0.0)
     """Map-frame centre of the hall, m."""
     seed: int = 0
     """Layout seed (rack loads, wall height)."""
     pillars: bool = False
     """Keep the hall's pillars that stay 1 m clear of every trajectory."""
-    resolution: float = Field(default=10 / 152, gt=0)
+    resolution: float = Field(default=10 / 152, ge=MIN_RESOLUTION, le=MAX_RESOLUTION)
     """Static-map cell, m (the paper's 10/152 m)."""
+
+    @model_validator(mode="after")
+    def _map_cells(self) -> HallSpec:
+        cells = (self.size_x / self.resolution) * (self.size_y / self.resolution)
+        if cells > MAX_MAP_CELLS:
+            raise ValueError(
+                f"a {self.size_x:g} x {self.size_y:g} m hall at {self.resolution:g} m cells has "
+                f"{cells:.3g} cells, more than {MAX_MAP_CELLS:.3g}; use coarser cells"
+            )
+        return self
 
 
 class EvaluationSpec(StrictModel):
@@ -180,15 +206,15 @@ class ScenarioConfig(StrictModel):
 
     name: str
     description: str = ""
-    duration: float = Field(default=25.0, gt=0)
+    duration: float = Field(default=25.0, gt=0, le=MAX_DURATION)
     """Simulated seconds."""
-    rate_hz: float = Field(default=10.0, gt=0)
+    rate_hz: float = Field(default=10.0, gt=0, le=MAX_RATE_HZ)
     """Tick rate (the LiDAR and the map builder run at 10 Hz)."""
     seed: int = 0
     """Seed of the assets, LiDAR noise and the oracle's noise."""
     hall: HallSpec = Field(default_factory=lambda: HallSpec())
-    robots: list[RobotSpec] = Field(min_length=1)
-    actors: list[ActorSpec] = Field(default_factory=list)
+    robots: list[RobotSpec] = Field(min_length=1, max_length=32)
+    actors: list[ActorSpec] = Field(default_factory=list, max_length=1000)
     evaluation: EvaluationSpec = Field(default_factory=lambda: EvaluationSpec())
 
     @model_validator(mode="after")
@@ -197,6 +223,12 @@ class ScenarioConfig(StrictModel):
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             raise ValueError(f"robot and actor names must be unique, repeated: {dup}")
+        ticks = self.duration * self.rate_hz
+        if ticks > MAX_TICKS:
+            raise ValueError(
+                f"duration {self.duration:g} s at rate_hz {self.rate_hz:g} is {ticks:.3g} ticks, "
+                f"more than {MAX_TICKS}"
+            )
         return self
 
     @property

@@ -519,7 +519,10 @@ def load_scenario(
     """
     cfg = load_scenario_config(name_or_path)
     if duration is not None:
-        if duration <= 0:
+        if not duration > 0:  # also NaN
             raise ScenarioError(f"duration must be > 0 s, got {duration!r}")
-        cfg = cfg.model_copy(update={"duration": float(duration)})
+        from coopmap.config import config_from_dict
+
+        data = {**cfg.model_dump(), "duration": float(duration)}
+        cfg = config_from_dict(type(cfg), data, source=f"{name_or_path} with --duration")
     return World(cfg, seed=seed)
