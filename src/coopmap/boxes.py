@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coopmap.classes import NUM_CLASSES
+from coopmap.errors import InputError
 from coopmap.geometry import Pose2D, wrap_angle
 
 if TYPE_CHECKING:
@@ -58,16 +59,16 @@ class Boxes:
         )
         for name in ("cls", "score", "ids"):
             if len(getattr(self, name)) != n:
-                raise ValueError(
+                raise InputError(
                     f"Boxes.{name} has {len(getattr(self, name))} entries, params has {n}"
                 )
         if n and (self.cls.min() < 0 or self.cls.max() >= NUM_CLASSES):
-            raise ValueError(
+            raise InputError(
                 f"Boxes.cls must lie in 0..{NUM_CLASSES - 1}, got {sorted(set(self.cls.tolist()))}"
             )
         if not np.isfinite(self.params).all():
             bad = np.flatnonzero(~np.isfinite(self.params).all(axis=1))
-            raise ValueError(f"Boxes.params has non-finite values in rows {bad.tolist()}")
+            raise InputError(f"Boxes.params has non-finite values in rows {bad.tolist()}")
 
     # construction ---------------------------------------------------------------------
     @classmethod
@@ -93,7 +94,7 @@ class Boxes:
             return cls.empty()
         frames = {b.frame for b in items}
         if len(frames) > 1:
-            raise ValueError(f"cannot concatenate boxes in different frames: {sorted(frames)}")
+            raise InputError(f"cannot concatenate boxes in different frames: {sorted(frames)}")
         return cls(
             np.concatenate([b.cls for b in items]),
             np.concatenate([b.params for b in items]),

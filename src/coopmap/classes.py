@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coopmap.errors import ConfigError, InputError
+
 __all__ = [
     "BACKGROUND_COLOR",
     "CLASSES",
@@ -229,7 +231,7 @@ _BY_NAME = {c.name: c for c in CLASSES}
 def class_info(class_id: int) -> ClassInfo:
     """Return the catalogue entry of ``class_id`` (0..13); raise ValueError otherwise."""
     if not 0 <= int(class_id) < NUM_CLASSES:
-        raise ValueError(f"class id {class_id!r} is not in 0..{NUM_CLASSES - 1}")
+        raise InputError(f"class id {class_id!r} is not in 0..{NUM_CLASSES - 1}")
     return CLASSES[int(class_id)]
 
 
@@ -238,7 +240,7 @@ def class_by_name(name: str) -> ClassInfo:
     try:
         return _BY_NAME[name]
     except KeyError:
-        raise ValueError(
+        raise ConfigError(
             f"unknown class name {name!r}; expected one of {', '.join(CLASS_NAMES)}"
         ) from None
 

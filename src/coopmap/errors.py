@@ -1,7 +1,11 @@
 """The exception hierarchy of coopmap.
 
 Library code raises these with the offending value in the message; only the CLI
-turns them into exit codes.
+turns them into exit codes (one line on stderr, exit 2: :func:`coopmap.cli.run`). Every
+class also derives from the builtin it refines (``ValueError`` or ``RuntimeError``), so
+``except ValueError`` keeps working. Inside pydantic validators plain ``ValueError`` is
+right: the config loaders turn the resulting ``ValidationError`` into a
+:class:`ConfigError` naming the file, field and value.
 """
 
 from __future__ import annotations
@@ -11,6 +15,7 @@ __all__ = [
     "ConfigError",
     "CoopmapError",
     "DatasetError",
+    "InputError",
     "MappingError",
     "ModelError",
     "PointCloudError",
@@ -21,6 +26,11 @@ __all__ = [
 
 class CoopmapError(Exception):
     """Base class of every error coopmap raises on purpose."""
+
+
+class InputError(CoopmapError, ValueError):
+    """An array or value handed to a library function has the wrong shape, dtype, frame or
+    range (names the argument and what it got): boxes, poses, class ids, images, grids."""
 
 
 class ConfigError(CoopmapError, ValueError):

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coopmap.errors import InputError
+
 __all__ = ["Pose2D", "angle_diff", "wrap_angle"]
 
 
@@ -45,7 +47,7 @@ class Pose2D:
         """From a (3, 3) homogeneous matrix."""
         m = np.asarray(m, dtype=np.float64)
         if m.shape != (3, 3):
-            raise ValueError(f"SE(2) matrix must have shape (3, 3), got {m.shape}")
+            raise InputError(f"SE(2) matrix must have shape (3, 3), got {m.shape}")
         return cls(float(m[0, 2]), float(m[1, 2]), math.atan2(m[1, 0], m[0, 0]))
 
     def matrix(self) -> np.ndarray:

@@ -22,6 +22,7 @@ from PIL import Image, ImageDraw, ImageFont
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.classes import CLASSES, NUM_SEG_CLASSES, seg_palette
+from coopmap.errors import InputError
 
 __all__ = [
     "HEIGHT_COLORMAP",
@@ -77,7 +78,7 @@ def bev_to_rgb(bev: np.ndarray, min_brightness: float = 0.55) -> np.ndarray:
     """
     bev = np.asarray(bev)
     if bev.ndim != 3 or bev.shape[0] != 3:
-        raise ValueError(
+        raise InputError(
             f"bev must be (3, H, W) [intensity, height, density], got shape {bev.shape}"
         )
     height, density = bev[1], bev[2]
@@ -93,9 +94,9 @@ def seg_to_rgb(class_map: np.ndarray) -> np.ndarray:
     """(h, w) segmentation values (0 background, id + 1 per class) -> (h, w, 3) uint8 class colours."""
     seg = np.asarray(class_map)
     if seg.ndim != 2 or seg.dtype.kind not in "iu":
-        raise ValueError(f"class_map must be an (h, w) integer array, got {seg.dtype} {seg.shape}")
+        raise InputError(f"class_map must be an (h, w) integer array, got {seg.dtype} {seg.shape}")
     if seg.size and (seg.min() < 0 or seg.max() >= NUM_SEG_CLASSES):
-        raise ValueError(
+        raise InputError(
             f"class_map values must lie in 0..{NUM_SEG_CLASSES - 1}, got {seg.min()}..{seg.max()}"
         )
     return seg_palette()[seg]
@@ -104,7 +105,7 @@ def seg_to_rgb(class_map: np.ndarray) -> np.ndarray:
 def blend(base: np.ndarray, overlay: np.ndarray, alpha: float = 0.5) -> np.ndarray:
     """Mix ``overlay`` over ``base`` (same (H, W, 3) shape) where the overlay is not black."""
     if base.shape != overlay.shape:
-        raise ValueError(f"cannot blend images of shapes {base.shape} and {overlay.shape}")
+        raise InputError(f"cannot blend images of shapes {base.shape} and {overlay.shape}")
     mask = overlay.any(axis=-1, keepdims=True)
     mixed = (1 - alpha) * base.astype(np.float32) + alpha * overlay.astype(np.float32)
     return np.where(mask, mixed, base).round().astype(np.uint8)
@@ -166,7 +167,7 @@ def draw_boxes(
     its front edge.
     """
     if img.ndim != 3 or img.shape[2] != 3:
-        raise ValueError(f"img must be (H, W, 3) uint8, got shape {img.shape}")
+        raise InputError(f"img must be (H, W, 3) uint8, got shape {img.shape}")
     grid = geometry.scaled(img.shape[0], img.shape[1])
     pil = Image.fromarray(np.ascontiguousarray(img, dtype=np.uint8))
     if len(boxes) == 0:
@@ -212,9 +213,9 @@ def hstack_images(
     Grey (H, W) images become RGB; ``titles`` (one per image) are written in a bar above.
     """
     if not images:
-        raise ValueError("hstack_images needs at least one image")
+        raise InputError("hstack_images needs at least one image")
     if titles is not None and len(titles) != len(images):
-        raise ValueError(f"got {len(titles)} titles for {len(images)} images")
+        raise InputError(f"got {len(titles)} titles for {len(images)} images")
     rgb = [np.repeat(im[..., None], 3, axis=2) if im.ndim == 2 else im for im in images]
     bar = 16 if titles else 0
     h = max(im.shape[0] for im in rgb) + bar
@@ -241,6 +242,6 @@ def save_png(path: str | Path, img: np.ndarray) -> Path:
     p.parent.mkdir(parents=True, exist_ok=True)
     arr = np.asarray(img)
     if arr.dtype != np.uint8:
-        raise ValueError(f"save_png needs a uint8 image, got {arr.dtype}")
+        raise InputError(f"save_png needs a uint8 image, got {arr.dtype}")
     Image.fromarray(arr).save(p, format="PNG")
     return p

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pydantic
 import pytest
 import typer
 from typer.testing import CliRunner
@@ -32,6 +33,10 @@ def test_a_missing_command_module_fails_loudly() -> None:
         cli.register_commands(typer.Typer(), {"errors": "coopmap.errors"})
 
 
+class Point(pydantic.BaseModel):
+    x: float
+
+
 @pytest.fixture
 def failing_app(monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
     """A stand-in app whose ``fail KIND`` command raises one kind of error."""
@@ -43,6 +48,8 @@ def failing_app(monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
             raise ConfigError("configs/x.yaml: field [score]\n  must be <= 1, got 3")
         if kind == "missing":
             raise FileNotFoundError(2, "No such file or directory", "weights.pt")
+        if kind == "pydantic":
+            Point(x="not a number")  # type: ignore[arg-type]
         if kind == "bug":
             raise ZeroDivisionError("a bug")
 
@@ -59,6 +66,7 @@ def failing_app(monkeypatch: pytest.MonkeyPatch) -> typer.Typer:
     [
         ("config", "error: configs/x.yaml: field [score] must be <= 1, got 3"),
         ("missing", "error: [Errno 2] No such file or directory: 'weights.pt'"),
+        ("pydantic", "error: 1 validation error for Point x Input should be a valid number"),
     ],
 )
 def test_user_errors_become_one_line_and_exit_2(
@@ -66,7 +74,7 @@ def test_user_errors_become_one_line_and_exit_2(
 ) -> None:
     assert cli.run(["fail", kind]) == 2
     err = capsys.readouterr().err
-    assert err.strip() == message
+    assert err.strip().startswith(message) and len(err.strip().splitlines()) == 1
     assert "Traceback" not in err
 
 

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
+from coopmap.errors import PointCloudError
 
 if TYPE_CHECKING:
     import torch
@@ -64,7 +65,7 @@ def _as_columns(points: np.ndarray) -> np.ndarray:
     """Validate (N, >= 3) numbers; return (4, N) float32 C-contiguous rows x, y, z, intensity."""
     arr = np.asarray(points)
     if arr.dtype.kind not in "iuf" or arr.ndim != 2 or arr.shape[1] < 3:
-        raise ValueError(
+        raise PointCloudError(
             f"points must be an (N, >= 3) array of numbers [x, y, z, intensity], "
             f"got dtype {arr.dtype} with shape {arr.shape}"
         )

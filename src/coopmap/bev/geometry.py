@@ -15,6 +15,7 @@ import numpy as np
 from pydantic import model_validator
 
 from coopmap.config import StrictModel
+from coopmap.errors import ConfigError
 
 __all__ = ["BEVGeometry", "majority_vote"]
 
@@ -77,7 +78,7 @@ class BEVGeometry(StrictModel):
     def downsampled(self, factor: int) -> BEVGeometry:
         """The same region with ``factor`` times fewer cells per side (down ratio 4 -> 152 x 152)."""
         if self.rows % factor or self.cols % factor:
-            raise ValueError(f"grid {self.rows}x{self.cols} is not divisible by {factor}")
+            raise ConfigError(f"grid {self.rows}x{self.cols} is not divisible by {factor}")
         return self.scaled(self.rows // factor, self.cols // factor)
 
     def metres_to_pixels(self, xy: np.ndarray) -> np.ndarray:

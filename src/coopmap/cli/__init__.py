@@ -98,6 +98,15 @@ def _one_line(err: BaseException) -> str:
     return text or type(err).__name__
 
 
+def _is_user_error(err: BaseException) -> bool:
+    """A :data:`USER_ERRORS` error, or a pydantic ``ValidationError`` (a config built from
+    options); pydantic is only looked up if something already imported it."""
+    if isinstance(err, USER_ERRORS):
+        return True
+    pydantic = sys.modules.get("pydantic")
+    return pydantic is not None and isinstance(err, pydantic.ValidationError)
+
+
 def run(argv: Sequence[str] | None = None) -> int:
     """Run the command line on ``argv`` (default ``sys.argv[1:]``); return the exit code.
 
@@ -111,7 +120,9 @@ def run(argv: Sequence[str] | None = None) -> int:
             return code or 0
         err_console.print(str(code), markup=False, highlight=False, soft_wrap=True)
         return 1
-    except USER_ERRORS as err:
+    except Exception as err:
+        if not _is_user_error(err):
+            raise
         line = Text.assemble(("error:", "bold red"), " ", _one_line(err))
         err_console.print(line, highlight=False, soft_wrap=True)
         return 2

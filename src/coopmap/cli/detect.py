@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
+from coopmap.errors import ModelError
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -116,7 +118,7 @@ def render_detection(detection: Detection, geometry: Any, panel: int = 608) -> n
     from coopmap.viz import bev_to_rgb, draw_boxes, hstack_images, seg_to_rgb, to_display
 
     if detection.bev is None:
-        raise ValueError("the detection has no BEV image (build the Detector with keep_bev=True)")
+        raise ModelError("the detection has no BEV image (build the Detector with keep_bev=True)")
     bev = bev_to_rgb(detection.bev)
     k = max(1, round(panel / bev.shape[0]))
     bev = np.repeat(np.repeat(bev, k, axis=0), k, axis=1)

@@ -83,7 +83,7 @@ def lzf_decompress(data: bytes | memoryview, expected_size: int) -> bytes:
         if ctrl < 32:
             length = ctrl + 1
             if ip + length > n:
-                raise ValueError(
+                raise PointCloudError(
                     f"LZF literal run of {length} bytes overruns the input at byte {ip}"
                 )
             out += src[ip : ip + length]
@@ -92,16 +92,16 @@ def lzf_decompress(data: bytes | memoryview, expected_size: int) -> bytes:
         length = ctrl >> 5
         if length == 7:
             if ip >= n:
-                raise ValueError("LZF stream ends inside a back reference")
+                raise PointCloudError("LZF stream ends inside a back reference")
             length += src[ip]
             ip += 1
         if ip >= n:
-            raise ValueError("LZF stream ends inside a back reference")
+            raise PointCloudError("LZF stream ends inside a back reference")
         ref = len(out) - ((ctrl & 0x1F) << 8) - src[ip] - 1
         ip += 1
         length += 2
         if ref < 0:
-            raise ValueError(f"LZF back reference points {-ref} bytes before the output start")
+            raise PointCloudError(f"LZF back reference points {-ref} bytes before the output start")
         dist = len(out) - ref
         if dist >= length:
             out += out[ref : ref + length]
@@ -112,7 +112,7 @@ def lzf_decompress(data: bytes | memoryview, expected_size: int) -> bytes:
         if len(out) > expected_size:
             break
     if len(out) != expected_size:
-        raise ValueError(f"LZF data expand to {len(out)} bytes, expected {expected_size}")
+        raise PointCloudError(f"LZF data expand to {len(out)} bytes, expected {expected_size}")
     return bytes(out)
 
 

@@ -35,6 +35,7 @@ import numpy as np
 
 from coopmap.boxes import Boxes
 from coopmap.classes import CLASS_NAMES, NUM_CLASSES
+from coopmap.errors import ConfigError, InputError
 from coopmap.metrics.iou import rotated_iou, yaw_error
 
 __all__ = [
@@ -96,7 +97,7 @@ def match_detections(
     if m == 0 or n == 0:
         return matched
     if rule not in ("greedy", "voc"):
-        raise ValueError(f"unknown matching rule {rule!r}; expected 'greedy' or 'voc'")
+        raise ConfigError(f"unknown matching rule {rule!r}; expected 'greedy' or 'voc'")
     free = np.ones((len(thr), m), dtype=bool)
     rows = np.arange(len(thr))
     for i in range(n):
@@ -167,7 +168,7 @@ def average_precision(scores: np.ndarray, tp: np.ndarray, n_gt: int, protocol: P
         return ap_paper(precision, recall)
     if protocol == "standard":
         return ap_standard(precision, recall)
-    raise ValueError(f"unknown AP protocol {protocol!r}; expected 'paper' or 'standard'")
+    raise ConfigError(f"unknown AP protocol {protocol!r}; expected 'paper' or 'standard'")
 
 
 def mean_ap(ap: np.ndarray, protocol: Protocol) -> float:
@@ -211,7 +212,7 @@ class DetectionResult:
         for t in thresholds:
             hits = np.flatnonzero(np.isclose(self.thresholds, t))
             if len(hits) == 0:
-                raise ValueError(
+                raise InputError(
                     f"IoU threshold {t} was not evaluated; have {list(self.thresholds)}"
                 )
             idx.append(int(hits[0]))
@@ -310,7 +311,7 @@ class DetectionAccumulator:
     def add(self, pred: Boxes, gt: Boxes) -> None:
         """Match one sample's detections ``pred`` against its ground truth ``gt``."""
         if pred.frame != gt.frame:
-            raise ValueError(
+            raise InputError(
                 f"detections are in frame {pred.frame!r}, ground truth in {gt.frame!r}"
             )
         for c in np.union1d(pred.cls, gt.cls):

@@ -20,6 +20,7 @@ import shapely
 
 from coopmap.boxes import Boxes
 from coopmap.classes import yaw_symmetric_mask
+from coopmap.errors import InputError
 from coopmap.geometry import angle_diff
 
 __all__ = ["footprints", "rotated_iou", "yaw_error"]
@@ -33,7 +34,7 @@ def _params(boxes: BoxesLike) -> np.ndarray:
         return boxes.params
     arr = np.asarray(boxes, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 7:
-        raise ValueError(
+        raise InputError(
             f"boxes must be Boxes or an (N, 7) array [x y z w l h yaw], got {arr.shape}"
         )
     return arr

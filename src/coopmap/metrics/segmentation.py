@@ -30,6 +30,7 @@ import numpy as np
 
 from coopmap.bev.geometry import majority_vote
 from coopmap.classes import CLASS_NAMES, NUM_SEG_CLASSES
+from coopmap.errors import InputError
 
 __all__ = [
     "IGNORE_VALUE",
@@ -63,13 +64,13 @@ def reduce_majority(
     """
     seg = np.asarray(seg)
     if seg.ndim != 2:
-        raise ValueError(f"seg must be a 2-D class map, got shape {seg.shape}")
+        raise InputError(f"seg must be a 2-D class map, got shape {seg.shape}")
     h_in, w_in = seg.shape
     h, w = int(out_shape[0]), int(out_shape[1])
     if not (0 < h <= h_in and 0 < w <= w_in):
-        raise ValueError(f"cannot reduce a {h_in}x{w_in} map to {h}x{w}")
+        raise InputError(f"cannot reduce a {h_in}x{w_in} map to {h}x{w}")
     if seg.size and (seg.min() < 0 or seg.max() >= num_values):
-        raise ValueError(
+        raise InputError(
             f"seg values must lie in 0..{num_values - 1}, got {int(seg.min())}..{int(seg.max())}"
         )
     if (h, w) == (h_in, w_in):
@@ -92,13 +93,13 @@ def confusion_matrix(
     """
     pred, gt = np.asarray(pred), np.asarray(gt)
     if pred.shape != gt.shape:
-        raise ValueError(f"prediction {pred.shape} and ground truth {gt.shape} differ in shape")
+        raise InputError(f"prediction {pred.shape} and ground truth {gt.shape} differ in shape")
     if ignore is not None:
         known = gt != ignore
         pred, gt = pred[known], gt[known]
     for name, arr in (("prediction", pred), ("ground truth", gt)):
         if arr.size and (arr.min() < 0 or arr.max() >= num_values):
-            raise ValueError(
+            raise InputError(
                 f"{name} values must lie in 0..{num_values - 1}, got {int(arr.min())}..{int(arr.max())}"
             )
     idx = gt.astype(np.int64).ravel() * num_values + pred.astype(np.int64).ravel()
@@ -229,11 +230,11 @@ class SegmentationAccumulator:
         """
         pred, gt = np.asarray(pred), np.asarray(gt)
         if pred.ndim != 2:
-            raise ValueError(f"prediction must be a 2-D class map, got shape {pred.shape}")
+            raise InputError(f"prediction must be a 2-D class map, got shape {pred.shape}")
         if gt.shape != pred.shape:
             gt = reduce_majority(gt, pred.shape, self.num_values)
         if self._grid is not None and self._grid != pred.shape:
-            raise ValueError(
+            raise InputError(
                 f"prediction grid {pred.shape} differs from earlier samples' {self._grid}"
             )
         self._grid = (int(pred.shape[0]), int(pred.shape[1]))

@@ -14,6 +14,8 @@ from collections import deque
 from collections.abc import Hashable, Sequence
 from typing import Any
 
+from coopmap.errors import ConfigError
+
 __all__ = ["StampSync"]
 
 
@@ -28,9 +30,11 @@ class StampSync:
 
     def __init__(self, keys: Sequence[Hashable], slop: float = 0.05, queue_size: int = 10) -> None:
         if slop < 0:
-            raise ValueError(f"slop must be >= 0 s, got {slop}")
+            raise ConfigError(f"slop must be >= 0 s, got {slop}")
         if len(set(keys)) != len(keys) or len(keys) < 2:
-            raise ValueError(f"StampSync needs at least two distinct stream keys, got {list(keys)}")
+            raise ConfigError(
+                f"StampSync needs at least two distinct stream keys, got {list(keys)}"
+            )
         self.keys = tuple(keys)
         self.slop = float(slop)
         self._queues: dict[Hashable, deque[tuple[float, Any]]] = {
