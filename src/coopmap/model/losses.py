@@ -20,6 +20,8 @@ from coopmap.model.targets import IGNORE_INDEX
 
 __all__ = [
     "LOSS_NAMES",
+    "SEG_LOSSES",
+    "ClassBalance",
     "CoopLoss",
     "balanced_l1_loss",
     "focal_loss",
@@ -114,24 +116,78 @@ def lovasz_softmax(
     return torch.stack(losses).mean()
 
 
+SEG_LOSSES = ("lovasz", "ce", "lovasz+ce", "lovasz+wce")
+"""Segmentation losses: the paper's Lovasz-softmax, cross-entropy, their sum, and Lovasz
+plus class-balanced cross-entropy (:class:`ClassBalance`)."""
+
+
+class ClassBalance(nn.Module):
+    """Per-class cross-entropy weights from the running pixel frequencies of the targets.
+
+    Median-frequency balancing (Eigen & Fergus): ``w_c = (median_f / f_c) ** power``,
+    clipped to ``[w_min, w_max]``; ``f_c`` is an exponential moving average (``momentum``)
+    of class ``c``'s share of the labelled pixels, updated in training mode only. Classes
+    never seen yet get ``w_max``. The estimate is a buffer, so it is saved with the loss.
+    """
+
+    def __init__(
+        self,
+        num_classes: int,
+        power: float = 0.5,
+        momentum: float = 0.02,
+        w_min: float = 0.1,
+        w_max: float = 10.0,
+    ) -> None:
+        super().__init__()
+        self.power, self.momentum, self.w_min, self.w_max = power, momentum, w_min, w_max
+        self.register_buffer("freq", torch.zeros(num_classes, dtype=torch.float64))
+        self.register_buffer("seen", torch.zeros((), dtype=torch.int64))
+
+    @torch.no_grad()
+    def update(self, labels: torch.Tensor, ignore: int = IGNORE_INDEX) -> None:
+        """Fold the class shares of ``labels`` (B, h, w) int64 into the running estimate."""
+        lab = labels[labels != ignore]
+        if lab.numel() == 0:
+            return
+        share = torch.bincount(lab, minlength=self.freq.numel())[: self.freq.numel()]
+        share = share.to(torch.float64) / lab.numel()
+        m = 1.0 if int(self.seen) == 0 else self.momentum
+        self.freq.mul_(1.0 - m).add_(m * share)
+        self.seen.add_(1)
+
+    def weights(self) -> torch.Tensor:
+        """(C,) float32 class weights (all 1 before the first update)."""
+        if int(self.seen) == 0:
+            return torch.ones(self.freq.numel())
+        f = self.freq
+        present = f > 0
+        med = f[present].median() if present.any() else torch.tensor(1.0, dtype=f.dtype)
+        w = torch.full_like(f, self.w_max)
+        w[present] = (med / f[present]) ** self.power
+        return w.clamp(self.w_min, self.w_max).float()
+
+
 class CoopLoss(nn.Module):
     """Weighted sum of the six task losses.
 
     ``forward(outputs, targets)`` takes the model's output dict and a batch from
     :func:`~coopmap.model.targets.collate_targets` and returns a dict of scalar tensors
     ``hm_cen, cen_offset, direction, z_coor, dim, seg, total`` (total = weighted sum).
+    ``seg_loss`` is one of :data:`SEG_LOSSES`.
     """
 
     def __init__(
         self,
         weights: LossWeights | None = None,
-        seg_loss: Literal["lovasz", "ce", "lovasz+ce"] = "lovasz",
+        seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce"] = "lovasz",
+        num_seg_classes: int = 15,
     ) -> None:
         super().__init__()
-        if seg_loss not in ("lovasz", "ce", "lovasz+ce"):
-            raise ModelError(f"seg_loss must be 'lovasz', 'ce' or 'lovasz+ce', got {seg_loss!r}")
+        if seg_loss not in SEG_LOSSES:
+            raise ModelError(f"seg_loss must be one of {SEG_LOSSES}, got {seg_loss!r}")
         self.weights = weights if weights is not None else LossWeights()
         self.seg_loss = seg_loss
+        self.balance = ClassBalance(num_seg_classes)
 
     def forward(
         self, outputs: dict[str, torch.Tensor], targets: dict[str, torch.Tensor]
@@ -154,7 +210,14 @@ class CoopLoss(nn.Module):
             seg = seg + lovasz_softmax(outputs["seg"], seg_labels)
         if "ce" in self.seg_loss and (seg_labels != IGNORE_INDEX).any():
             # dense per-pixel gradients: Lovasz alone learns the empty background slowly
-            seg = seg + F.cross_entropy(outputs["seg"], seg_labels, ignore_index=IGNORE_INDEX)
+            class_w = None
+            if self.seg_loss.endswith("wce"):  # rare, thin classes weigh more
+                if self.training:
+                    self.balance.update(seg_labels)
+                class_w = self.balance.weights().to(outputs["seg"].device, outputs["seg"].dtype)
+            seg = seg + F.cross_entropy(
+                outputs["seg"], seg_labels, weight=class_w, ignore_index=IGNORE_INDEX
+            )
         losses["seg"] = seg
         w = self.weights
         losses["total"] = sum(getattr(w, name) * losses[name] for name in LOSS_NAMES)  # type: ignore[assignment]

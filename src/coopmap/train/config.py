@@ -89,7 +89,17 @@ class TrainConfig(StrictModel):
         default=True, description="bf16 autocast on CUDA (ignored on CPU unless amp_cpu)"
     )
     amp_cpu: bool = False
-    channels_last: bool = True
+    channels_last: bool = Field(
+        default=True, description="channels_last memory format on CUDA (on CPU too if channels_last_cpu)"
+    )
+    channels_last_cpu: bool = Field(
+        default=False,
+        description="channels_last also on CPU (oneDNN's native layout; no reorders per conv)",
+    )
+    compile: bool = Field(
+        default=False,
+        description="torch.compile the network (inductor; compiles at the first micro-batch)",
+    )
     threads: int | None = Field(
         default=None, ge=1, description="torch CPU threads (None: torch default)"
     )
@@ -109,9 +119,15 @@ class TrainConfig(StrictModel):
     )
     tensorboard: bool = True
     loss_weights: dict[str, float] | None = None
-    seg_loss: Literal["lovasz", "ce", "lovasz+ce"] = Field(
+    seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce"] = Field(
         default="lovasz",
-        description="segmentation loss: the paper's Lovasz-softmax, cross-entropy, or their sum",
+        description="segmentation loss: the paper's Lovasz-softmax, cross-entropy, their sum, "
+        "or Lovasz + class-balanced cross-entropy (median-frequency weights)",
+    )
+    init_weights: str | None = Field(
+        default=None,
+        description="warm start: a checkpoint whose weights initialise the network "
+        "(same preset); 'shipped' = the shipped model; ignored on --resume",
     )
     model_overrides: dict[str, object] = Field(default_factory=dict)
     augment: AugmentConfig = Field(default_factory=AugmentConfig)

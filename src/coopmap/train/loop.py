@@ -13,264 +13,53 @@ One run, in steps:
    out (then validate and save first); Ctrl-C saves last.pt.
 
 Rank 0 alone writes ``log.csv``, TensorBoard events, ``config.yaml`` and checkpoints.
+
+This module is the loop itself (:class:`Trainer`); its parts live beside it:
+:mod:`~coopmap.train.schedule` (the cosine decay), :mod:`~coopmap.train.distributed`
+(process group, devices, collectives), :mod:`~coopmap.train.logs` (run folder, CSV and
+TensorBoard logs, progress bar) and :mod:`~coopmap.train.state` (progress, RNG and the
+checkpoint format that ``--resume`` reads). The entry point (``coopmap train``) sets
+torch's thread count; the trainer does not.
 """
 
 from __future__ import annotations
 
 import contextlib
-import csv
 import math
-import os
-import random
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
-import torch.distributed as dist
 import yaml
 from torch.utils.data import DataLoader
 
 from coopmap.errors import ConfigError, DatasetError
 from coopmap.train.config import TrainConfig
 from coopmap.train.data import BEVTrainingSet, EpochSampler, collate_batch
+from coopmap.train.distributed import any_rank, cleanup_distributed, setup_distributed
+from coopmap.train.logs import (
+    CsvLog,
+    Meter,
+    RunPaths,
+    last_train_total,
+    peak_mem_mb,
+    progress_bar,
+    show_losses,
+    tensorboard_writer,
+)
+from coopmap.train.schedule import CosineSchedule
+from coopmap.train.state import (
+    Progress,
+    read_resume_state,
+    run_meta,
+    seed_everything,
+    set_rng_state,
+    write_checkpoint,
+)
 
-__all__ = [
-    "CosineSchedule",
-    "DistInfo",
-    "Progress",
-    "RunPaths",
-    "TrainSummary",
-    "Trainer",
-    "lr_factor",
-    "setup_distributed",
-    "train_model",
-]
-
-
-def lr_factor(epoch: float, total_epochs: float, min_factor: float = 0.1) -> float:
-    """The paper's cosine decay: ``((1 + cos(pi e / E)) / 2) * (1 - f) + f`` (e clipped to E)."""
-    e = min(max(epoch, 0.0), total_epochs)
-    return ((1.0 + math.cos(math.pi * e / total_epochs)) / 2.0) * (1.0 - min_factor) + min_factor
-
-
-class CosineSchedule:
-    """``LambdaLR`` callable over optimizer steps; its attributes go into the checkpoint.
-
-    ``per_iteration``: the factor at the fractional epoch ``step / steps_per_epoch``;
-    otherwise at the integer epoch ``step // steps_per_epoch``.
-    """
-
-    def __init__(
-        self, total_epochs: float, steps_per_epoch: int, min_factor: float, per_iteration: bool
-    ) -> None:
-        self.total_epochs = float(total_epochs)
-        self.steps_per_epoch = int(steps_per_epoch)
-        self.min_factor = float(min_factor)
-        self.per_iteration = bool(per_iteration)
-
-    def epoch_of(self, step: int) -> float:
-        e = step / self.steps_per_epoch
-        return e if self.per_iteration else math.floor(e)
-
-    def __call__(self, step: int) -> float:
-        return lr_factor(self.epoch_of(step), self.total_epochs, self.min_factor)
-
-
-# ---------------------------------------------------------------------------------------
-# processes and devices
-
-
-@dataclass(frozen=True)
-class DistInfo:
-    """Where this process runs: rank among ``world_size``, its device."""
-
-    rank: int = 0
-    local_rank: int = 0
-    world_size: int = 1
-    device: torch.device = field(default_factory=lambda: torch.device("cpu"))
-
-    @property
-    def is_main(self) -> bool:
-        return self.rank == 0
-
-    @property
-    def distributed(self) -> bool:
-        return dist.is_available() and dist.is_initialized()
-
-
-def _pick_device(pref: str, local_rank: int) -> torch.device:
-    if pref == "cuda" or (pref == "auto" and torch.cuda.is_available()):
-        if not torch.cuda.is_available():
-            raise ConfigError("device 'cuda' requested but torch.cuda.is_available() is False")
-        torch.cuda.set_device(local_rank)
-        return torch.device("cuda", local_rank)
-    return torch.device("cpu")
-
-
-def setup_distributed(device: str = "auto") -> DistInfo:
-    """Join the process group when launched by torchrun (RANK / WORLD_SIZE in the environment).
-
-    NCCL on CUDA, gloo on CPU; ``init_method="env://"`` (MASTER_ADDR / MASTER_PORT), so
-    several nodes work as torchrun sets them up. Without torchrun: one process, no group.
-    """
-    local_rank = int(os.environ.get("LOCAL_RANK", 0))
-    dev = _pick_device(device, local_rank)
-    if "RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
-        return DistInfo(device=dev)
-    if not dist.is_initialized():
-        backend = "nccl" if dev.type == "cuda" else "gloo"
-        dist.init_process_group(backend=backend, init_method="env://")
-    return DistInfo(dist.get_rank(), local_rank, dist.get_world_size(), dev)
-
-
-def cleanup_distributed() -> None:
-    if dist.is_available() and dist.is_initialized():
-        dist.destroy_process_group()
-
-
-def seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed % 2**32)  # noqa: NPY002 (the global RNG other code may use)
-    torch.manual_seed(seed)
-
-
-def _rng_state() -> dict[str, Any]:
-    """RNG states as plain values and tensors (the checkpoint loads with weights_only)."""
-    np_state = np.random.get_state(legacy=False)  # noqa: NPY002 (the global RNG other code may use)
-    np_state["state"]["key"] = np_state["state"]["key"].tolist()
-    state: dict[str, Any] = {
-        "python": random.getstate(),
-        "numpy": np_state,
-        "torch": torch.get_rng_state(),
-    }
-    if torch.cuda.is_available():
-        state["cuda"] = torch.cuda.get_rng_state_all()
-    return state
-
-
-def _set_rng_state(state: dict[str, Any]) -> None:
-    py = state["python"]
-    random.setstate((py[0], tuple(py[1]), py[2]))
-    np_state = dict(state["numpy"])
-    np_state["state"] = {
-        **np_state["state"],
-        "key": np.asarray(np_state["state"]["key"], np.uint32),
-    }
-    np.random.set_state(np_state)  # noqa: NPY002 (the global RNG other code may use)
-    torch.set_rng_state(state["torch"])
-    if "cuda" in state and torch.cuda.is_available():
-        torch.cuda.set_rng_state_all(state["cuda"])
-
-
-# ---------------------------------------------------------------------------------------
-# run directory and logs
-
-
-@dataclass(frozen=True)
-class RunPaths:
-    """Files of a run directory."""
-
-    root: Path
-
-    @property
-    def last(self) -> Path:
-        return self.root / "last.pt"
-
-    @property
-    def best(self) -> Path:
-        return self.root / "best.pt"
-
-    @property
-    def log(self) -> Path:
-        return self.root / "log.csv"
-
-    @property
-    def config(self) -> Path:
-        return self.root / "config.yaml"
-
-    @property
-    def tensorboard(self) -> Path:
-        return self.root / "tb"
-
-
-class _NullWriter:
-    """Stands in for a TensorBoard writer when it is off or cannot be imported."""
-
-    def add_scalar(self, *args: Any, **kwargs: Any) -> None:
-        pass
-
-    def flush(self) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _tensorboard_writer(enabled: bool, path: Path) -> Any:
-    if not enabled:
-        return _NullWriter()
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except Exception:  # tensorboard missing or broken: logging to CSV only
-        return _NullWriter()
-    return SummaryWriter(str(path))
-
-
-class CsvLog:
-    """Append-only CSV: fixed leading columns, then every loss term (fixed at the first row)."""
-
-    LEAD = ("phase", "epoch", "iteration", "step", "lr", "samples_per_s", "wall_s", "peak_mem_mb")
-
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.columns: list[str] | None = None
-        if path.is_file() and path.stat().st_size:
-            with path.open() as f:
-                self.columns = next(csv.reader(f), None)
-
-    def write(self, row: dict[str, Any]) -> None:
-        if self.columns is None:
-            losses = sorted(k for k in row if k not in self.LEAD)
-            losses = (["total"] if "total" in losses else []) + [k for k in losses if k != "total"]
-            self.columns = [*self.LEAD, *losses]
-            with self.path.open("w", newline="") as f:
-                csv.writer(f).writerow(self.columns)
-        with self.path.open("a", newline="") as f:
-            csv.writer(f).writerow([_fmt(row.get(c, "")) for c in self.columns])
-
-
-def _fmt(v: Any) -> Any:
-    return f"{v:.6g}" if isinstance(v, float) else v
-
-
-class _Meter:
-    """Sums of named losses weighted by sample count."""
-
-    def __init__(self) -> None:
-        self.sums: dict[str, float] = {}
-        self.count = 0
-
-    def add(self, losses: dict[str, float], n: int) -> None:
-        for k, v in losses.items():
-            self.sums[k] = self.sums.get(k, 0.0) + v * n
-        self.count += n
-
-    def mean(self, dist_info: DistInfo | None = None) -> dict[str, float]:
-        keys = sorted(self.sums)
-        vals = torch.tensor([self.sums[k] for k in keys] + [float(self.count)], dtype=torch.float64)
-        if dist_info is not None and dist_info.distributed:
-            vals = vals.to(dist_info.device)
-            dist.all_reduce(vals)
-            vals = vals.cpu()
-        n = max(vals[-1].item(), 1.0)
-        return {k: vals[i].item() / n for i, k in enumerate(keys)}
-
-
-# ---------------------------------------------------------------------------------------
-# the trainer
+__all__ = ["TrainSummary", "Trainer", "train_model"]
 
 
 @dataclass
@@ -293,24 +82,6 @@ class TrainSummary:
     paths: RunPaths
 
 
-@dataclass
-class Progress:
-    """Where a run stands; saved in ``last.pt`` and restored by ``--resume``.
-
-    ``epoch`` is the epoch in progress (0-based) and ``batches_done`` its micro-batches
-    already trained; ``iteration`` counts micro-batches (forward/backward passes) and
-    ``step`` optimizer steps over the whole run.
-    """
-
-    epoch: int = 0
-    batches_done: int = 0
-    iteration: int = 0
-    step: int = 0
-    best_loss: float | None = None
-    best_epoch: int | None = None
-    last_val: float | None = None
-
-
 def _to_device(obj: Any, device: torch.device) -> Any:
     if isinstance(obj, torch.Tensor):
         return obj.to(device, non_blocking=True)
@@ -322,15 +93,6 @@ def _to_device(obj: Any, device: torch.device) -> Any:
 def _float_outputs(out: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """Model outputs cast to float32, so the losses are computed outside bf16."""
     return {k: v.float() for k, v in out.items()}
-
-
-def _peak_mem_mb(device: torch.device) -> float:
-    """Peak GPU memory allocated by torch (CUDA) or peak resident memory of this process (CPU)."""
-    if device.type == "cuda":
-        return torch.cuda.max_memory_allocated(device) / 2**20
-    import resource
-
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
 
 
 class Trainer:
@@ -365,8 +127,6 @@ class Trainer:
     # the run, step by step --------------------------------------------------------------
     def fit(self) -> TrainSummary:
         """Run the training; returns what it did. Rank 0 writes the run directory."""
-        if self.cfg.threads:
-            torch.set_num_threads(self.cfg.threads)
         self.info = setup_distributed(self.cfg.device)
         try:
             self._t0 = time.perf_counter()
@@ -417,8 +177,8 @@ class Trainer:
         self.train_sampler.skip(p.batches_done * self.cfg.data.batch_size)
         self.net.train()
         self.optimizer.zero_grad(set_to_none=True)
-        self._window = (_Meter(), time.perf_counter(), 0)
-        bar = _progress_bar(self.train_loader, epoch, self.cfg.epochs, self.info.is_main)
+        self._window = (Meter(), time.perf_counter(), 0)
+        bar = progress_bar(self.train_loader, epoch, self.cfg.epochs, self.info.is_main)
         for batch in bar:
             # this micro-batch's accumulation group (the epoch's last group may be shorter)
             group_start = (p.batches_done // accum) * accum
@@ -428,7 +188,7 @@ class Trainer:
             stop = None
             if ends_group:
                 self._optimizer_step()
-                _postfix(bar, losses, self.lr)
+                show_losses(bar, losses, self.lr)
                 stop = "time_budget" if self._out_of_time() else None
             if self.cfg.max_iterations is not None and p.iteration >= self.cfg.max_iterations:
                 stop = "max_iterations"
@@ -481,7 +241,7 @@ class Trainer:
         dt = time.perf_counter() - t
         self._train_time += dt
         self._log("train", {**meter.mean(), "samples_per_s": n_seen / max(dt, 1e-9)})
-        self._window = (_Meter(), time.perf_counter(), 0)
+        self._window = (Meter(), time.perf_counter(), 0)
 
     def _validate_and_keep_best(self, epoch_done: int) -> None:
         """Validation loss (train loss without a val split); a new best goes to best.pt."""
@@ -499,7 +259,7 @@ class Trainer:
         if self.val_loader is None:
             return None
         self.net.eval()
-        meter = _Meter()
+        meter = Meter()
         with torch.no_grad():
             for batch in self.val_loader:
                 bev = batch["bev"].to(
@@ -527,19 +287,33 @@ class Trainer:
         from coopmap.model import CoopLoss, LossWeights, build_model
 
         self.model = build_model(cfg.preset, **cfg.model_overrides)  # type: ignore[arg-type]
+        if cfg.init_weights and not self.resume:  # warm start (a resumed run has its own)
+            from coopmap.model import default_weights_path, load_checkpoint
+
+            src = default_weights_path() if cfg.init_weights == "shipped" else cfg.init_weights
+            init, _ = load_checkpoint(src)
+            try:
+                self.model.load_state_dict(init.state_dict())
+            except RuntimeError as err:
+                raise ConfigError(
+                    f"init_weights {src} do not fit preset {cfg.preset!r}: {err}"
+                ) from err
+            del init
         self.model_cfg = self.model.config
         self.loss_fn = CoopLoss(LossWeights(**(cfg.loss_weights or {})), seg_loss=cfg.seg_loss)
         self._setup_data()
 
         cuda = info.device.type == "cuda"
         self.amp = cfg.amp and (cuda or cfg.amp_cpu)
-        channels_last = cfg.channels_last and cuda
+        channels_last = cfg.channels_last and (cuda or cfg.channels_last_cpu)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         self.model = self.model.to(info.device).to(memory_format=self.memory_format)
         self.net: torch.nn.Module = self.model
         if info.distributed:
             ids = [info.local_rank] if cuda else None
             self.net = torch.nn.parallel.DistributedDataParallel(self.model, device_ids=ids)
+        if cfg.compile:  # compiles at the first forward; the weights stay those of self.model
+            self.net = torch.compile(self.net)  # type: ignore[assignment]
         if cuda:
             torch.cuda.reset_peak_memory_stats(info.device)
         self.optimizer = torch.optim.Adam(
@@ -556,10 +330,10 @@ class Trainer:
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, self.schedule)
 
         self.log = CsvLog(self.paths.log) if info.is_main else None
-        self.writer = _tensorboard_writer(cfg.tensorboard and info.is_main, self.paths.tensorboard)
+        self.writer = tensorboard_writer(cfg.tensorboard and info.is_main, self.paths.tensorboard)
         self._samples, self._train_time, self._val_time = 0, 0.0, 0.0
         self._epoch_s: list[float] = []  # durations of the epochs of this invocation
-        self._window = (_Meter(), time.perf_counter(), 0)
+        self._window = (Meter(), time.perf_counter(), 0)
         self._budget_s = cfg.time_budget_min * 60.0 if cfg.time_budget_min else math.inf
 
     def _setup_data(self) -> None:
@@ -650,44 +424,24 @@ class Trainer:
         """
         if not self.info.is_main:
             return
-        from coopmap.model import save_checkpoint
-
-        p = self.progress
-        meta: dict[str, Any] = {
-            "preset": self.cfg.preset,
-            "train_config": self.cfg.model_dump(mode="json"),
-            "epoch": epoch_done,
-            "val_loss": p.last_val,
-            "step": p.step,
-        }
-        if path == self.paths.last:
-            meta["resume"] = {
-                **asdict(p),
-                "optimizer": self.optimizer.state_dict(),
-                "scheduler": self.scheduler.state_dict(),
-                "rng": _rng_state(),
-            }
-        tmp = path.with_suffix(".tmp")
-        save_checkpoint(tmp, self.model, **meta)
-        tmp.replace(path)
+        resume = (self.optimizer, self.scheduler) if path == self.paths.last else None
+        meta = run_meta(
+            self.cfg.preset, self.cfg.model_dump(mode="json"), epoch_done, self.progress, resume
+        )
+        write_checkpoint(path, self.model, meta)
 
     def _restore(self) -> None:
         """Model, optimizer, schedule, progress and RNG state from last.pt."""
-        from coopmap.model.checkpoint import read_checkpoint
-
-        ckpt = read_checkpoint(self.paths.last)
-        if ckpt is None or "resume" not in ckpt.get("meta", {}):
-            raise ConfigError(f"--resume: {self.paths.last} is not a coopmap training checkpoint")
-        state = ckpt["meta"]["resume"]
-        self.model.load_state_dict(ckpt["state_dict"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.scheduler.load_state_dict(state["scheduler"])
+        state = read_resume_state(self.paths.last)
+        self.model.load_state_dict(state.state_dict)
+        self.optimizer.load_state_dict(state.optimizer)
+        self.scheduler.load_state_dict(state.scheduler)
         # the schedule follows this invocation's --epochs and batch settings
         self.schedule.total_epochs = float(self.cfg.epochs)
         self.schedule.steps_per_epoch = math.ceil(self.batches_per_epoch / self.accum)
         self._apply_schedule()
-        _set_rng_state(state["rng"])
-        self.progress = Progress(**{f.name: state[f.name] for f in fields(Progress)})
+        set_rng_state(state.rng)
+        self.progress = state.progress
         if self.progress.batches_done >= self.batches_per_epoch:
             self.progress.epoch += 1
             self.progress.batches_done = 0
@@ -703,11 +457,7 @@ class Trainer:
     def _out_of_time(self) -> bool:
         """True on every rank when training on would leave no time for the last validation."""
         late = time.perf_counter() - self._t0 + self._val_time > self._budget_s
-        if self.info.distributed and math.isfinite(self._budget_s):
-            flag = torch.tensor([float(late)], device=self.info.device)
-            dist.all_reduce(flag, op=dist.ReduceOp.MAX)
-            late = bool(flag.item())
-        return late
+        return any_rank(late, self.info) if math.isfinite(self._budget_s) else late
 
     def _fit_schedule_to_budget(self) -> None:
         """With ``fit_epochs_to_budget``: set the schedule's E to the epochs the budget allows.
@@ -738,7 +488,7 @@ class Trainer:
             "step": p.step,
             "lr": self.lr,
             "wall_s": time.perf_counter() - self._t0,
-            "peak_mem_mb": _peak_mem_mb(self.info.device),
+            "peak_mem_mb": peak_mem_mb(self.info.device),
             **values,
         }
         if self.log is not None:
@@ -750,11 +500,7 @@ class Trainer:
 
     def _window_total(self) -> float | None:
         """The last logged training total loss (the monitor when there is no val split)."""
-        if self.log is None or not self.log.path.is_file():
-            return None
-        with self.log.path.open() as f:
-            rows = [r for r in csv.DictReader(f) if r.get("phase") == "train" and r.get("total")]
-        return float(rows[-1]["total"]) if rows else None
+        return None if self.log is None else last_train_total(self.log.path)
 
     def _summary(self, stopped_by: str) -> TrainSummary:
         p, d = self.progress, self.cfg.data
@@ -771,20 +517,9 @@ class Trainer:
             accumulation_steps=self.accum,
             effective_batch=d.batch_size * self.accum * self.info.world_size,
             device=str(self.info.device),
-            peak_mem_mb=_peak_mem_mb(self.info.device),
+            peak_mem_mb=peak_mem_mb(self.info.device),
             paths=self.paths,
         )
-
-
-def _progress_bar(loader: DataLoader, epoch: int, epochs: int, enabled: bool) -> Any:
-    from tqdm.auto import tqdm
-
-    desc = f"epoch {epoch + 1}/{epochs}"
-    return tqdm(loader, desc=desc, disable=not enabled, leave=False, dynamic_ncols=True)
-
-
-def _postfix(bar: Any, losses: dict[str, torch.Tensor], lr: float) -> None:
-    bar.set_postfix(loss=f"{float(losses['total'].detach()):.3f}", lr=f"{lr:.2e}", refresh=False)
 
 
 def train_model(
