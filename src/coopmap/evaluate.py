@@ -5,7 +5,9 @@
 1. detection: the sample's predicted boxes against its labels (greedy matching per
    sample, AP by the paper's and the standard protocol, :mod:`coopmap.metrics.detection`);
 2. segmentation: the predicted class map (on the network output grid) against the label
-   map reduced to that grid by majority vote (:mod:`coopmap.metrics.segmentation`).
+   map reduced to that grid by majority vote (:mod:`coopmap.metrics.segmentation`);
+   ``segmentation`` scores the head's raw map, ``segmentation_fused`` the map refined by
+   the detected boxes (:func:`coopmap.model.decode.fuse_class_map`).
 
 Ground-truth boxes whose centre lies outside the BEV region are left out by default (the
 detector can only place centres inside it); their number is reported. The
@@ -29,13 +31,13 @@ from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.classes import CLASSES
 from coopmap.dataset import Sample
+from coopmap.errors import CoopmapError
 from coopmap.metrics.detection import (
-    THRESHOLDS_0_1_TO_0_9,
-    THRESHOLDS_0_5_TO_0_95,
     DetectionAccumulator,
     DetectionResult,
 )
 from coopmap.metrics.segmentation import SegmentationAccumulator, SegmentationResult
+from coopmap.report.reference import PAPER_MAP, PAPER_TABLE1
 
 __all__ = [
     "PAPER_MAP",
@@ -49,29 +51,7 @@ __all__ = [
     "write_detections",
 ]
 
-PAPER_TABLE1: dict[str, tuple[float, float, float, float | None]] = {
-    "background": (0.9972, 0.9983, 0.9955, None),
-    "person": (0.6112, 0.7121, 0.4754, 0.8520),
-    "trash_bin": (0.8135, 0.8660, 0.7260, 0.9871),
-    "chair": (0.8720, 0.8925, 0.7939, 0.9996),
-    "pallet_box": (0.6985, 0.6262, 0.4882, 0.8848),
-    "table": (0.9282, 0.9021, 0.8435, 1.0000),
-    "trash_can": (0.9677, 0.8937, 0.8854, 0.9974),
-    "cart": (0.7315, 0.8799, 0.6496, 0.9451),
-    "pallet_jack": (0.7054, 0.6988, 0.5129, 1.0000),
-    "youbot": (0.7475, 0.7791, 0.6024, 0.9212),
-    "rbkairos": (0.4439, 0.8760, 0.3977, 0.9811),
-    "p3dx": (0.7943, 0.8711, 0.7042, 0.9607),
-    "robotino": (0.8388, 0.7634, 0.6583, 0.9484),
-    "p3at": (0.8588, 0.8045, 0.7137, 0.9301),
-    "lift": (0.9454, 0.9188, 0.8720, 0.8505),
-    "total_without_background": (0.8024, 0.8206, 0.6879, 0.9470),
-}
-"""The paper's Table 1 (synthetic test set) as fractions: per class (precision, recall,
-IoU, AP@0.5); the last row's AP is the paper-protocol mAP@0.5."""
-
-PAPER_MAP: dict[str, float] = {"map@0.5": 0.9470, "map@0.1:0.9": 0.7681, "map@0.5:0.95": 0.5708}
-"""The paper's mAPs on its synthetic test set (its own protocol), fractions."""
+# The paper's Table 1 figures live in coopmap.report.reference (re-exported here).
 
 
 class DetectionLike(Protocol):
@@ -122,6 +102,8 @@ class EvalResult:
             BEV region.
         timings: mean milliseconds per scan of each detector stage (and ``total``).
         info: free-form provenance (data directory, weights, ...), copied into the JSON.
+        segmentation_fused: per-pixel scores of the fused class map (the head's map
+            refined by the detected boxes, :func:`coopmap.model.decode.fuse_class_map`).
     """
 
     detection: DetectionResult
@@ -130,6 +112,7 @@ class EvalResult:
     n_gt_outside: int = 0
     timings: dict[str, float] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    segmentation_fused: SegmentationResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``metrics.json`` content.
@@ -138,9 +121,11 @@ class EvalResult:
         undefined); counts, errors in metres / radians, the grid and timings sit in
         ``detection_counts``, ``segmentation_counts``, ``timings_ms`` and ``info``.
         """
+        fused = self.segmentation_fused
         return {
             "detection": self.detection.to_dict(),
             "segmentation": self.segmentation.to_dict(),
+            "segmentation_fused": None if fused is None else fused.to_dict(),
             "detection_counts": self.detection.counts_dict(),
             "segmentation_counts": self.segmentation.counts_dict(),
             "samples": self.n_samples,
@@ -153,88 +138,11 @@ class EvalResult:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
     def report_markdown(self) -> str:
-        """The paper's Table 1 layout with our figures beside the paper's, then the mAPs."""
-        seg, det = self.segmentation, self.detection
-        ap_paper = det.ap_at(0.5, "paper")
-        ap_std = det.ap_at(0.5, "standard")
-        lines = [
-            "# coopmap evaluation",
-            "",
-            f"{self.n_samples} samples; segmentation on the {seg.grid[0]} x {seg.grid[1]} output grid "
-            "(labels reduced by majority vote); boxes by exact BEV-footprint IoU.",
-            "",
-            "## Table 1 layout: per-pixel segmentation and AP@0.5 (ours / paper, %)",
-            "",
-            "| Class | Precision | Recall | IoU | AP@0.5 paper protocol | AP@0.5 standard | "
-            "GT boxes |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        rows: list[tuple[str, str, int]] = [("0: Background", "background", 0)]
-        rows += [(f"{c.id + 1}: {c.display}", c.name, c.id + 1) for c in CLASSES]
-        for label, name, k in rows:
-            ref = PAPER_TABLE1[name]
-            if k == 0:
-                ap_cells = f"- / {_pct(ref[3])} | - | -"
-            else:
-                c = k - 1
-                ap_cells = (
-                    f"{_pct(ap_paper[c])} / {_pct(ref[3])} | {_pct(ap_std[c])} | {int(det.n_gt[c])}"
-                )
-            lines.append(
-                f"| {label} | {_pct(seg.precision[k])} / {_pct(ref[0])} | {_pct(seg.recall[k])} / "
-                f"{_pct(ref[1])} | {_pct(seg.iou[k])} / {_pct(ref[2])} | {ap_cells} |"
-            )
-        ref = PAPER_TABLE1["total_without_background"]
-        lines.append(
-            f"| Total w/o background | {_pct(seg.mean_precision_without_background)} / {_pct(ref[0])} | "
-            f"{_pct(seg.mean_recall_without_background)} / {_pct(ref[1])} | "
-            f"{_pct(seg.miou_without_background)} / {_pct(ref[2])} | "
-            f"mAP {_pct(det.map('paper'))} / {_pct(ref[3])} | mAP {_pct(det.map('standard'))} | "
-            f"{int(det.n_gt.sum())} |"
-        )
-        lines += [
-            "",
-            f"Dataset-level mIoU without background (summed confusion matrix): "
-            f"{_pct(seg.miou_dataset_without_background)} %.",
-            "",
-            "## mAP over IoU thresholds (%)",
-            "",
-            "| | paper protocol (ours / paper) | standard protocol |",
-            "|---|---|---|",
-        ]
-        for key, ths in (
-            ("map@0.5", (0.5,)),
-            ("map@0.1:0.9", THRESHOLDS_0_1_TO_0_9),
-            ("map@0.5:0.95", THRESHOLDS_0_5_TO_0_95),
-        ):
-            lines.append(
-                f"| {key} | {_pct(det.map('paper', ths))} / {_pct(PAPER_MAP[key])} | "
-                f"{_pct(det.map('standard', ths))} |"
-            )
-        lines += [
-            "",
-            "Both protocols match per sample, detections by descending score, one-to-one, "
-            "at BEV IoU above the threshold. Paper protocol: each detection takes the free "
-            "ground truth with the highest IoU; AP = trapezoid under the raw precision-recall "
-            "curve with (0, 1) prepended; classes with AP 0 left out of the mean. Standard: "
-            "the VOC/DOTA rule (a detection whose best ground truth is taken is a false "
-            "positive); all-point interpolated AP under the precision envelope; every class "
-            "with ground truth in the mean.",
-            "",
-        ]
-        if self.n_gt_outside:
-            lines += [
-                f"{self.n_gt_outside} ground-truth boxes with their centre outside the BEV "
-                "region were left out.",
-                "",
-            ]
-        if self.timings:
-            lines += ["## Mean time per scan (ms)", "", "| stage | ms |", "|---|---|"]
-            lines += [f"| {k} | {v:.1f} |" for k, v in self.timings.items()]
-            lines.append("")
-        if self.info:
-            lines += ["## Run", ""] + [f"- {k}: {v}" for k, v in self.info.items()] + [""]
-        return "\n".join(lines)
+        """The paper's Table 1 layout with our figures beside the paper's, then the mAPs
+        (:func:`coopmap.report.evaluation.evaluation_report` as Markdown)."""
+        from coopmap.report.evaluation import evaluation_report
+
+        return evaluation_report(self).to_markdown()
 
     def write(self, out_dir: str | Path) -> None:
         """Write ``metrics.json`` and ``report.md`` into ``out_dir``."""
@@ -245,7 +153,12 @@ class EvalResult:
 
 
 def results_table(result: EvalResult) -> Any:
-    """A rich Table of the per-class scores, ours beside the paper's (percent)."""
+    """A rich Table of the per-class scores, ours beside the paper's (percent).
+
+    Fits 80 columns without cutting a class name: one-word headers, no vertical rules;
+    ids are the label files' class ids.
+    """
+    from rich import box
     from rich.table import Table
 
     det, seg = result.detection, result.segmentation
@@ -255,50 +168,37 @@ def results_table(result: EvalResult) -> Any:
         return "-" if v is None or not math.isfinite(v) else f"{100 * v:.1f}"
 
     table = Table(
-        title=f"coopmap evaluate: {result.n_samples} samples, grid {seg.grid[0]}x{seg.grid[1]}"
+        title=f"coopmap evaluate: {result.n_samples} samples, grid {seg.grid[0]}x{seg.grid[1]}",
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
     )
-    columns = ("class", "prec %", "rec %", "IoU %", "paper IoU %", "AP@0.5 %", "AP@0.5 std %")
-    for col in (*columns, "paper AP %", "GT"):
-        table.add_column(col, justify="left" if col == "class" else "right")
+    table.add_column("id", justify="right", no_wrap=True)
+    table.add_column("class", no_wrap=True, min_width=max(len(c.name) for c in CLASSES))
+    for col in ("prec", "rec", "IoU", "paper", "AP", "std", "paper", "GT"):
+        table.add_column(col, justify="right", no_wrap=True)
     bg = PAPER_TABLE1["background"]
     table.add_row(
-        "background",
-        pct(seg.precision[0]),
-        pct(seg.recall[0]),
-        pct(seg.iou[0]),
-        pct(bg[2]),
-        "",
-        "",
-        "",
-        "",
-    )
+        "", "background", pct(seg.precision[0]), pct(seg.recall[0]), pct(seg.iou[0]),
+        pct(bg[2]), "", "", "", "",
+    )  # fmt: skip
     for c in CLASSES:
         k, ref = c.id + 1, PAPER_TABLE1[c.name]
         table.add_row(
-            c.name,
-            pct(seg.precision[k]),
-            pct(seg.recall[k]),
-            pct(seg.iou[k]),
-            pct(ref[2]),
-            pct(ap_paper[c.id]),
-            pct(ap_std[c.id]),
-            pct(ref[3]),
+            str(c.id), c.name, pct(seg.precision[k]), pct(seg.recall[k]), pct(seg.iou[k]),
+            pct(ref[2]), pct(ap_paper[c.id]), pct(ap_std[c.id]), pct(ref[3]),
             str(int(det.n_gt[c.id])),
-        )
+        )  # fmt: skip
     ref = PAPER_TABLE1["total_without_background"]
     table.add_row(
-        "mean w/o bg",
-        pct(seg.mean_precision_without_background),
-        pct(seg.mean_recall_without_background),
-        pct(seg.miou_without_background),
-        pct(ref[2]),
-        pct(det.map("paper")),
-        pct(det.map("standard")),
-        pct(ref[3]),
-        str(int(det.n_gt.sum())),
-        style="bold",
+        "", "mean w/o bg", pct(seg.mean_precision_without_background),
+        pct(seg.mean_recall_without_background), pct(seg.miou_without_background),
+        pct(ref[2]), pct(det.map("paper")), pct(det.map("standard")), pct(ref[3]),
+        str(int(det.n_gt.sum())), style="bold",
+    )  # fmt: skip
+    table.caption = (
+        "%; IoU paper / AP paper: the paper's Table 1; AP: paper protocol @0.5; "
+        "std: VOC/DOTA all-point; GT: boxes the AP rests on"
     )
-    table.caption = "AP@0.5 %: paper protocol; std: VOC/DOTA all-point; paper: the paper's Table 1"
     return table
 
 
@@ -318,6 +218,7 @@ def evaluate_split(
     gt_centre_in_region: bool = True,
     progress: bool = True,
     info: dict[str, Any] | None = None,
+    true_floor: bool = True,
 ) -> EvalResult:
     """Run ``detector`` on every sample of ``split`` and score boxes and segmentation.
 
@@ -331,6 +232,15 @@ def evaluate_split(
             detector's BEV region (counted in :attr:`EvalResult.n_gt_outside`).
         progress: show a tqdm bar.
         info: provenance copied into the result.
+        true_floor: a sample with a calib file (a raised / tilted sensor) is levelled with
+            its true mount before the detector sees it (the detector then needs a fixed
+            nominal floor); False hands the raw scan over (for a detector that estimates
+            the floor itself, ``ground="auto"``).
+
+    A sample that cannot be read (:class:`~coopmap.errors.CoopmapError`) and every scan
+    in ``split.unlabelled`` (no label file) is skipped and listed in
+    ``info["skipped"]`` (``{"sample", "reason"}``); :attr:`EvalResult.n_samples` counts
+    the samples scored.
 
     The label map is reduced to the detector's output grid by the target encoder's
     majority vote (:func:`coopmap.model.targets.reduce_seg_majority`), so the scores are
@@ -338,19 +248,35 @@ def evaluate_split(
     """
     from tqdm import tqdm
 
+    from coopmap.model.decode import fuse_class_map
     from coopmap.model.targets import reduce_seg_majority
 
     n = len(split) if max_samples is None else min(len(split), max(0, int(max_samples)))
     label_geometry: BEVGeometry | None = getattr(split, "geometry", None)
     det_acc = DetectionAccumulator()
     seg_acc = SegmentationAccumulator()
+    fused_acc = SegmentationAccumulator()
     n_outside = 0
     n_seg = 0
     timing_sums: dict[str, float] = {}
+    # scans without a label file and samples that cannot be read: counted, reported, skipped
+    skipped = [{"sample": s, "reason": "no label file"} for s in getattr(split, "unlabelled", [])]
+    names = split.names() if hasattr(split, "names") else None
+    n_done = 0
     for i in tqdm(range(n), desc="evaluate", unit="scan", disable=not progress):
-        sample = split[i]
+        try:
+            sample = split[i]
+        except CoopmapError as err:
+            skipped.append({"sample": names[i] if names else str(i), "reason": str(err)})
+            continue
+        n_done += 1
         t0 = time.perf_counter()
-        result = detector(sample.points)
+        points = sample.points
+        if true_floor and getattr(sample, "floor", None) is not None:
+            from coopmap.ground import level_points
+
+            points = level_points(points, sample.floor)
+        result = detector(points)
         total_s = time.perf_counter() - t0
         for key, seconds in {**result.timings, "total": total_s}.items():
             timing_sums[key] = timing_sums.get(key, 0.0) + 1000.0 * float(seconds)
@@ -367,9 +293,18 @@ def evaluate_split(
                 sample.seg, label_geometry or geometry.scaled(*sample.seg.shape), geometry
             )
             seg_acc.add(np.asarray(result.class_map), seg_gt)
+            fused_acc.add(fuse_class_map(result.class_map, result.boxes, geometry), seg_gt)
             n_seg += 1
         if detections_dir is not None:
             write_detections(Path(detections_dir) / f"{sample.name}.txt", result.boxes)
-    timings = {k: v / max(n, 1) for k, v in timing_sums.items()}
-    run_info = {"segmentation_samples": n_seg, **(info or {})}
-    return EvalResult(det_acc.result(), seg_acc.result(), n, n_outside, timings, run_info)
+    timings = {k: v / max(n_done, 1) for k, v in timing_sums.items()}
+    run_info = {"segmentation_samples": n_seg, "skipped": skipped, **(info or {})}
+    return EvalResult(
+        det_acc.result(),
+        seg_acc.result(),
+        n_done,
+        n_outside,
+        timings,
+        run_info,
+        segmentation_fused=fused_acc.result() if n_seg else None,
+    )
