@@ -9,7 +9,7 @@ detection heads, plus an FCN segmentation head); :func:`encode_targets` and
 
 from coopmap.model.checkpoint import default_weights_path, load_checkpoint, save_checkpoint
 from coopmap.model.config import LossWeights, ModelConfig, load_model_config
-from coopmap.model.decode import decode, decode_tensors
+from coopmap.model.decode import decode, decode_tensors, fuse_class_map
 from coopmap.model.export import OnnxModel, export_onnx
 from coopmap.model.losses import CoopLoss, balanced_l1_loss, focal_loss, lovasz_softmax
 from coopmap.model.net import OUTPUT_NAMES, CoopNet, build_model, build_model_from_config
@@ -33,6 +33,7 @@ __all__ = [
     "encode_targets",
     "export_onnx",
     "focal_loss",
+    "fuse_class_map",
     "load_checkpoint",
     "load_model_config",
     "lovasz_softmax",

@@ -4,11 +4,15 @@ Per sample: sigmoid of the heatmap logits; a cell is a peak if it equals the max
 of its 3x3 neighbourhood; the K best peaks over all classes are kept if their score
 exceeds the threshold; at each peak the centre is (row + offset_row, col + offset_col)
 output cells, yaw = atan2(sin, cos), dims = exp(log dims) in metres, z read directly.
+
+:func:`fuse_class_map` refines the segmentation head's class map with the decoded boxes
+(instance-aware: inside a confident box, the box's class).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Literal
 
 import numpy as np
 import torch
@@ -19,7 +23,7 @@ from coopmap.boxes import Boxes
 from coopmap.errors import ModelError
 from coopmap.model.losses import gather_at
 
-__all__ = ["decode", "decode_tensors"]
+__all__ = ["FUSE_SCORE_THRESHOLD", "decode", "decode_tensors", "fuse_class_map"]
 
 
 def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str, torch.Tensor]:
@@ -97,3 +101,77 @@ def decode(
         boxes = Boxes(d["cls"][i][keep], params, d["score"][i][keep], frame="sensor")
         results.append((boxes, d["class_map"][i]))
     return results
+
+
+FUSE_SCORE_THRESHOLD = 0.5
+"""Boxes at or above this score refine the class map in :func:`fuse_class_map`."""
+
+
+def fuse_class_map(
+    class_map: np.ndarray,
+    boxes: Boxes,
+    geometry: BEVGeometry,
+    score_threshold: float = FUSE_SCORE_THRESHOLD,
+    fill: Literal["foreground", "footprint"] = "foreground",
+) -> np.ndarray:
+    """The head's class map refined by the detected boxes: inside a confident box, its class.
+
+    The boxes with ``score >= score_threshold`` are painted in ascending score order, so
+    the most confident box wins where footprints overlap. A cell belongs to a box when its
+    centre lies in the box's footprint (the rotated ``l`` x ``w`` rectangle about (x, y));
+    its new value is ``cls + 1``:
+
+    - ``fill="foreground"``: only cells the head labels as some object (value > 0) are
+      relabelled: the box fixes the class of the head's object pixels, the head keeps
+      the shape (free space inside a box, e.g. between a pallet jack's forks, stays 0);
+    - ``fill="footprint"``: every cell of the footprint (the box's shape replaces the head's).
+
+    Cells outside every confident box keep the head's value (including objects the
+    detector missed).
+
+    Args:
+        class_map: (h, w) integer seg values (0 background, class id + 1), e.g.
+            :attr:`coopmap.detect.Detection.class_map`.
+        boxes: detections in the frame of ``geometry`` (sensor frame, metres, radians).
+        geometry: the BEV region of ``class_map`` (its grid is rescaled to (h, w); only
+            the region is used).
+        score_threshold: the confidence a box needs to refine the map.
+        fill: which cells of a box take its class (see above).
+
+    Returns:
+        (h, w) uint8 fused class map; ``class_map`` is not modified.
+
+    Raises:
+        ModelError: ``class_map`` is not 2-D or ``fill`` is unknown.
+    """
+    cmap = np.asarray(class_map)
+    if cmap.ndim != 2:
+        raise ModelError(f"class_map must be a 2-D (h, w) map, got shape {cmap.shape}")
+    if fill not in ("foreground", "footprint"):
+        raise ModelError(f"fill must be 'foreground' or 'footprint', got {fill!r}")
+    out = cmap.astype(np.uint8, copy=True)
+    keep = np.flatnonzero(boxes.score >= score_threshold)
+    if not len(keep):
+        return out
+    geo = geometry.scaled(*out.shape)
+    xs, ys = geo.cell_centres()  # (h,), (w,) metres
+    order = keep[np.argsort(boxes.score[keep], kind="stable")]
+    corners = boxes.corners_bev()  # (N, 4, 2)
+    for i in order:
+        # the rows / columns the footprint can touch, then the exact rotated-rectangle test
+        uv = geo.metres_to_pixels(corners[i])
+        r0, c0 = np.maximum(np.floor(uv.min(axis=0)).astype(int), 0)
+        r1, c1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, out.shape)
+        if r0 >= r1 or c0 >= c1:
+            continue
+        dx = xs[r0:r1, None] - boxes.x[i]
+        dy = ys[None, c0:c1] - boxes.y[i]
+        cos, sin = np.cos(boxes.yaw[i]), np.sin(boxes.yaw[i])
+        inside = (np.abs(cos * dx + sin * dy) <= boxes.l[i] / 2) & (
+            np.abs(-sin * dx + cos * dy) <= boxes.w[i] / 2
+        )
+        window = out[r0:r1, c0:c1]
+        if fill == "foreground":
+            inside &= window > 0
+        window[inside] = boxes.cls[i] + 1
+    return out
