@@ -1,18 +1,29 @@
-"""The per-scan detection step: point cloud -> BEV -> network -> boxes + class map.
+"""The per-scan detection step: point cloud -> floor -> levelled BEV -> network -> boxes.
 
 Used by ``coopmap detect``, the scenario's ``cnn`` detection source and the ROS
 detector node. One call of :class:`Detector` does, timing each step:
 
-1. filter: drop non-finite points, scale 0..255 intensities to [0, 1], optionally move the z window to the cloud's
-   ground (lowest point) as the paper's detection node does, crop to the BEV region;
-2. bev: encode the points on the model's grid (:func:`coopmap.bev.encode`);
-3. network: run the CNN (PyTorch or onnxruntime);
-4. decode: peaks, top-K, score threshold -> boxes in the sensor frame, argmax class map.
+1. filter: drop non-finite points, scale 0..255 intensities to [0, 1];
+2. floor: find the floor under the sensor (``ground``, see :class:`DetectorConfig`) and
+   move the scan into the *levelled* frame (:func:`coopmap.ground.level_points`): the
+   floor at the BEV's ``min_z`` (-0.5 m, where the simulator's training data have it),
+   z up, x the sensor's x axis projected onto the floor; crop to the BEV region;
+3. bev: encode the points on the model's grid (:func:`coopmap.bev.encode`);
+4. network: run the CNN (PyTorch or onnxruntime);
+5. decode: peaks, top-K, score threshold -> boxes in the levelled frame, argmax class map.
+
+Ground modes: ``auto`` fits the floor plane in every scan
+(:func:`coopmap.ground.estimate_floor`) and falls back, with one logged warning, to the
+``fixed`` pose when a scan shows no floor; ``fixed`` uses ``sensor_height`` / ``tilt``
+(default the simulator's 0.5 m, level: the levelled frame is then the sensor frame);
+``lowest`` is the paper's detection node: the cloud's lowest point is the floor.
 """
 
 from __future__ import annotations
 
 import copy
+import logging
+import math
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -20,12 +31,66 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+from pydantic import Field
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.errors import ModelError, PointCloudError
+from coopmap.config import StrictModel
+from coopmap.errors import ConfigError, ModelError, PointCloudError
+from coopmap.ground import (
+    NOMINAL_FLOOR,
+    FloorEstimate,
+    FloorPose,
+    FloorSmoother,
+    estimate_floor,
+    level_points,
+)
 
-__all__ = ["Detection", "Detector"]
+__all__ = ["SCORE_THRESHOLD", "Detection", "Detector", "DetectorConfig", "GroundMode"]
+
+_log = logging.getLogger(__name__)
+
+SCORE_THRESHOLD: float = 0.3
+"""The paper's confidence threshold: boxes with a lower score are dropped."""
+
+GroundMode = Literal["auto", "fixed", "lowest"]
+FloorSource = Literal["estimated", "smoothed", "fallback", "fixed", "lowest", "given"]
+
+
+class DetectorConfig(StrictModel):
+    """How a :class:`Detector` runs (CLI options and ROS parameters map onto it)."""
+
+    weights: Path | None = None
+    """Checkpoint (``.pt``) or exported ``.onnx``; None = the shipped model."""
+    backend: Literal["torch", "onnx"] = "torch"
+    """``torch`` or ``onnx`` (onnxruntime, CPU; a ``.onnx`` file always runs on it)."""
+    device: str = "cpu"
+    """torch device of the ``torch`` backend."""
+    score_threshold: float = Field(default=SCORE_THRESHOLD, ge=0.0, le=1.0)
+    """Boxes with a score at or below it are dropped (paper: 0.3)."""
+    ground: GroundMode = "auto"
+    """``auto`` (fit the floor per scan, fall back to ``fixed``), ``fixed`` or ``lowest``."""
+    sensor_height: float | None = Field(default=None, gt=0.0, le=20.0)
+    """Sensor height above the floor, m, for ``fixed`` and the ``auto`` fallback;
+    None = 0.5 m (the simulator's)."""
+    tilt: tuple[float, float] | None = None
+    """(roll, pitch) of the sensor over the floor, rad, for ``fixed`` and the fallback;
+    None = level."""
+    threads: int | None = Field(default=None, ge=1, le=256)
+    """onnxruntime threads (None: 2). The torch backend uses torch's global setting, which
+    the entry point (CLI, node) sets; the Detector never changes it."""
+    floor_smoothing: float = Field(default=0.0, ge=0.0, lt=1.0)
+    """``auto`` on a stream: weight of the past in the exponential smoothing of the floor
+    (:class:`coopmap.ground.FloorSmoother`; 0 = every scan on its own). The ROS node
+    uses 0.8."""
+    keep_bev: bool = True
+    """Keep the BEV input in each :class:`Detection` (for pictures)."""
+
+    def fixed_floor(self) -> FloorPose:
+        """The ``fixed`` pose: ``sensor_height`` (0.5 m) and ``tilt`` (level)."""
+        roll, pitch = self.tilt if self.tilt is not None else (0.0, 0.0)
+        height = self.sensor_height if self.sensor_height is not None else NOMINAL_FLOOR.height
+        return FloorPose(height, roll, pitch)
 
 
 @dataclass
@@ -33,12 +98,21 @@ class Detection:
     """The result of one scan.
 
     Attributes:
-        boxes: detections in the sensor frame (metres, radians), by descending score.
+        boxes: detections in the *levelled* frame (x, y as the sensor's, projected onto the
+            floor; z up with the floor at the BEV's ``min_z``, -0.5 m), metres and radians,
+            by descending score. With ``ground="fixed"`` and the default pose this is the
+            sensor frame.
         class_map: (h, w) uint8 seg values (0 background, class id + 1) on
             ``output_geometry`` (152 x 152 for paper, 80 x 80 for fast).
-        output_geometry: the grid of ``class_map`` (sensor frame).
+        output_geometry: the grid of ``class_map`` (levelled frame).
         bev: the (3, H, W) float32 network input, kept for pictures (or None).
-        timings: seconds per step: "filter", "bev", "network", "decode".
+        timings: seconds per step: "filter", "floor", "bev", "network", "decode".
+        floor: the sensor's pose over the floor that levelled the scan.
+        floor_source: where ``floor`` came from: "estimated" (this scan's fit), "smoothed"
+            (the stream's), "fallback" (no floor found: the fixed pose), "fixed",
+            "lowest" or "given" (passed to the call).
+        floor_estimate: this scan's :class:`~coopmap.ground.FloorEstimate` (``auto``
+            only, else None).
     """
 
     boxes: Boxes
@@ -46,6 +120,21 @@ class Detection:
     output_geometry: BEVGeometry
     bev: np.ndarray | None
     timings: dict[str, float] = field(default_factory=dict)
+    floor: FloorPose = NOMINAL_FLOOR
+    floor_source: FloorSource = "fixed"
+    floor_estimate: FloorEstimate | None = None
+
+    def floor_report(self) -> dict[str, Any]:
+        """JSON-ready floor facts: source, height (m), roll/pitch (deg) and the estimate."""
+        out: dict[str, Any] = {
+            "source": self.floor_source,
+            "height": round(self.floor.height, 4),
+            "roll_deg": round(math.degrees(self.floor.roll), 3),
+            "pitch_deg": round(math.degrees(self.floor.pitch), 3),
+        }
+        if self.floor_estimate is not None:
+            out["estimate"] = self.floor_estimate.as_dict()
+        return out
 
 
 class Detector:
@@ -54,49 +143,86 @@ class Detector:
     Args:
         weights: a coopmap checkpoint (``.pt``) or an exported ``.onnx`` file (which
             always runs on onnxruntime); None = :func:`~coopmap.model.default_weights_path`.
-        device: torch device for the ``torch`` backend.
-        score_threshold: boxes with a lower score are dropped (paper: 0.3).
-        ground_relative: take the cloud's lowest point as the ground (z window
-            [ground, ground + z_range]) instead of the fixed sensor-frame window.
-        backend: "torch" or "onnx" (onnxruntime, CPU); a ``.pt`` file is exported to a
-            temporary ONNX file for the onnx backend.
-        threads: CPU threads for the network (sets torch's global thread count for the
-            torch backend); None leaves the default.
-        keep_bev: keep the BEV input in each :class:`Detection`.
+        device, score_threshold, ground, sensor_height, tilt, backend, threads,
+        keep_bev, floor_smoothing: see :class:`DetectorConfig`.
+        config: a whole :class:`DetectorConfig` instead (the other options must then be
+            left at their defaults).
+        ground_relative: the former switch: True = ``ground="lowest"``, False =
+            ``ground="fixed"``.
 
     Raises:
         ModelError: the weights file is missing or invalid, or the backend is unknown.
+        ConfigError: an option is out of range.
     """
 
     def __init__(
         self,
         weights: str | Path | None = None,
         device: str = "cpu",
-        score_threshold: float = 0.3,
-        ground_relative: bool = False,
+        score_threshold: float = SCORE_THRESHOLD,
+        ground: GroundMode = "auto",
+        sensor_height: float | None = None,
+        tilt: tuple[float, float] | None = None,
         backend: Literal["torch", "onnx"] = "torch",
         threads: int | None = None,
         keep_bev: bool = True,
+        floor_smoothing: float = 0.0,
+        *,
+        config: DetectorConfig | None = None,
+        ground_relative: bool | None = None,
         _model: Any = None,
     ) -> None:
-        import torch
+        from pydantic import ValidationError
 
         from coopmap.model import default_weights_path, export_onnx, load_checkpoint
 
         if backend not in ("torch", "onnx"):
             raise ModelError(f"backend must be 'torch' or 'onnx', got {backend!r}")
-        self.score_threshold = float(score_threshold)
-        self.ground_relative = ground_relative
-        self.backend = backend
-        self.device = device
-        self.keep_bev = keep_bev
-        if threads is not None and backend == "torch":
-            torch.set_num_threads(threads)
-        path = Path(weights) if weights is not None else default_weights_path()
-        if _model is None and not path.is_file():
+        if ground_relative is not None:
+            ground = "lowest" if ground_relative else "fixed"
+        if config is None:
+            try:
+                config = DetectorConfig(
+                    weights=Path(weights) if weights is not None else None,
+                    backend=backend,
+                    device=device,
+                    score_threshold=score_threshold,
+                    ground=ground,
+                    sensor_height=sensor_height,
+                    tilt=tilt,
+                    threads=threads,
+                    floor_smoothing=floor_smoothing,
+                    keep_bev=keep_bev,
+                )
+            except ValidationError as err:
+                first = err.errors(include_url=False)[0]
+                loc = ".".join(str(p) for p in first["loc"])
+                raise ConfigError(
+                    f"detector option {loc}: {first['msg']} (got {str(first.get('input'))[:80]})"
+                ) from None
+        self.cfg = config
+        self.score_threshold = config.score_threshold
+        self.ground: GroundMode = config.ground
+        self.backend = backend = config.backend
+        self.device = device = config.device
+        self.keep_bev = config.keep_bev
+        self.smoother = (
+            FloorSmoother(config.floor_smoothing) if config.floor_smoothing > 0 else None
+        )
+        self.fallbacks = 0
+        """Scans of ``auto`` that found no floor and used the fixed pose."""
+        threads = config.threads
+        path = config.weights if config.weights is not None else default_weights_path()
+        from coopmap.errors import file_problem
+
+        if _model is None and (problem := file_problem(path)) is not None:
             raise ModelError(
-                f"weights file {path} does not exist"
-                + (" (the shipped model; train one or pass --weights)" if weights is None else "")
+                f"weights file {path} {problem}"
+                + (
+                    " (the shipped model; train one or pass --weights)"
+                    if config.weights is None
+                    else ""
+                )
             )
         self._torch_model = None
         self._onnx = None
@@ -131,7 +257,7 @@ class Detector:
 
     @property
     def geometry(self) -> BEVGeometry:
-        """The network's input grid (sensor frame)."""
+        """The network's input grid (levelled frame)."""
         return self.config.geometry
 
     @property
@@ -139,21 +265,74 @@ class Detector:
         """The grid of the outputs and of :attr:`Detection.class_map`."""
         return self.config.output_geometry
 
-    def __call__(self, points: np.ndarray) -> Detection:
-        """Detect in one scan: ``points`` (N, >= 3) ``[x, y, z, (intensity)]``, sensor frame, m."""
+    def reset(self) -> None:
+        """Forget the stream's smoothed floor (a new bag, a remounted sensor)."""
+        if self.smoother is not None:
+            self.smoother.reset()
+
+    def find_floor(self, points: np.ndarray) -> tuple[FloorPose, FloorSource, FloorEstimate | None]:
+        """The floor pose this detector levels ``points`` with (see :class:`DetectorConfig`).
+
+        Args:
+            points: (N, >= 3) finite float32, sensor frame, m.
+
+        Returns:
+            (pose, source, this scan's estimate or None).
+        """
+        if self.ground == "fixed":
+            return self.cfg.fixed_floor(), "fixed", None
+        if self.ground == "lowest":
+            from coopmap.bev import ground_level
+
+            low = ground_level(points, self.geometry)
+            if low is None:
+                return self.cfg.fixed_floor(), "fixed", None
+            return FloorPose(-low), "lowest", None
+        est = estimate_floor(points)
+        if self.smoother is not None:
+            pose = self.smoother.update(est)
+            if pose is not None:
+                return pose, ("estimated" if est.ok and pose == est.pose() else "smoothed"), est
+        elif est.ok:
+            return est.pose(), "estimated", est
+        self.fallbacks += 1
+        if self.fallbacks == 1:
+            fixed = self.cfg.fixed_floor()
+            _log.warning(
+                "no floor found in a scan (%s): using the fixed floor %.2f m below the "
+                "sensor for it and any later such scan",
+                est.reason,
+                fixed.height,
+            )
+        return self.cfg.fixed_floor(), "fallback", est
+
+    def __call__(self, points: np.ndarray, floor: FloorPose | None = None) -> Detection:
+        """Detect in one scan.
+
+        Args:
+            points: (N, >= 3) ``[x, y, z, (intensity)]``, sensor frame, m.
+            floor: the sensor's pose over the floor, if known (e.g. a dataset's calib
+                file); None = the ``ground`` mode decides.
+
+        Returns:
+            The :class:`Detection`, boxes in the levelled frame.
+        """
         import torch
 
-        from coopmap.bev import encode, ground_level
+        from coopmap.bev import encode
         from coopmap.model import decode
 
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
         pts = _as_cloud(points)
+        t1 = time.perf_counter()
+        estimate: FloorEstimate | None = None
+        if floor is not None:
+            source: FloorSource = "given"
+        else:
+            floor, source, estimate = self.find_floor(pts)
         geo = self.geometry
-        if self.ground_relative:
-            ground = ground_level(pts, geo)
-            if ground is not None:
-                geo = geo.model_copy(update={"min_z": ground, "max_z": ground + geo.z_range})
+        pts = level_points(pts, floor, floor_z=geo.min_z)
         keep = (
             (pts[:, 0] >= geo.min_x)
             & (pts[:, 0] < geo.max_x)
@@ -163,9 +342,9 @@ class Detector:
             & (pts[:, 2] <= geo.max_z)
         )
         pts = pts[keep]
-        t1 = time.perf_counter()
-        bev = encode(pts, geo)
         t2 = time.perf_counter()
+        bev = encode(pts, geo)
+        t3 = time.perf_counter()
         if self._onnx is not None:
             outputs: dict[str, Any] = self._onnx(bev[None])
         else:
@@ -173,19 +352,21 @@ class Detector:
             with torch.inference_mode():
                 x = torch.from_numpy(bev[None]).to(self.device)
                 outputs = self._torch_model(x)
-        t3 = time.perf_counter()
+        t4 = time.perf_counter()
         boxes, class_map = decode(
             outputs, self.output_geometry, score_threshold=self.score_threshold
         )[0]
-        if self.ground_relative and geo.min_z != self.geometry.min_z:
-            # the network saw z relative to the ground: shift box centres back to the sensor frame
-            boxes = boxes.with_(
-                params=boxes.params + np.array([0, 0, geo.min_z - self.geometry.min_z, 0, 0, 0, 0])
-            )
-        t4 = time.perf_counter()
-        timings.update(filter=t1 - t0, bev=t2 - t1, network=t3 - t2, decode=t4 - t3)
+        t5 = time.perf_counter()
+        timings.update(filter=t1 - t0, floor=t2 - t1, bev=t3 - t2, network=t4 - t3, decode=t5 - t4)
         return Detection(
-            boxes, class_map, self.output_geometry, bev if self.keep_bev else None, timings
+            boxes,
+            class_map,
+            self.output_geometry,
+            bev if self.keep_bev else None,
+            timings,
+            floor,
+            source,
+            estimate,
         )
 
 
