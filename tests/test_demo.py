@@ -91,7 +91,7 @@ def test_report_tables_put_our_figures_beside_the_papers(demo) -> None:
     _, out = demo
     md = (out / "report.md").read_text()
     # Table 1: person row, paper's precision 61.12 %; Table 4: the paper's prediction 0.0406 s
-    assert re.search(r"\| 1: Person \| [\d.]+ \(61\.12\)", md)
+    assert re.search(r"\| 0: Person \| [\d.]+ \(61\.12\)", md)  # label-file ids
     assert re.search(r"Prediction \(network \+ decoding\) \| [\d.]+ \(0\.0406\)", md)
     assert re.search(r"\| \*\*Total\*\* \| \*\*[\d.]+ \(84\.55\)", md)  # Table 3 precision
 

@@ -152,7 +152,7 @@ def test_metrics_json_schema_and_report(tiny_split: Path, tmp_path: Path) -> Non
     assert m["detection_counts"]["counts"]["person"]["gt"] >= 1
     assert m["samples"] == 2
     report = (tmp_path / "report.md").read_text()
-    assert "| 1: Person |" in report and "Total w/o background" in report
+    assert "| 0: Person |" in report and "Total w/o background" in report  # label-file ids
     assert f"{100 * PAPER_TABLE1['chair'][3]:.2f}" in report  # the paper's figure beside ours
 
 

@@ -105,7 +105,8 @@ def test_outputs_are_what_they_claim(paper1_run) -> None:
     assert (
         "| 3: Pallet Box |" in report and "(95.05)" in report and "(0.0298)" in report
     )  # paper's figures
-    assert "RB-Kairos *" in report
+    assert "RB-Kairos is the detection robots' class" in report  # not scored, said once
+    assert "| 9: RB-Kairos |" not in report and "| 13: Lift |" not in report  # no absent rows
 
 
 REID = {

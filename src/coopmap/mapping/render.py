@@ -186,12 +186,15 @@ def draw_labels(
     """
     from PIL import Image, ImageDraw
 
+    from coopmap.viz import font
+
     pil = Image.fromarray(image)
     draw = ImageDraw.Draw(pil)
     rc = static_map.world_to_cell(np.asarray(xy, np.float64).reshape(-1, 2))
     rows = static_map.shape[0]
+    f = font(max(13, 7 * scale))  # readable at half size on a report page
     for (r, c), text in zip(rc, texts, strict=True):
         px, py = c * scale, (rows - r) * scale
-        draw.text((px + 1, py + 1), text, fill=(0, 0, 0), anchor="mm")
-        draw.text((px, py), text, fill=(255, 255, 255), anchor="mm")
+        draw.text((px, py), text, fill=(255, 255, 255), anchor="mm", font=f,
+                  stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
     return np.asarray(pil)

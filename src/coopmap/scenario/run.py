@@ -223,7 +223,7 @@ def _frames(
 
 def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.ndarray:
     """The fused instance map in display orientation, ids written on the instances."""
-    from PIL import Image, ImageDraw
+    from coopmap.viz import stamp_label
 
     img = for_display(builder.render("instance"))
     img = np.repeat(np.repeat(img, GIF_SCALE, axis=0), GIF_SCALE, axis=1)
@@ -232,9 +232,7 @@ def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.n
         xy = np.array([[i.x, i.y] for i in inst])
         texts = [i.robot if i.is_robot and i.robot else str(i.id) for i in inst]
         img = draw_labels(img, static_map, xy, texts, scale=GIF_SCALE)
-    pil = Image.fromarray(img)
-    ImageDraw.Draw(pil).text((4, 4), f"t = {stamp:5.1f} s", fill=(0, 0, 0))
-    return np.asarray(pil)
+    return stamp_label(img, f"t = {stamp:5.1f} s")
 
 
 def run_scenario(
@@ -269,7 +267,7 @@ def run_scenario(
     from tqdm import tqdm
 
     from coopmap.mapping.config import load_mapping_config
-    from coopmap.scenario.report import write_report
+    from coopmap.report import write_scenario_report as write_report
 
     cfg = world.config
     ev = cfg.evaluation
@@ -329,6 +327,10 @@ def run_scenario(
         "duration_s": duration,
         "ticks": n_ticks,
         "robots": world.robot_names,
+        "classes": [
+            CLASS_NAMES[c]
+            for c in sorted({b.class_id for b in world.bodies if not b.is_detection_robot})
+        ],
         **scorer.metrics(builder, truth, n_ticks),
         "builder": dict(builder.stats),
         "timings": {**timer.summary(), "wall_s": wall},
@@ -384,8 +386,9 @@ def _write_outputs(
 ) -> None:
     """The map PNGs, the GIF, tracks.csv and errors.csv / errors.png of a finished run."""
     from coopmap.classes import seg_palette
-    from coopmap.viz import save_png
+    from coopmap.viz import error_plot, map_picture, save_png
 
+    classes = sorted({b.class_id for b in world.bodies})
     out, files, builder = result.out_dir, result.files, result.builder
     assert out is not None and builder is not None
     inst = for_display(builder.render("instance"))
@@ -395,9 +398,12 @@ def _write_outputs(
         xy = np.array([[i.x, i.y] for i in instances])
         texts = [i.robot if i.is_robot and i.robot else f"{i.id}" for i in instances]
         inst = draw_labels(inst, static_map, xy, texts, scale=GIF_SCALE)
-    files["map_instance.png"] = save_png(out / "map_instance.png", inst)
+    files["map_instance.png"] = save_png(
+        out / "map_instance.png", map_picture(inst, static_map, "instance", stamp=truth.stamp)
+    )
+    sem = for_display(builder.render("semantic"))
     files["map_semantic.png"] = save_png(
-        out / "map_semantic.png", for_display(builder.render("semantic"))
+        out / "map_semantic.png", map_picture(sem, static_map, "semantic", classes, truth.stamp)
     )
     # the ground-truth semantic map drawn like the fused one: class colours over the static map
     gt = world.gt_semantic(truth)
@@ -407,9 +413,12 @@ def _write_outputs(
     )
     gt_disp = for_display(gt)
     gt_rgb[gt_disp > 0] = seg_palette()[gt_disp[gt_disp > 0]]
-    files["map_semantic_gt.png"] = save_png(out / "map_semantic_gt.png", gt_rgb)
+    files["map_semantic_gt.png"] = save_png(
+        out / "map_semantic_gt.png", map_picture(gt_rgb, static_map, "truth", classes, truth.stamp)
+    )
+    occ = occupancy_to_grey(for_display(builder.render("occupancy")))
     files["map_occupancy.png"] = save_png(
-        out / "map_occupancy.png", occupancy_to_grey(for_display(builder.render("occupancy")))
+        out / "map_occupancy.png", map_picture(occ, static_map, "occupancy", stamp=truth.stamp)
     )
     files["tracks.csv"] = out / "tracks.csv"
     with files["tracks.csv"].open("w", newline="") as fh:
@@ -423,46 +432,10 @@ def _write_outputs(
         writer.writeheader()
         writer.writerows(errors)
     if errors:
-        files["errors.png"] = save_png(out / "errors.png", _error_plot(errors))
+        files["errors.png"] = save_png(out / "errors.png", error_plot(errors))
     if gif_frames:
         import imageio.v3 as iio
 
         files["run.gif"] = out / "run.gif"
         period = world.dt * world.config.evaluation.gif_every
         iio.imwrite(files["run.gif"], np.stack(gif_frames), duration=int(1000 * period / 2), loop=0)
-
-
-def _error_plot(errors: list[dict[str, float]], size: tuple[int, int] = (640, 240)) -> np.ndarray:
-    """(H, W, 3) uint8 line plot of the mean absolute x / y (m) and yaw (rad) errors over
-    time: the paper's Figure 5 for this run."""
-    from PIL import Image, ImageDraw
-
-    w, h = size
-    pad_l, pad_r, pad_t, pad_b = 44, 90, 10, 22
-    t = np.array([e["stamp"] for e in errors])
-    series = {
-        "x (m)": ((200, 30, 30), np.array([e["x_err"] for e in errors])),
-        "y (m)": ((30, 120, 200), np.array([e["y_err"] for e in errors])),
-        "yaw (rad)": ((30, 150, 60), np.array([e["yaw_err"] for e in errors])),
-    }
-    top = max(0.05, max(float(v.max()) for _, v in series.values()) * 1.1)
-    t0, t1 = float(t.min()), float(max(t.max(), t.min() + 1e-6))
-    img = Image.new("RGB", size, (255, 255, 255))
-    draw = ImageDraw.Draw(img)
-
-    def px(tt: np.ndarray, v: np.ndarray) -> list[tuple[float, float]]:
-        x = pad_l + (tt - t0) / (t1 - t0) * (w - pad_l - pad_r)
-        y = h - pad_b - v / top * (h - pad_t - pad_b)
-        return list(zip(x.tolist(), y.tolist(), strict=True))
-
-    draw.rectangle([pad_l, pad_t, w - pad_r, h - pad_b], outline=(0, 0, 0))
-    for frac in (0.0, 0.5, 1.0):
-        y = h - pad_b - frac * (h - pad_t - pad_b)
-        draw.text((2, y - 5), f"{frac * top:.3f}", fill=(0, 0, 0))
-    draw.text((pad_l, h - pad_b + 4), f"{t0:.1f} s", fill=(0, 0, 0))
-    draw.text((w - pad_r - 30, h - pad_b + 4), f"{t1:.1f} s", fill=(0, 0, 0))
-    for k, (name, (color, v)) in enumerate(series.items()):
-        if len(v) > 1:
-            draw.line(px(t, v), fill=color, width=1)
-        draw.text((w - pad_r + 6, pad_t + 14 * k), name, fill=color)
-    return np.asarray(img)

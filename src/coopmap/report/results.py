@@ -1,0 +1,231 @@
+"""Typed result objects for the reports: a scenario run's scores as dataclasses.
+
+:func:`coopmap.scenario.run_scenario` keeps its scores as ``metrics.json`` holds them (a
+nested dict); :meth:`ScenarioMetrics.from_dict` reads that dict (or a parsed
+``metrics.json``) into the typed objects the table builders use. Percent-free: map
+scores are fractions in [0, 1], errors metres and radians, times milliseconds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from coopmap.classes import CLASS_NAMES, CLASSES
+
+__all__ = [
+    "ClassLocalization",
+    "ClassMapScore",
+    "Goal",
+    "Localization",
+    "MapScores",
+    "ScenarioMetrics",
+    "StepTiming",
+    "Tracking",
+]
+
+
+def _f(d: Mapping[str, Any], key: str, default: float = 0.0) -> float:
+    v = d.get(key)
+    return default if v is None else float(v)
+
+
+@dataclass(frozen=True)
+class ClassMapScore:
+    """Per-pixel scores of one class in the fused map, averaged over ``samples`` snapshots."""
+
+    precision: float
+    recall: float
+    iou: float
+    samples: int
+
+
+@dataclass(frozen=True)
+class MapScores:
+    """The fused semantic map against the ground-truth map (Table 3, left half)."""
+
+    per_class: dict[str, ClassMapScore]
+    mean_precision: float
+    mean_recall: float
+    mean_iou: float
+    snapshots: int
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> MapScores:
+        return cls(
+            {
+                k: ClassMapScore(
+                    _f(v, "precision"), _f(v, "recall"), _f(v, "iou"), int(v.get("samples", 0))
+                )
+                for k, v in (d.get("per_class") or {}).items()
+            },
+            _f(d, "mean_precision"),
+            _f(d, "mean_recall"),
+            _f(d, "mean_iou"),
+            int(d.get("snapshots", 0)),
+        )
+
+
+@dataclass(frozen=True)
+class ClassLocalization:
+    """Mean absolute errors of one class's matched instances over ``samples`` matches."""
+
+    x_err: float
+    y_err: float
+    yaw_err: float
+    samples: int
+
+
+@dataclass(frozen=True)
+class Localization:
+    """Localisation errors pooled over all matched samples (Table 3, right half)."""
+
+    x_err: float
+    y_err: float
+    yaw_err: float
+    per_class: dict[str, ClassLocalization]
+    matched: int
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Localization:
+        per = {
+            k: ClassLocalization(
+                _f(v, "x_err"), _f(v, "y_err"), _f(v, "yaw_err"), int(v.get("samples", 0))
+            )
+            for k, v in (d.get("per_class") or {}).items()
+        }
+        matched = int(d.get("matched", sum(v.samples for v in per.values())))
+        return cls(_f(d, "x_err"), _f(d, "y_err"), _f(d, "yaw_err"), per, matched)
+
+
+@dataclass(frozen=True)
+class Tracking:
+    """CLEAR-MOT and identity scores (motmetrics); MOTP in metres."""
+
+    id_switches: int
+    mota: float
+    idf1: float
+    motp: float
+    precision: float
+    recall: float
+    fragmentations: int
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Tracking | None:
+        if not d:
+            return None
+        return cls(
+            int(d.get("id_switches", 0)),
+            _f(d, "mota"),
+            _f(d, "idf1"),
+            _f(d, "motp"),
+            _f(d, "precision"),
+            _f(d, "recall"),
+            int(d.get("fragmentations", 0)),
+        )
+
+
+@dataclass(frozen=True)
+class Goal:
+    """One goal of the run: its measured value and whether it is met."""
+
+    value: float
+    met: bool
+
+
+@dataclass(frozen=True)
+class StepTiming:
+    """Milliseconds of one step of the run loop."""
+
+    mean_ms: float
+    median_ms: float
+    p95_ms: float
+    max_ms: float
+    count: int
+
+
+@dataclass
+class ScenarioMetrics:
+    """A scenario run's scores (``metrics.json`` of ``coopmap map``), typed.
+
+    Attributes:
+        scenario, source, seed, duration_s (s), ticks, robots: what ran.
+        classes: the class names of the scenario's scored objects (no detection robots),
+            in class-id order; None when the metrics predate the field.
+        map, localization, tracking: Table 3 and the MOT scores (None: not scored).
+        velocity: mean |v - v_gt| per class name, m/s; speed_err: over all classes.
+        goals: goal text -> :class:`Goal`.
+        timings: step -> :class:`StepTiming`; wall_s: the run's wall time, s.
+    """
+
+    scenario: str
+    source: str
+    seed: int
+    duration_s: float
+    ticks: int
+    robots: list[str]
+    classes: list[str] | None
+    map: MapScores
+    localization: Localization
+    tracking: Tracking | None = None
+    velocity: dict[str, float] = field(default_factory=dict)
+    speed_err: float = 0.0
+    goals: dict[str, Goal] = field(default_factory=dict)
+    timings: dict[str, StepTiming] = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @classmethod
+    def from_dict(cls, m: Mapping[str, Any]) -> ScenarioMetrics:
+        """Read the dict of :func:`~coopmap.scenario.run_scenario` or ``metrics.json``."""
+        vel = m.get("velocity") or {}
+        tim = m.get("timings") or {}
+        classes = m.get("classes")
+        return cls(
+            scenario=str(m["scenario"]),
+            source=str(m.get("source", "-")),
+            seed=int(m.get("seed", 0)),
+            duration_s=float(m.get("duration_s", 0.0)),
+            ticks=int(m.get("ticks", 0)),
+            robots=[str(r) for r in m.get("robots", [])],
+            classes=None if classes is None else [str(c) for c in classes],
+            map=MapScores.from_dict(m["map"]),
+            localization=Localization.from_dict(m["localization"]),
+            tracking=Tracking.from_dict(m.get("tracking") or {}),
+            velocity={str(k): float(v) for k, v in (vel.get("per_class") or {}).items()},
+            speed_err=_f(vel, "speed_err"),
+            goals={
+                str(k): Goal(_f(g, "value"), bool(g.get("met")))
+                for k, g in (m.get("goals") or {}).items()
+            },
+            timings={
+                str(k): StepTiming(
+                    _f(v, "mean_ms"),
+                    _f(v, "median_ms"),
+                    _f(v, "p95_ms"),
+                    _f(v, "max_ms"),
+                    int(v.get("count", 0)),
+                )
+                for k, v in tim.items()
+                if isinstance(v, Mapping)
+            },
+            wall_s=_f(tim, "wall_s"),
+        )
+
+    def present_classes(self) -> list[str]:
+        """The scored classes of the scenario, in class-id order.
+
+        ``classes`` when known; otherwise the classes with a matched instance or some
+        recall in the map (an older ``metrics.json``).
+        """
+        if self.classes is not None:
+            keep = set(self.classes)
+        else:
+            keep = set(self.localization.per_class)
+            keep |= {k for k, v in self.map.per_class.items() if v.recall > 0}
+        return [c.name for c in CLASSES if c.name in keep]
+
+    def false_positive_classes(self) -> list[str]:
+        """Classes not in the scenario that the fused map painted (false positives only)."""
+        present = set(self.present_classes())
+        return [n for n in CLASS_NAMES if n in self.map.per_class and n not in present]
