@@ -15,16 +15,18 @@ from typing import TYPE_CHECKING, Any
 
 import typer
 
+from coopmap.detect import SCORE_THRESHOLD
 from coopmap.errors import ModelError
 
 if TYPE_CHECKING:
     import numpy as np
 
-    from coopmap.detect import Detection
+    from coopmap.detect import Detection, DetectorConfig
 
 __all__ = [
     "SCAN_SUFFIXES",
     "detect_scans",
+    "detector_config",
     "file_scans",
     "register",
     "render_detection",
@@ -42,7 +44,8 @@ EPILOG = """Examples:
 
   coopmap detect --bag r2b_hallway --topic /pandar_xt_32_0_lidar --out runs/r2b   # a rosbag2
 
-Writes OUT/<stem>.txt (class_id x y z w l h yaw score per line, sensor frame, m / rad)
+Writes OUT/<stem>.txt (class_id x y z w l h yaw score per line, levelled frame: floor at
+z = -0.5 m, m / rad), OUT/detect.json (the floor of each scan: height, roll, pitch, source)
 and OUT/<stem>.png (BEV with the boxes | segmentation with the boxes, class legend below).
 """
 
@@ -165,7 +168,34 @@ def detect_scans(
     return results
 
 
-def _summary_table(results: list[tuple[str, int, Detection]], modes: dict[str, bool]) -> Any:
+def _floor_cell(det: Detection) -> str:
+    """'0.76 m r+0.1 p-0.3 est.' : the floor the scan was levelled with, and its source."""
+    import math
+
+    f = det.floor
+    tag = {"estimated": "fit", "smoothed": "smoothed", "fallback": "NO FLOOR: fixed"}.get(
+        det.floor_source, det.floor_source
+    )
+    if det.floor_estimate is not None and det.floor_estimate.method == "support":
+        tag = "support"
+    return f"{f.height:.2f} m r{math.degrees(f.roll):+.1f} p{math.degrees(f.pitch):+.1f} {tag}"
+
+
+def _write_floor_json(path: Path, results: list[tuple[str, int, Detection]]) -> None:
+    """OUT/detect.json: per scan its points, boxes and the floor it was levelled with."""
+    import json
+
+    doc = {
+        "frame": "levelled (floor at the BEV min_z, x/y the sensor's projected on the floor)",
+        "scans": [
+            {"scan": name, "points": n, "boxes": len(det.boxes), "floor": det.floor_report()}
+            for name, n, det in results
+        ],
+    }
+    path.write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def _summary_table(results: list[tuple[str, int, Detection]]) -> Any:
     from collections import Counter
 
     from rich.table import Table
@@ -173,10 +203,15 @@ def _summary_table(results: list[tuple[str, int, Detection]], modes: dict[str, b
     from coopmap.classes import CLASS_NAMES
 
     table = Table(title="coopmap detect")
-    for col in ("scan", "points", "ground-rel.", "boxes", "classes (count, best score)", "ms"):
-        table.add_column(
-            col, justify="left" if col in ("scan", "classes (count, best score)") else "right"
-        )
+    for col in (
+        "scan",
+        "points",
+        "floor (height, roll, pitch deg)",
+        "boxes",
+        "classes (count, best score)",
+        "ms",
+    ):
+        table.add_column(col, justify="left" if col[0] in "sfc" else "right")
     for name, n_points, det in results:
         counts = Counter(int(c) for c in det.boxes.cls)
         best = {c: float(det.boxes.score[det.boxes.cls == c].max()) for c in counts}
@@ -187,12 +222,48 @@ def _summary_table(results: list[tuple[str, int, Detection]], modes: dict[str, b
         table.add_row(
             name,
             str(n_points),
-            "yes" if modes[name] else "no",
+            _floor_cell(det),
             str(len(det.boxes)),
             classes or "-",
             f"{ms:.0f}",
         )
     return table
+
+
+def detector_config(
+    weights: Path | None,
+    device: str,
+    score_threshold: float,
+    backend: str,
+    ground: str,
+    sensor_height: float | None,
+    tilt_deg: tuple[float, float] | None,
+    floor_smoothing: float = 0.0,
+) -> DetectorConfig:
+    """The :class:`~coopmap.detect.DetectorConfig` of the detect options (degrees -> rad).
+
+    Raises:
+        ConfigError: ``ground`` or another option is invalid.
+    """
+    import math
+
+    from coopmap.detect import DetectorConfig
+    from coopmap.errors import ConfigError
+
+    if ground not in ("auto", "fixed", "lowest"):
+        raise ConfigError(f"--ground must be auto, fixed or lowest, got {ground!r}")
+    if tilt_deg is not None and not all(math.isfinite(v) and abs(v) <= 45 for v in tilt_deg):
+        raise ConfigError(f"--tilt-deg must be two angles within +-45 degrees, got {tilt_deg}")
+    return DetectorConfig(
+        weights=weights,
+        device=device,
+        score_threshold=score_threshold,
+        backend="onnx" if backend == "onnx" else "torch",
+        ground=ground,  # type: ignore[arg-type]
+        sensor_height=sensor_height,
+        tilt=None if tilt_deg is None else (math.radians(tilt_deg[0]), math.radians(tilt_deg[1])),
+        floor_smoothing=floor_smoothing,
+    )
 
 
 # --------------------------------------------------------------------------- command
@@ -206,14 +277,28 @@ def detect(
         "--weights",
         help="Model checkpoint (.pt) or exported .onnx; default: the shipped model.",
     ),
-    ground_relative: bool | None = typer.Option(
+    ground: str = typer.Option(
+        "auto",
+        "--ground",
+        help="Floor under the sensor: auto (fit the floor plane per scan, fall back to the "
+        "fixed pose), fixed (--sensor-height / --tilt-deg) or lowest (the lowest point).",
+    ),
+    sensor_height: float | None = typer.Option(
         None,
-        "--ground-relative/--no-ground-relative",
-        help="Take the cloud's lowest point as the floor for the BEV z window. "
-        "Default: on for .pcd files (real scans), off for .bin/.npy (simulated, floor at z = -0.5 m).",
+        "--sensor-height",
+        min=0.01,
+        max=20.0,
+        help="Sensor height above the floor, m, for --ground fixed and the auto fallback "
+        "(default 0.5, the simulator's).",
+    ),
+    tilt_deg: tuple[float, float] | None = typer.Option(
+        None,
+        "--tilt-deg",
+        help="ROLL PITCH of the sensor over the floor, degrees, for --ground fixed and the "
+        "auto fallback (default level).",
     ),
     score_threshold: float = typer.Option(
-        0.3,
+        SCORE_THRESHOLD,
         "--score-threshold",
         min=0.0,
         max=1.0,
@@ -244,37 +329,22 @@ def detect(
 
     from coopmap.detect import Detector
 
-    def make_detector(mode: bool) -> Detector:
-        return Detector(
-            weights=weights,
-            device=device,
-            score_threshold=score_threshold,
-            ground_relative=mode,
-            backend="onnx" if backend == "onnx" else "torch",
+    detector = Detector(
+        config=detector_config(
+            weights, device, score_threshold, backend, ground, sensor_height, tilt_deg,
+            floor_smoothing=0.8 if bag is not None else 0.0,  # a bag is a stream
         )
-
+    )  # fmt: skip
     results: list[tuple[str, int, Detection]] = []
-    if bag is not None:  # a bag holds real scans: ground-relative unless told otherwise
+    if bag is not None:
         from coopmap.ros.bag import bag_scans
 
-        mode = True if ground_relative is None else ground_relative
-        results = detect_scans(bag_scans(bag, topic), make_detector(mode), out, pictures=pictures)
-        modes = {name: mode for name, _, _ in results}
+        results = detect_scans(bag_scans(bag, topic), detector, out, pictures=pictures)
     else:
-        modes = {
-            p.stem: (p.suffix.lower() == ".pcd") if ground_relative is None else ground_relative
-            for p in files
-        }
-        for mode in (False, True):
-            group = [p for p in files if modes[p.stem] == mode]
-            if group:
-                results += detect_scans(
-                    file_scans(group), make_detector(mode), out, pictures=pictures
-                )
-        order = {p.stem: i for i, p in enumerate(files)}
-        results.sort(key=lambda r: order[r[0]])
+        results = detect_scans(file_scans(files), detector, out, pictures=pictures)
+    _write_floor_json(out / "detect.json", results)
     console = Console()
-    console.print(_summary_table(results, modes))
+    console.print(_summary_table(results))
     console.print(
         f"wrote {len(results)} detection files{' and pictures' if pictures else ''} to {out}/"
     )
