@@ -155,7 +155,7 @@ def _plane_to_pose(normal: np.ndarray, height: float) -> tuple[float, float, flo
     The floor's normal in the sensor frame is ``R^T e_z = (-sin p, sin r cos p, cos r cos p)``.
     """
     nx, ny, nz = (float(v) for v in normal)
-    return height, math.atan2(ny, nz), -math.asin(max(-1.0, min(1.0, nx)))
+    return float(height), math.atan2(ny, nz), -math.asin(max(-1.0, min(1.0, nx)))
 
 
 def estimate_floor(

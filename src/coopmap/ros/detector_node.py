@@ -24,10 +24,17 @@ the boxes changes.
 
 Parameters: ``source`` (cnn | oracle), ``weights`` (checkpoint path; "" = the shipped
 model), ``preset`` (model preset of an untrained network when ``weights`` is "random";
-tests and benchmarks only), ``score_threshold`` (0.3), ``ground_relative`` (false),
-``device`` (cpu), ``threads`` (CPU threads of the network: 1; 0 = torch's default), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot when
-``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's), ``log_every``
-(frames between timing logs).
+tests and benchmarks only), ``score_threshold`` (0.3), ``ground`` (auto | fixed | lowest:
+see :class:`coopmap.detect.DetectorConfig`; ``auto`` fits the floor per cloud and smooths
+it over the stream), ``sensor_height`` (m, for ``fixed`` and the ``auto`` fallback; 0 =
+0.5 m), ``tilt_deg`` ([roll, pitch] for the same, degrees), ``floor_smoothing`` (0.8: the
+weight of the past in the floor's exponential smoothing; jumps over 0.15 m or 2 degrees
+restart it), ``ground_relative`` (former switch: true = ``ground: lowest``), ``device``
+(cpu), ``threads`` (CPU threads of the network: 1; 0 = torch's default; the node sets
+torch's global count), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR
+on the robot when ``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's),
+``log_every`` (frames between timing logs). Boxes and markers are in the levelled frame
+(the floor at z = -0.5 m under the sensor, x/y the sensor's projected onto the floor).
 
 Malformed input (a cloud without x/y/z, an empty or all-NaN cloud, a bad pose) is logged
 once per kind and skipped; NaN points in an otherwise good cloud are dropped (real
@@ -38,7 +45,8 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
@@ -46,6 +54,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
+from coopmap.detect import SCORE_THRESHOLD
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D
 from coopmap.ros import qos
@@ -61,7 +70,10 @@ from coopmap.ros.convert import (
 )
 from coopmap.ros.sync import StampSync
 
-__all__ = ["DetectorNode", "StageTimer", "build_detector"]
+if TYPE_CHECKING:
+    from coopmap.detect import DetectorConfig
+
+__all__ = ["DetectorNode", "StageTimer", "build_detector", "detector_config_from_parameters"]
 
 
 class StageTimer:
@@ -85,33 +97,59 @@ class StageTimer:
         return f"mean s over {n} frames: {text}"
 
 
-def build_detector(
-    weights: str,
-    preset: str,
-    score_threshold: float,
-    ground_relative: bool,
-    device: str,
-    threads: int | None = None,
-) -> Any:
+def build_detector(config: DetectorConfig, preset: str = "fast") -> Any:
     """The :class:`coopmap.detect.Detector` a node runs.
 
-    ``weights`` "" loads the shipped model, "random" an untrained network of ``preset``
-    (for tests and timing only), anything else a checkpoint path.
+    ``config.weights`` None loads the shipped model, ``Path("random")`` an untrained
+    network of ``preset`` (for tests and timing only), anything else a checkpoint path.
     """
     from coopmap.detect import Detector
 
-    kw: dict[str, Any] = {
-        "device": device,
-        "score_threshold": score_threshold,
-        "ground_relative": ground_relative,
-        "threads": threads,
-        "keep_bev": False,
-    }
-    if weights == "random":
+    if config.weights is not None and str(config.weights) == "random":
         from coopmap.model import build_model
 
-        return Detector.from_model(build_model(preset).eval(), **kw)
-    return Detector(weights=weights or None, **kw)
+        return Detector.from_model(
+            build_model(preset).eval(), config=config.model_copy(update={"weights": None})
+        )
+    return Detector(config=config)
+
+
+def detector_config_from_parameters(params: dict[str, Any]) -> DetectorConfig:
+    """The node's parameters (``weights``, ``score_threshold``, ``ground``, ...) as a config.
+
+    Raises:
+        ConfigError: a parameter is out of range.
+    """
+    import math
+
+    from pydantic import ValidationError
+
+    from coopmap.detect import DetectorConfig
+    from coopmap.errors import ConfigError
+
+    ground = str(params.get("ground", "auto"))
+    if params.get("ground_relative"):
+        ground = "lowest"
+    tilt = [float(v) for v in params.get("tilt_deg") or [0.0, 0.0]]
+    height = float(params.get("sensor_height") or 0.0)
+    threads = int(params.get("threads") or 0)
+    try:
+        return DetectorConfig(
+            weights=Path(str(params["weights"])) if params.get("weights") else None,
+            device=str(params.get("device", "cpu")),
+            score_threshold=float(params.get("score_threshold", SCORE_THRESHOLD)),
+            ground=ground,  # type: ignore[arg-type]
+            sensor_height=height if height > 0 else None,
+            tilt=None if tilt == [0.0, 0.0] else (math.radians(tilt[0]), math.radians(tilt[1])),
+            threads=threads or None,
+            floor_smoothing=float(params.get("floor_smoothing", 0.8)),
+            keep_bev=False,
+        )
+    except ValidationError as err:
+        first = err.errors(include_url=False)[0]
+        raise ConfigError(
+            f"detector parameter {'.'.join(str(p) for p in first['loc'])}: {first['msg']}"
+        ) from None
 
 
 class DetectorNode(Node):
@@ -127,11 +165,21 @@ class DetectorNode(Node):
         self.source = str(self.declare_parameter("source", "cnn").value)
         weights = str(self.declare_parameter("weights", "").value)
         preset = str(self.declare_parameter("preset", "fast").value)
-        score_threshold = float(self.declare_parameter("score_threshold", 0.3).value)
-        ground_relative = bool(self.declare_parameter("ground_relative", False).value)
-        device = str(self.declare_parameter("device", "cpu").value)
+        det_params: dict[str, Any] = {
+            "weights": weights,
+            "score_threshold": float(
+                self.declare_parameter("score_threshold", SCORE_THRESHOLD).value
+            ),
+            "ground": str(self.declare_parameter("ground", "auto").value),
+            "sensor_height": float(self.declare_parameter("sensor_height", 0.0).value),
+            "tilt_deg": list(self.declare_parameter("tilt_deg", [0.0, 0.0]).value or []),
+            "floor_smoothing": float(self.declare_parameter("floor_smoothing", 0.8).value),
+            "ground_relative": bool(self.declare_parameter("ground_relative", False).value),
+            "device": str(self.declare_parameter("device", "cpu").value),
+        }
         pose_slop = float(self.declare_parameter("pose_slop", 0.05).value)
         threads = int(self.declare_parameter("threads", 1).value)
+        det_params["threads"] = threads
         offset_value: list[Any] = list(
             self.declare_parameter("sensor_offset", [0.0, 0.0, 0.0]).value or []
         )
@@ -149,9 +197,13 @@ class DetectorNode(Node):
         self.pub_markers = self.create_publisher(MarkerArray, "markers", qos.RELIABLE)
 
         if self.source == "cnn":
-            self.detector = detector or build_detector(
-                weights, preset, score_threshold, ground_relative, device, threads or None
-            )
+            if detector is None:
+                if threads > 0:  # the node is an entry point: it sets torch's thread count
+                    import torch
+
+                    torch.set_num_threads(threads)
+                detector = build_detector(detector_config_from_parameters(det_params), preset)
+            self.detector = detector
             self.sync = StampSync(("cloud", "pose"), slop=pose_slop, queue_size=30)
             self.create_subscription(PointCloud2, "points", self._on_cloud, qos.SENSOR_LATEST)
             self.create_subscription(PoseStamped, "pose", self._on_pose, qos.RELIABLE)
@@ -222,6 +274,13 @@ class DetectorNode(Node):
             self.problems.warn("detector", f"skipping a cloud the detector rejected: {err}")
             return
         t1 = time.perf_counter()
+        self.last_floor = det.floor_report()
+        if det.floor_source == "fallback" and det.floor_estimate is not None:
+            self.problems.warn(
+                "no floor",
+                f"no floor found in a cloud ({det.floor_estimate.reason}): using the fixed "
+                f"floor {det.floor.height:.2f} m below the sensor",
+            )
         self._publish(cloud.header.stamp, cloud.header.frame_id, pose, det.boxes, det.class_map)
         self.timer.add(
             {"pointcloud2_to_array": t_convert, **det.timings, "publish": time.perf_counter() - t1}
@@ -272,7 +331,11 @@ class DetectorNode(Node):
         self.pub_markers.publish(boxes_to_markers(boxes, stamp, frame_id))
         self.frames_out += 1
         if self.log_every > 0 and self.frames_out % self.log_every == 0:
-            self.get_logger().info(f"{self.frames_out} frames; {self.timer.report()}")
+            floor = getattr(self, "last_floor", None)
+            self.get_logger().info(
+                f"{self.frames_out} frames; {self.timer.report()}"
+                + (f"; floor {floor}" if floor else "")
+            )
 
 
 def main(args: list[str] | None = None) -> None:
