@@ -126,6 +126,10 @@ def train(
     merged["data"].update(data_over)
     cfg = config_from_dict(TrainConfig, merged, source="command-line options")
 
+    if cfg.threads:  # process-wide state: set by the entry point, not by the trainer
+        import torch
+
+        torch.set_num_threads(cfg.threads)
     summary = train_model(cfg, data, out, resume=resume)
     if int(os.environ.get("RANK", "0")) != 0:
         return  # under torchrun only rank 0 reports

@@ -4,7 +4,9 @@
 cosine decay, gradient accumulation to the effective batch, point-cloud augmentation
 before BEV encoding (:mod:`coopmap.train.augment`), on-the-fly encoding in DataLoader
 workers (:mod:`coopmap.train.data`), validation loss, best / last checkpoints, CSV and
-TensorBoard logs; bf16 autocast, channels_last and DDP on CUDA.
+TensorBoard logs; bf16 autocast, channels_last and DDP on CUDA. The loop's parts:
+:mod:`~coopmap.train.schedule`, :mod:`~coopmap.train.distributed`,
+:mod:`~coopmap.train.logs`, :mod:`~coopmap.train.state` (the checkpoint format).
 """
 
 from coopmap.train.augment import IGNORE, SceneTransform, augment_sample, sample_transform
@@ -16,16 +18,11 @@ from coopmap.train.config import (
     load_train_config,
 )
 from coopmap.train.data import HEAT_IGNORE, BEVTrainingSet, EpochSampler, collate_batch
-from coopmap.train.loop import (
-    CosineSchedule,
-    DistInfo,
-    RunPaths,
-    Trainer,
-    TrainSummary,
-    lr_factor,
-    setup_distributed,
-    train_model,
-)
+from coopmap.train.distributed import DistInfo, setup_distributed
+from coopmap.train.logs import RunPaths
+from coopmap.train.loop import Trainer, TrainSummary, train_model
+from coopmap.train.schedule import CosineSchedule, lr_factor
+from coopmap.train.state import Progress
 
 __all__ = [
     "HEAT_IGNORE",
@@ -37,6 +34,7 @@ __all__ = [
     "DistInfo",
     "EpochSampler",
     "OptimConfig",
+    "Progress",
     "RunPaths",
     "SceneTransform",
     "TrainConfig",
