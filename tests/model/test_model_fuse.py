@@ -30,11 +30,13 @@ def _cells(boxes: Boxes, geometry: BEVGeometry) -> np.ndarray:
 def test_box_over_mislabelled_region_takes_its_class() -> None:
     head = np.zeros(GEO.shape, np.uint8)
     head[30:40, 30:40] = 6  # a "table" blob (class 5 + 1) where a person stands
-    head[70:75, 5:10] = 3  # an object no box covers: kept
+    head[70:75, 5:10] = 3  # an object no box covers
     person = _box(0, 4.375, -0.625, 1.5, 1.5, 0.0, 0.9)  # cells 29..40 x 29..40
-    fused = fuse_class_map(head, person, GEO)
+    fused = fuse_class_map(head, person, GEO, outside="keep")
     assert (fused[30:40, 30:40] == 1).all()
-    assert (fused[70:75, 5:10] == 3).all()
+    assert (fused[70:75, 5:10] == 3).all()  # kept
+    cleaned = fuse_class_map(head, person, GEO)  # default: unconfirmed objects -> background
+    assert (cleaned[30:40, 30:40] == 1).all() and (cleaned[70:75, 5:10] == 0).all()
     outside = np.ones(GEO.shape, bool)
     outside[30:40, 30:40] = False
     outside[70:75, 5:10] = False
@@ -68,7 +70,8 @@ def test_rotated_footprint_matches_contains_points(yaw: float) -> None:
 def test_unconfident_boxes_ignored_most_confident_wins() -> None:
     head = np.full(GEO.shape, 5, np.uint8)
     low = _box(3, 5.0, 0.0, 1.0, 1.0, 0.0, 0.2)
-    assert (fuse_class_map(head, low, GEO) == 5).all()
+    assert (fuse_class_map(head, low, GEO, outside="keep") == 5).all()
+    assert (fuse_class_map(head, low, GEO) == 0).all()  # no confident box: no object
     a = _box(1, 5.0, 0.0, 1.0, 1.0, 0.0, 0.95)
     b = _box(2, 5.0, 0.25, 1.0, 1.0, 0.0, 0.6)
     for boxes in (Boxes.concat([a, b]), Boxes.concat([b, a])):
@@ -77,6 +80,7 @@ def test_unconfident_boxes_ignored_most_confident_wins() -> None:
         assert fused[centre[0], centre[1]] == 2  # a (class 1) over b where they overlap
         assert (fused == 3).any()  # b keeps the part a does not cover
     assert (fuse_class_map(head, low, GEO, score_threshold=0.1) == 4).any()
+    assert (fuse_class_map(head, low, GEO, score_threshold=0.1) == 0).any()
 
 
 def test_grid_follows_the_map_and_errors() -> None:
@@ -89,6 +93,8 @@ def test_grid_follows_the_map_and_errors() -> None:
         fuse_class_map(np.zeros((2, 40, 40)), box, GEO)
     with pytest.raises(ModelError, match="fill must be"):
         fuse_class_map(head, box, GEO, fill="all")  # type: ignore[arg-type]
+    with pytest.raises(ModelError, match="outside must be"):
+        fuse_class_map(head, box, GEO, outside="drop")  # type: ignore[arg-type]
 
 
 class _Det:
