@@ -11,6 +11,8 @@ from coopmap.mapping.synthetic import synthetic_frame
 # Two robots facing each other across a 10 m hall: r1 at x=0 looking +x, r2 at x=10
 # looking -x; both see the strip 0 < x < 10, -5 < y - 3 < 5.
 POSES = {"r1": Pose2D(0.0, 3.0, 0.0), "r2": Pose2D(10.0, 3.0, np.pi)}
+# The same robots looking away from the strip: nothing in it is in any view.
+AWAY = {"r1": Pose2D(0.0, 3.0, np.pi), "r2": Pose2D(10.0, 3.0, 0.0)}
 
 
 def box(
@@ -36,12 +38,15 @@ def feed(
     sigma_yaw=0.0,
     seed=0,
     score=0.9,
+    poses=None,
 ):  # type: ignore[no-untyped-def]
     """Step ``builder`` at 10 Hz from t0 to t1; ``objects_at(t)`` gives map-frame Boxes.
 
-    Robot k's frame is stamped t + 0.01 k; returns the list of step times.
+    Robot k's frame is stamped t + 0.01 k; ``poses`` (default :data:`POSES`) places
+    the robots; returns the list of step times.
     """
     rng = np.random.default_rng(seed)
+    poses = POSES if poses is None else poses
     times = []
     for t in np.arange(t0, t1 - 1e-9, 0.1):
         for k, name in enumerate(robots):
@@ -50,7 +55,7 @@ def feed(
                 synthetic_frame(
                     name,
                     stamp,
-                    POSES[name],
+                    poses[name],
                     objects_at(stamp),
                     rng=rng,
                     sigma_xy=sigma_xy,

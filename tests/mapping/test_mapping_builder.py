@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from mapping_helpers import POSES, box, feed, objects
+from mapping_helpers import AWAY, POSES, box, feed, objects
 
 from coopmap.boxes import Boxes
 from coopmap.errors import MappingError
@@ -74,16 +74,14 @@ def test_static_object_has_near_zero_velocity_and_accurate_pose(builder: MapBuil
 
 def test_reidentification_after_three_second_gap_keeps_id(builder: MapBuilder) -> None:
     def world(t: float) -> Boxes:
-        # visible until 2 s, gone (outside every view) 2..5 s, back 0.5 m further on
-        if 2.0 <= t < 5.0:
-            return Boxes.empty("map")
         return box(6, 4.0 if t < 2.0 else 4.5, 3.0, yaw=0.3)
 
+    # visible until 2 s, out of every view 2..5 s (the robots look away), back 0.5 m on
     feed(builder, world, t1=2.0)
     (cart,) = objects(builder)
-    feed(builder, world, t0=2.0, t1=5.0)
+    feed(builder, world, t0=2.0, t1=5.0, poses=AWAY)
     (gone,) = objects(builder)
-    assert gone.id == cart.id and gone.state == "lost"
+    assert gone.id == cart.id and gone.state == "held"  # a standing object: kept where it was
     feed(builder, world, t0=5.0, t1=6.0)
     (back,) = objects(builder)
     assert back.id == cart.id
@@ -94,7 +92,7 @@ def test_reidentification_after_three_second_gap_keeps_id(builder: MapBuilder) -
 
 def test_new_object_of_other_class_near_lost_instance_gets_new_id(builder: MapBuilder) -> None:
     feed(builder, lambda t: box(6, 4.0, 3.0), t1=1.0)
-    feed(builder, lambda t: Boxes.empty("map"), t0=1.0, t1=3.0)
+    feed(builder, lambda t: Boxes.empty("map"), t0=1.0, t1=3.0, poses=AWAY)
     feed(builder, lambda t: box(3, 4.2, 3.0, w=0.8, l=1.2), t0=3.0, t1=4.0)
     ids = {i.cls: i.id for i in objects(builder)}
     assert set(ids) == {6, 3} and ids[6] != ids[3]
@@ -112,27 +110,17 @@ def test_symmetric_class_yaw_flips_do_not_flip_the_track(builder: MapBuilder) ->
     assert builder.stats["flips_fixed"] > 10
 
 
-def test_non_symmetric_flip_is_undone_then_accepted_after_count(hall: StaticMap) -> None:
-    b = MapBuilder(hall, MappingConfig(flip_count=3))
+def test_non_symmetric_flips_are_outvoted_then_a_real_turn_is_accepted(hall: StaticMap) -> None:
+    b = MapBuilder(hall)
     feed(b, lambda t: box(3, 5.0, 3.0, yaw=0.2, w=0.8, l=1.2), t1=1.0, robots=("r1",))
-    feed(
-        b,
-        lambda t: box(3, 5.0, 3.0, yaw=0.2 + math.pi, w=0.8, l=1.2),
-        t0=1.0,
-        t1=1.3,
-        robots=("r1",),
-    )
+    flipped = lambda t: box(3, 5.0, 3.0, yaw=0.2 + math.pi, w=0.8, l=1.2)  # noqa: E731
+    feed(b, flipped, t0=1.0, t1=1.3, robots=("r1",))
     (p,) = objects(b)
-    assert abs(math.remainder(p.yaw - 0.2, 2 * math.pi)) < 0.05  # three flips undone
-    feed(
-        b,
-        lambda t: box(3, 5.0, 3.0, yaw=0.2 + math.pi, w=0.8, l=1.2),
-        t0=1.3,
-        t1=2.5,
-        robots=("r1",),
-    )
+    assert abs(math.remainder(p.yaw - 0.2, 2 * math.pi)) < 0.05  # three flips outvoted
+    feed(b, flipped, t0=1.3, t1=3.0, robots=("r1",))
     (p,) = objects(b)
     assert abs(math.remainder(p.yaw - 0.2 - math.pi, 2 * math.pi)) < 0.1  # it really turned
+    assert b.stats["new"] == 1
 
 
 def test_double_detections_from_two_robots_give_one_instance(builder: MapBuilder) -> None:
@@ -161,21 +149,23 @@ def test_two_close_objects_of_one_class_stay_two(builder: MapBuilder) -> None:
     assert sorted(round(o.y, 1) for o in objs) == [3.0, 3.7]
 
 
-def test_class_mismatch_needs_repeated_votes(hall: StaticMap) -> None:
-    b = MapBuilder(hall, MappingConfig(class_votes=3))
+def test_class_follows_the_score_weighted_votes_and_never_opens_a_second_instance(
+    hall: StaticMap,
+) -> None:
+    b = MapBuilder(hall)
     feed(b, lambda t: box(6, 5.0, 3.0), t1=1.0, robots=("r1",))
     feed(b, lambda t: box(4, 5.0, 3.0), t0=1.0, t1=1.2, robots=("r1",))  # two votes for "table"
     assert [o.cls for o in objects(b)] == [6]
-    feed(b, lambda t: box(6, 5.0, 3.0), t0=1.2, t1=1.5, robots=("r1",))  # votes fade
-    feed(b, lambda t: box(4, 5.0, 3.0), t0=1.5, t1=2.0, robots=("r1",))  # five in a row
+    feed(b, lambda t: box(4, 5.0, 3.0), t0=1.2, t1=3.0, robots=("r1",))  # table from now on
     (obj,) = objects(b)
     assert obj.cls == 4 and b.stats["class_switches"] == 1
+    assert b.stats["new"] == 1 and 0.5 < obj.class_probability < 1.0
 
 
-def test_confident_vote_switches_class_at_once(hall: StaticMap) -> None:
-    b = MapBuilder(hall, MappingConfig(class_votes=10, class_switch_margin=0.4))
-    feed(b, lambda t: box(6, 5.0, 3.0), t1=0.5, robots=("r1",), score=0.4)
-    feed(b, lambda t: box(4, 5.0, 3.0), t0=0.5, t1=0.6, robots=("r1",), score=0.95)
+def test_confident_votes_outweigh_doubtful_ones(hall: StaticMap) -> None:
+    b = MapBuilder(hall)
+    feed(b, lambda t: box(6, 5.0, 3.0), t1=0.3, robots=("r1",), score=0.4)
+    feed(b, lambda t: box(4, 5.0, 3.0), t0=0.3, t1=0.5, robots=("r1",), score=0.95)
     assert [o.cls for o in objects(b)] == [4]
 
 
@@ -234,9 +224,9 @@ def test_stale_robot_is_marked_and_the_map_goes_on(builder: MapBuilder) -> None:
 def test_old_instances_are_removed_after_max_age(hall: StaticMap) -> None:
     b = MapBuilder(hall, MappingConfig(max_age=2.0))
     feed(b, lambda t: box(3, 5.0, 3.0, w=0.8, l=1.2), t1=1.0)
-    feed(b, lambda t: Boxes.empty("map"), t0=1.0, t1=2.5)
+    feed(b, lambda t: Boxes.empty("map"), t0=1.0, t1=2.5, poses=AWAY)
     assert len(objects(b)) == 1
-    feed(b, lambda t: Boxes.empty("map"), t0=2.5, t1=3.5)
+    feed(b, lambda t: Boxes.empty("map"), t0=2.5, t1=3.5, poses=AWAY)
     assert objects(b) == []
     assert [i.robot for i in b.instances] == ["r1", "r2"]  # robots stay
 
@@ -356,21 +346,18 @@ def test_lost_moving_instance_is_not_painted_but_kept(builder: MapBuilder) -> No
     assert objects(builder) == []  # lost_dynamic_max_age
 
 
-def test_lost_static_instance_stays_painted(builder: MapBuilder) -> None:
+def test_held_static_instance_stays_painted(builder: MapBuilder) -> None:
     feed(builder, lambda t: box(3, 5.0, 3.0, w=0.8, l=1.2), t1=1.0)
-    feed(builder, lambda t: Boxes.empty("map"), t0=1.0, t1=4.0)
+    feed(builder, lambda t: Boxes.empty("map"), t0=1.0, t1=4.0, poses=AWAY)
     (pallet,) = objects(builder)
-    assert pallet.state == "lost" and (builder.semantic_grid() == 4).sum() > 100
+    assert pallet.state == "held" and (builder.semantic_grid() == 4).sum() > 100
 
 
-def test_briefly_seen_instance_is_dropped_once_lost(hall: StaticMap) -> None:
-    b = MapBuilder(hall, MappingConfig(min_hits=3, keep_min_hits=5))
-    feed(
-        b,
-        lambda t: box(1, 5.0, 3.0, w=0.4, l=0.4) if t < 0.35 else Boxes.empty("map"),
-        t1=1.0,
-        robots=("r1",),
-    )
-    assert len(objects(b)) == 1  # four sightings: confirmed
-    feed(b, lambda t: Boxes.empty("map"), t0=1.0, t1=1.6, robots=("r1",))
-    assert objects(b) == []
+def test_removed_object_leaves_the_map_within_a_second(hall: StaticMap) -> None:
+    b = MapBuilder(hall)
+    feed(b, lambda t: box(3, 5.0, 3.0, w=0.8, l=1.2), t1=3.0, robots=("r1",))
+    (pallet,) = objects(b)
+    assert pallet.existence > 0.95
+    feed(b, lambda t: Boxes.empty("map"), t0=3.0, t1=3.9, robots=("r1",))  # seen empty
+    assert objects(b) == [] and not (b.semantic_grid() == 4).any()
+    assert b.stats["removed_free_space"] == 1

@@ -1,22 +1,37 @@
 """Configuration of the central map builder (``configs/mapping/default.yaml``).
 
-One pydantic model per concern: matching and the paper's thresholds in
-:class:`MappingConfig`, the per-instance filters in :class:`KalmanConfig`, the
-occupancy patches in :class:`PatchConfig`. Times are seconds, distances metres,
-angles radians.
+One pydantic model per stage of Algorithm A1: the paper's thresholds at the top of
+:class:`MappingConfig`, then :class:`AssociationConfig` (gating and cost),
+:class:`ExistenceConfig` (birth, confirmation, free space, deletion),
+:class:`ClassConfig` (the class posterior), :class:`YawConfig` (orientation),
+:class:`KalmanConfig` (the per-instance filters), :class:`PatchConfig` (occupancy
+painting), :class:`LimitsConfig` (sanity limits on input) and :class:`CycleConfig` (when
+frames are fused). Times are seconds, distances metres, angles radians. Nothing here is
+tuned per scenario.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
+from coopmap.classes import CLASS_NAMES
 from coopmap.config import StrictModel, load_config, preset_path
 
-__all__ = ["KalmanConfig", "MappingConfig", "PatchConfig", "load_mapping_config"]
+__all__ = [
+    "AssociationConfig",
+    "ClassConfig",
+    "CycleConfig",
+    "ExistenceConfig",
+    "KalmanConfig",
+    "LimitsConfig",
+    "MappingConfig",
+    "PatchConfig",
+    "YawConfig",
+    "load_mapping_config",
+]
 
 
 Group = Literal["person", "robot", "object"]
@@ -35,7 +50,8 @@ class KalmanConfig(StrictModel):
     exponential average with weight ``nis_alpha``) stays at its expected value 2 or
     below ``nis_low``, and grows geometrically to ``accel_noise`` as the NIS reaches
     ``nis_high`` (a manoeuvre). A small q gives smooth velocities, a large one lets the
-    track turn and brake.
+    track turn and brake. A detection of score s has the measurement variance
+    ``pos_sigma**2 / s`` (``yaw_sigma**2 / s``): confident detections weigh more.
     """
 
     pos_sigma: float = Field(default=0.05, gt=0, description="std of a detection's x and y, m")
@@ -72,8 +88,9 @@ class PatchConfig(StrictModel):
     Each instance keeps a square evidence grid centred on it and aligned with its
     heading (cells of the map's resolution). Every matched detection adds one
     observation to the cells inside its footprint (+ ``margin``) that lie in the
-    sensor's BEV region, and one hit where the class map shows the detection's class.
-    A cell is painted when hits / observations >= ``occupied_ratio``.
+    sensor's BEV region, and one hit where the class map shows an object there (any
+    object class with ``class_agnostic``, else the instance's class). A cell is painted
+    when hits / observations >= ``occupied_ratio``.
     """
 
     size: float = Field(
@@ -91,6 +108,162 @@ class PatchConfig(StrictModel):
     min_observations: float = Field(
         default=0.9, gt=0, description="evidence needed before a cell counts"
     )
+    class_agnostic: bool = Field(
+        default=True,
+        description="a cell is a hit where the class map shows any object (the instance's "
+        "class is its posterior's, not the pixel's)",
+    )
+
+
+class AssociationConfig(StrictModel):
+    """Class-agnostic gating and assignment cost (step 3 of Algorithm A1).
+
+    A detection may match any instance whose centre lies within ``gate_scale`` times
+    the larger of the two rays ``(w + l) / 2``, whatever the classes; the cost is the
+    distance plus ``class_cost`` times (1 - the instance's posterior probability of the
+    detection's class), so that a class flip never opens a second instance but two
+    neighbours of different classes still get their own detections.
+    """
+
+    gate_scale: float = Field(default=1.0, gt=0, description="gate = this x the larger ray")
+    class_cost: float = Field(
+        default=0.3, ge=0, description="m added for a detection the posterior finds unlikely"
+    )
+    lost_cost: float = Field(
+        default=0.3, ge=0, description="assignment cost added for a lost instance, m"
+    )
+    reid_min_probability: float = Field(
+        default=0.2,
+        ge=0,
+        le=1,
+        description="a lost instance is re-identified only by a class it holds with this "
+        "posterior probability",
+    )
+
+
+class ExistenceConfig(StrictModel):
+    """Existence log-odds per instance: birth, support, free space, deletion.
+
+    A detection of score s adds ``hit * s``; a new instance starts at ``hit * s +
+    birth``. An instance whose footprint a robot should see this cycle (inside its BEV
+    region with ``border`` to spare, within ``max_range`` of the sensor, not hidden
+    behind the static map or another object, and moving slower than ``max_speed``) but
+    which none of that robot's detections matched loses ``miss``, and ``free`` more when
+    that robot's segmentation shows (almost) no object in its footprint (fewer than
+    ``support_fraction`` of the cells): free-space evidence. The log-odds are clipped to
+    ``[delete, cap]``; an instance is confirmed (painted, published, in the instance
+    table) once it reaches ``confirm`` and deleted when it falls to ``delete``.
+    """
+
+    hit: float = Field(default=1.0, gt=0, description="log-odds per detection of score 1")
+    birth: float = Field(default=-0.4, description="log-odds added to a new instance's first hit")
+    confirm: float = Field(default=2.0, gt=0, description="log-odds at which it is confirmed")
+    cap: float = Field(default=4.0, gt=0, description="largest log-odds")
+    delete: float = Field(default=-1.0, lt=0, description="log-odds at which it is deleted")
+    miss: float = Field(
+        default=0.0, ge=0, description="log-odds lost per robot that should see it and does not"
+    )
+    free: float = Field(
+        default=0.8, ge=0, description="log-odds lost more when that robot's segmentation is empty"
+    )
+    support_fraction: float = Field(
+        default=0.1, ge=0, le=1, description="footprint cells with an object that count as support"
+    )
+    max_range: float = Field(
+        default=8.0, gt=0, description="free-space evidence only within this range of a sensor, m"
+    )
+    border: float = Field(
+        default=0.3, ge=0, description="the footprint must be this far inside the BEV region, m"
+    )
+    max_speed: float = Field(
+        default=0.3, ge=0, description="no free-space evidence for instances moving faster, m/s"
+    )
+    occlusion_step: float = Field(
+        default=0.2, gt=0, description="spacing of the samples of the occlusion test, m"
+    )
+
+
+class ClassConfig(StrictModel):
+    """The class posterior of an instance: score-weighted votes with forgetting.
+
+    Each matched detection adds its score to the vote of its class; all votes decay
+    with time constant ``memory`` s; the class is the largest vote and the posterior
+    the normalised votes.
+    """
+
+    memory: float = Field(default=4.0, gt=0, description="time constant of the votes, s")
+
+
+class YawConfig(StrictModel):
+    """Orientation robust to the network's flips (step 5).
+
+    The heading filter tracks the box's axis modulo pi (every detection's yaw is folded
+    to within pi/2 of the prediction). For classes that are not yaw-symmetric, the
+    direction along that axis is a separate score-weighted vote with time constant
+    ``direction_memory``; an instance of a class in ``motion_classes`` (they drive or
+    walk forwards) moving faster than ``motion_speed`` takes its heading from the
+    Kalman velocity instead (measurement std ``motion_sigma``) and its direction vote
+    gets ``motion_vote`` per update. With ``fix_swaps`` a detection whose w / l order
+    disagrees with its class's (a box turned by pi/2) is turned back and its w, l swapped.
+    """
+
+    direction_memory: float = Field(
+        default=3.0, gt=0, description="time constant of the direction votes, s"
+    )
+    motion_classes: list[str] = Field(
+        default_factory=lambda: ["person", "p3dx", "p3at"],
+        description="classes whose heading follows their motion",
+    )
+    motion_speed: float = Field(
+        default=0.3, ge=0, description="speed from which the heading follows the motion, m/s"
+    )
+    motion_sigma: float = Field(
+        default=0.15, gt=0, description="std of the motion heading as a measurement, rad"
+    )
+    motion_vote: float = Field(
+        default=2.0, ge=0, description="direction vote of the motion per update"
+    )
+    fix_swaps: bool = Field(default=True, description="undo w / l swaps (boxes turned by pi/2)")
+
+    @field_validator("motion_classes")
+    @classmethod
+    def _known(cls, v: list[str]) -> list[str]:
+        bad = [c for c in v if c not in CLASS_NAMES]
+        if bad:
+            raise ValueError(f"unknown classes {bad}; expected names from {', '.join(CLASS_NAMES)}")
+        return v
+
+
+class LimitsConfig(StrictModel):
+    """Sanity limits on the builder's input: what lies outside is dropped and counted."""
+
+    min_box_size: float = Field(default=0.02, gt=0, description="smallest w or l, m")
+    max_box_size: float = Field(default=4.0, gt=0, description="largest w or l, m")
+    max_distance: float = Field(
+        default=30.0, gt=0, description="largest distance of a detection from its sensor, m"
+    )
+    max_detections: int = Field(default=2000, ge=1, description="detections kept per frame")
+    max_image_side: int = Field(default=4096, ge=1, description="largest class-map side, px")
+    max_robot_speed: float = Field(
+        default=5.0,
+        gt=0,
+        description="a robot pose moving faster is a jump (filter restarted), m/s",
+    )
+    warn_period: float = Field(
+        default=10.0, gt=0, description="one warning per kind of problem per this many s"
+    )
+
+
+class CycleConfig(StrictModel):
+    """When frames are fused (:class:`coopmap.mapping.cycle.CyclePolicy`)."""
+
+    slop: float = Field(default=0.05, ge=0, description="pairing slop of a robot's two topics, s")
+    max_wait: float = Field(
+        default=0.5, ge=0, description="a robot this far behind does not hold the watermark, s"
+    )
+    stale_after: float = Field(
+        default=0.5, gt=0, description="a robot silent this long is 'stale', s"
+    )
 
 
 class MappingConfig(StrictModel):
@@ -101,7 +274,7 @@ class MappingConfig(StrictModel):
         default=0.3, ge=0, le=1, description="detections below are dropped"
     )
     double_detection_dt: float = Field(
-        default=0.11, ge=0, description="same-class sightings this close in time may be doubles, s"
+        default=0.11, ge=0, description="sightings this close in time may be doubles, s"
     )
     double_new_fraction: float = Field(
         default=0.5, ge=0, le=1, description="a double adds at most this fraction of new footprint"
@@ -119,53 +292,11 @@ class MappingConfig(StrictModel):
     reid_max_gate: float = Field(
         default=4.0, gt=0, description="largest re-identification radius, m"
     )
-    class_votes: int = Field(
-        default=3, ge=1, description="repeated votes that flip an instance's class"
-    )
-    class_switch_margin: float = Field(
-        default=0.4,
-        ge=0,
-        le=1,
-        description="a vote this much more confident than the instance flips at once",
-    )
-    class_mismatch_gate: float = Field(
-        default=0.5,
-        gt=0,
-        le=1,
-        description="a detection of another class matches within this fraction of the ray",
-    )
-    class_mismatch_cost: float = Field(
-        default=0.5, ge=0, description="assignment cost added for a class mismatch, m"
-    )
-    flip_threshold: float = Field(
-        default=3 * math.pi / 4,
-        gt=math.pi / 2,
-        le=math.pi,
-        description="a yaw jump beyond this is a 180-degree flip, rad",
-    )
-    flip_count: int = Field(
-        default=5,
-        ge=0,
-        description="consecutive flips undone before a non-symmetric instance accepts the new yaw",
-    )
     # Beyond the paper.
     coast_time: float = Field(
         default=1.0,
         ge=0,
         description="the filter predicts an unseen track this long, then holds it, s",
-    )
-    lost_cost: float = Field(
-        default=0.3, ge=0, description="assignment cost added for a lost instance, m"
-    )
-    min_hits: int = Field(
-        default=3,
-        ge=1,
-        description="sightings before a new instance is confirmed (shown, rendered)",
-    )
-    keep_min_hits: int = Field(
-        default=5,
-        ge=1,
-        description="a lost instance with fewer sightings is deleted (a passing false positive)",
     )
     tentative_timeout: float = Field(
         default=0.5, gt=0, description="an unconfirmed instance unseen this long is deleted, s"
@@ -183,11 +314,9 @@ class MappingConfig(StrictModel):
     max_age: float | None = Field(
         default=120.0, gt=0, description="an instance unseen this long is deleted, s (null: never)"
     )
-    stale_after: float = Field(
-        default=0.5, gt=0, description="a robot silent this long is 'stale', s"
-    )
-    late_policy: Literal["drop"] = Field(
-        default="drop", description="a frame older than its robot's last processed one is dropped"
+    drop_in_static: bool = Field(
+        default=True,
+        description="drop detections centred on an occupied cell of the static map (walls, racks)",
     )
     dims_alpha: float = Field(
         default=0.2, gt=0, le=1, description="weight of a new detection in the width/length average"
@@ -195,8 +324,19 @@ class MappingConfig(StrictModel):
     confidence_alpha: float = Field(
         default=0.3, gt=0, le=1, description="weight of a new detection in the confidence average"
     )
+    association: AssociationConfig = Field(default_factory=lambda: AssociationConfig())
+    existence: ExistenceConfig = Field(default_factory=lambda: ExistenceConfig())
+    classes: ClassConfig = Field(default_factory=lambda: ClassConfig())
+    yaw: YawConfig = Field(default_factory=lambda: YawConfig())
     kalman: KalmanConfig = Field(default_factory=lambda: KalmanConfig())
     patch: PatchConfig = Field(default_factory=lambda: PatchConfig())
+    limits: LimitsConfig = Field(default_factory=lambda: LimitsConfig())
+    cycle: CycleConfig = Field(default_factory=lambda: CycleConfig())
+
+    @property
+    def stale_after(self) -> float:
+        """A robot silent this long is 'stale', s (``cycle.stale_after``)."""
+        return self.cycle.stale_after
 
 
 def load_mapping_config(name_or_path: str | Path = "default") -> MappingConfig:

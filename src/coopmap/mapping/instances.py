@@ -16,13 +16,13 @@ import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASS_NAMES, NUM_SEG_CLASSES
+from coopmap.classes import CLASS_NAMES, NUM_CLASSES, NUM_SEG_CLASSES
 from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 
 __all__ = ["Instance", "InstanceState", "InstanceStore", "RobotFrame", "instances_to_boxes"]
 
-InstanceState = Literal["tracked", "coasting", "lost", "stale"]
+InstanceState = Literal["tracked", "coasting", "held", "lost", "stale"]
 """tracked: seen within ``reid_timeout``... see :class:`Instance`."""
 
 _DEFAULT_GEOMETRY = BEVGeometry().downsampled(4)
@@ -113,8 +113,11 @@ class Instance:
         robot: that robot's name, else None.
         hits: number of detections fused into it.
         state: "tracked" (seen within ``reid_timeout``), "coasting" (within the filter's
-            ``coast_time``, predicted), "lost" (waiting for re-identification), "stale"
-            (a robot that stopped reporting).
+            ``coast_time``, predicted), "held" (a standing object unseen for longer than
+            ``reid_timeout``, kept where it stands), "lost" (a moving one, waiting for
+            re-identification, position unknown), "stale" (a robot that stopped reporting).
+        existence: the existence probability in (0, 1) (1 for a reporting robot).
+        class_probability: the class posterior's probability of ``cls``.
     """
 
     id: int
@@ -135,6 +138,8 @@ class Instance:
     hits: int = 0
     yaw_rate: float = 0.0
     state: InstanceState = "tracked"
+    existence: float = 1.0
+    class_probability: float = 1.0
 
     @property
     def class_name(self) -> str:
@@ -170,7 +175,10 @@ class InstanceStore:
 
     Position filter ``kx`` (N, 2, 2): axis (x, y) x (position, velocity), shared
     covariance ``kP`` (N, 2, 2); heading filter ``ky`` (N, 1, 2) (yaw, yaw rate) with
-    ``yP`` (N, 2, 2). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+    ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
+    ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
+    Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
+    ``exist``. Occupancy patch evidence ``patch_hits`` / ``patch_obs``
     (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
     u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
     """
@@ -183,8 +191,22 @@ class InstanceStore:
         self._active: np.ndarray | None = None
         self._alloc(capacity)
 
-    _FLOAT = ("t_state", "w", "l", "conf", "last_seen", "first_seen", "q", "q_min", "q_yaw", "nis")
-    _INT = ("ids", "cls", "hits", "flips", "vote_cls", "votes")
+    _FLOAT = (
+        "t_state",
+        "w",
+        "l",
+        "conf",
+        "last_seen",
+        "first_seen",
+        "q",
+        "q_min",
+        "q_yaw",
+        "nis",
+        "exist",
+        "dir_vote",
+        "t_votes",
+    )
+    _INT = ("ids", "cls", "hits")
     _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
 
     def _alloc(self, capacity: int) -> None:
@@ -207,6 +229,7 @@ class InstanceStore:
         grow("kP", (2, 2), np.float64)
         grow("ky", (1, 2), np.float64)
         grow("yP", (2, 2), np.float64)
+        grow("cls_votes", (NUM_CLASSES,), np.float64)
         grow("patch_hits", (p, p), np.float32)
         grow("patch_obs", (p, p), np.float32)
         self.seen_by.extend(set() for _ in range(capacity - old))
@@ -224,12 +247,13 @@ class InstanceStore:
     q_min: np.ndarray
     nis: np.ndarray
     q_yaw: np.ndarray
+    exist: np.ndarray
+    dir_vote: np.ndarray
+    t_votes: np.ndarray
     ids: np.ndarray
     cls: np.ndarray
     hits: np.ndarray
-    flips: np.ndarray
-    vote_cls: np.ndarray
-    votes: np.ndarray
+    cls_votes: np.ndarray
     alive: np.ndarray
     is_robot: np.ndarray
     has_patch: np.ndarray
@@ -250,9 +274,8 @@ class InstanceStore:
         slots = free[:n]
         for name in (*self._FLOAT, *self._INT, *self._BOOL):
             getattr(self, name)[slots] = 0
-        for name in ("kx", "kP", "ky", "yP", "patch_hits", "patch_obs"):
+        for name in ("kx", "kP", "ky", "yP", "cls_votes", "patch_hits", "patch_obs"):
             getattr(self, name)[slots] = 0
-        self.vote_cls[slots] = -1
         self.alive[slots] = True
         for s in slots.tolist():
             self.seen_by[s] = set()

@@ -75,7 +75,9 @@ def paint_instances(
         np.zeros(m, bool) if patch is None or patch_mask is None else np.asarray(patch_mask, bool)
     )
     grow = np.where(use_patch, margin, 0.0)
-    half = np.ceil(np.hypot(l / 2 + grow, w / 2 + grow) / res).astype(np.int64) + 1
+    # a window never exceeds the map (bounded memory whatever the boxes' sizes)
+    reach = np.minimum(np.hypot(l / 2 + grow, w / 2 + grow) / res, max(rows, cols))
+    half = np.ceil(np.nan_to_num(reach, nan=0.0)).astype(np.int64) + 1
     bucket = np.searchsorted(_WINDOW_STEPS, half)
     if m * (2 * _WINDOW_STEPS[min(bucket.max(), len(_WINDOW_STEPS) - 1)] + 1) ** 2 <= 40000:
         bucket[:] = bucket.max()  # few instances: one batch of the largest window

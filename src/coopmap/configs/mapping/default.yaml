@@ -1,32 +1,50 @@
 # Central map builder (coopmap.mapping.MappingConfig). Seconds, metres, radians.
+# One set of defaults for every hall: nothing here is tuned per scenario.
 # Paper thresholds (Appendix A; DESIGN.md §2)
 min_confidence: 0.3          # detections below are dropped
-double_detection_dt: 0.11    # same-class sightings this close in time may be doubles
+double_detection_dt: 0.11    # sightings this close in time may be doubles
 double_new_fraction: 0.5     # ... when they add at most this fraction of new footprint
 reid_timeout: 1.0            # unseen longer: lost, re-identified by class within a growing ray
 reid_growth: 0.5             # m/s the ray of a lost instance grows at least (else at its last speed)
 reid_max_gate: 4.0           # m, the largest re-identification radius
-class_votes: 3               # repeated votes that flip an instance's class
-class_switch_margin: 0.4     # a vote this much more confident flips it at once
-class_mismatch_gate: 0.5     # another class matches only within this fraction of the ray
-class_mismatch_cost: 0.5     # m added to the assignment cost of a class mismatch
-flip_threshold: 2.356194490192345  # 3 pi / 4: a larger yaw jump is a 180-degree flip
-flip_count: 5                # flips undone before a non-symmetric instance takes the new yaw
 # Beyond the paper
 coast_time: 1.0              # the Kalman filter predicts an unseen track this long, then holds it
-lost_cost: 0.3               # m added to the assignment cost of a lost instance
-min_hits: 3                  # sightings before a new instance is confirmed
-keep_min_hits: 5             # a lost instance seen fewer times is deleted (false positive)
 tentative_timeout: 0.5       # an unconfirmed instance unseen this long is deleted
 paint_lost_speed: 0.1        # m/s: a lost instance last seen faster is not painted ...
 lost_dynamic_max_age: 10.0   # ... and is deleted after this long unseen (null: never)
 max_age: 120.0               # an instance unseen this long is deleted (null: never)
-stale_after: 0.5             # a robot silent this long is "stale"
-late_policy: drop            # a frame older than its robot's last processed one is dropped
+drop_in_static: true         # detections centred in a wall or rack are false positives
 dims_alpha: 0.2              # weight of a new detection in the w / l average
 confidence_alpha: 0.3        # weight of a new detection in the confidence average
+association:                 # class-agnostic gating: a class flip never opens a second instance
+  gate_scale: 1.0            # gate = this x the larger ray (w + l) / 2
+  class_cost: 0.3            # m added x (1 - posterior of the detection's class)
+  lost_cost: 0.3             # m added for a lost instance
+  reid_min_probability: 0.2  # a lost instance is re-identified only by a class it holds this likely
+existence:                   # log-odds: birth, support, free space, deletion
+  hit: 1.0                   # per detection, x its score
+  birth: -0.4                # added to a new instance's first hit
+  confirm: 2.0               # confirmed (painted, published) from here
+  cap: 4.0                   # largest log-odds
+  delete: -1.0               # deleted here
+  miss: 0.0                  # lost per robot that should see it, does not detect it, but segments it
+  free: 0.8                  # lost per robot that should see it and segments its footprint empty
+  support_fraction: 0.1      # footprint samples with an object that count as support
+  max_range: 8.0             # m, free-space evidence only this close to a sensor
+  border: 0.3                # m the footprint must lie inside the BEV region
+  max_speed: 0.3             # m/s: no free-space evidence for faster instances
+  occlusion_step: 0.2        # m between the samples of the line-of-sight test
+classes:
+  memory: 4.0                # s, time constant of the score-weighted class votes
+yaw:
+  direction_memory: 3.0      # s, time constant of the direction votes (flips)
+  motion_classes: [person, p3dx, p3at]  # they walk / drive forwards: heading from velocity
+  motion_speed: 0.3          # m/s from which the heading follows the motion
+  motion_sigma: 0.15         # rad, std of the motion heading
+  motion_vote: 2.0           # direction vote of the motion per update
+  fix_swaps: true            # undo boxes turned by pi / 2 (w and l swapped)
 kalman:
-  pos_sigma: 0.05            # m, detection x / y noise
+  pos_sigma: 0.05            # m, detection x / y noise (divided by the score as a variance)
   robot_pos_sigma: 0.01      # m, a robot's own pose
   yaw_sigma: 0.08            # rad, detection yaw noise
   robot_yaw_sigma: 0.01
@@ -41,6 +59,19 @@ kalman:
 patch:                       # occupancy patches cropped from the segmentation
   size: 2.8                  # m, side of a patch (>= the largest object diagonal)
   margin: 0.1                # m, crop margin around the box
-  decay: 0.7                 # evidence kept per observation (0.7: best paper1/paper2 map IoU)
+  decay: 0.7                 # evidence kept per observation
   occupied_ratio: 0.4        # hits / observations to paint a cell
   min_observations: 0.9      # evidence needed before a cell counts
+  class_agnostic: true       # any object pixel is a hit (the class is the posterior's)
+limits:                      # sanity limits on input: outside is dropped, counted, warned
+  min_box_size: 0.02         # m, smallest w or l
+  max_box_size: 4.0          # m, largest w or l
+  max_distance: 30.0         # m from the sensor
+  max_detections: 2000       # per frame (the most confident kept)
+  max_image_side: 4096       # px of a class map
+  max_robot_speed: 5.0       # m/s: a faster robot pose is a jump (its filter restarts)
+  warn_period: 10.0          # s between two warnings of one kind
+cycle:                       # when frames are fused (coopmap.mapping.cycle.CyclePolicy)
+  slop: 0.05                 # s, pairing of a robot's detections and segmentation
+  max_wait: 0.5              # s a silent robot may hold the fusion watermark back
+  stale_after: 0.5           # s: a silent robot is "stale"

@@ -1,0 +1,350 @@
+"""Association (steps 2-4 of Algorithm A1): detections to the map frame, gating, cost,
+one-to-one assignment per source, double-detection removal.
+
+* :func:`to_world`: every frame's usable detections above ``min_confidence`` in the map
+  frame, with the paper's ray ``(w + l) / 2``; boxes outside the sanity limits and
+  (with ``drop_in_static``) boxes centred in a wall or rack are dropped and counted.
+* :func:`match`: class-agnostic gating on the instances' predicted positions (a class
+  flip of the network never opens a second instance); the cost is the distance plus a
+  class term from the instance's class posterior; one optimal assignment per source
+  (scipy's Hungarian solver) where the gated pairs are contested. An instance unseen
+  for more than ``reid_timeout`` (re-identification) matches only a class its posterior
+  holds, within a ray that grows with the time it has been gone.
+* :func:`new_detection_groups`: the unmatched detections that add little new footprint
+  to a recently seen instance are doubles; the rest are grouped into one new object per
+  cluster (the same new object seen by several robots in one cycle starts one instance).
+
+The paper's nested loops (``for source``, ``for detection``, ``for id``) are array
+operations over all (detection, instance) pairs of the cycle.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from coopmap.mapping.config import MappingConfig
+from coopmap.mapping.estimation import predicted_xy
+from coopmap.mapping.guard import RateLimitedWarner, sane_detections
+from coopmap.mapping.instances import InstanceStore, RobotFrame
+from coopmap.mapping.static_map import StaticMap
+
+__all__ = [
+    "Detections",
+    "Pairs",
+    "close_pairs",
+    "match",
+    "new_area_fraction",
+    "new_detection_groups",
+    "ranks",
+    "to_world",
+]
+
+EMPTY = np.zeros(0, np.int64)
+_DENSE_LIMIT = 4096  # pair searches smaller than this are done densely, larger by KD-tree
+
+
+def wrap(a: np.ndarray) -> np.ndarray:
+    """Angles to [-pi, pi)."""
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def close_pairs(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) with |a_i - b_j| <= radius; a (N, 2), b (M, 2) metres."""
+    if not len(a) or not len(b):
+        return EMPTY, EMPTY
+    if len(a) * len(b) <= _DENSE_LIMIT:
+        d2 = (a[:, None, 0] - b[None, :, 0]) ** 2 + (a[:, None, 1] - b[None, :, 1]) ** 2
+        i, j = np.nonzero(d2 <= radius * radius)
+        return i, j
+    from scipy.spatial import cKDTree
+
+    m = cKDTree(a).sparse_distance_matrix(cKDTree(b), radius, output_type="ndarray")
+    return m["i"].astype(np.int64), m["j"].astype(np.int64)
+
+
+def ranks(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
+    """(N,) rank of each item among the items of its group, by ``order_key``."""
+    if not len(group):
+        return EMPTY
+    order = np.lexsort((order_key, group))
+    g = group[order]
+    new = np.ones(len(g), bool)
+    new[1:] = g[1:] != g[:-1]
+    first = np.maximum.accumulate(np.where(new, np.arange(len(g)), 0))
+    rank = np.empty(len(group), np.int64)
+    rank[order] = np.arange(len(g)) - first
+    return rank
+
+
+def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
+    """(K,) fraction of each box ``new`` outside box ``old``; both (K, 5) rows
+    (x, y, w, l, yaw), map frame (shapely, vectorised)."""
+    import shapely
+
+    def polys(b: np.ndarray) -> np.ndarray:
+        hl, hw = b[:, 3:4] / 2, b[:, 2:3] / 2
+        du = np.hstack([hl, -hl, -hl, hl])
+        dv = np.hstack([hw, hw, -hw, -hw])
+        c, s = np.cos(b[:, 4:5]), np.sin(b[:, 4:5])
+        pts = np.stack(
+            [b[:, :1] + c * du - s * dv, b[:, 1:2] + s * du + c * dv], axis=-1
+        )  # (K, 4, 2)
+        return shapely.polygons(pts)
+
+    pa, pb = polys(new), polys(old)
+    area = shapely.area(pa)
+    inter = shapely.area(shapely.intersection(pa, pb))
+    return np.where(area > 0, 1.0 - inter / np.maximum(area, 1e-12), 0.0)
+
+
+@dataclass(eq=False)
+class Detections:
+    """All usable detections of a cycle, map frame: (D,) arrays, metres / radians / s."""
+
+    cls: np.ndarray
+    xy: np.ndarray  # (D, 2)
+    yaw: np.ndarray
+    w: np.ndarray
+    l: np.ndarray  # noqa: E741
+    score: np.ndarray
+    stamp: np.ndarray
+    frame: np.ndarray  # index into the cycle's frames
+
+    @property
+    def ray(self) -> np.ndarray:
+        return (self.w + self.l) / 2
+
+    def box(self, rows: np.ndarray) -> np.ndarray:
+        """(K, 5) (x, y, w, l, yaw)."""
+        return np.column_stack([self.xy[rows], self.w[rows], self.l[rows], self.yaw[rows]])
+
+    def __len__(self) -> int:
+        return len(self.cls)
+
+
+@dataclass(eq=False)
+class Pairs:
+    """Detection rows matched to instance slots; ``init``: the row created the slot."""
+
+    rows: np.ndarray
+    slots: np.ndarray
+    init: np.ndarray
+
+    @classmethod
+    def empty(cls) -> Pairs:
+        return cls(EMPTY, EMPTY, np.zeros(0, bool))
+
+
+def to_world(
+    frames: list[RobotFrame],
+    cfg: MappingConfig,
+    static_map: StaticMap,
+    stats: Counter[str],
+    warner: RateLimitedWarner,
+) -> Detections:
+    """All frames' usable detections above ``min_confidence``, in the map frame."""
+    params, score, cls, src = [], [], [], []
+    for k, f in enumerate(frames):
+        d = f.detections
+        keep, reasons = sane_detections(d, cfg.limits)
+        for reason, n in reasons.items():
+            stats[f"dropped_{reason}"] += n
+            warner.warn(
+                f"{f.robot}/{reason}",
+                f"map builder: dropped {n} detection(s) of {f.robot} at {f.stamp:.3f} s: "
+                f"{reason.replace('_', ' ')} (limits: box {cfg.limits.min_box_size:g}.."
+                f"{cfg.limits.max_box_size:g} m, distance {cfg.limits.max_distance:g} m)",
+            )
+        idx = np.flatnonzero(keep)
+        params.append(np.asarray(d.params, np.float64)[idx])
+        score.append(np.asarray(d.score, np.float64)[idx])
+        cls.append(np.asarray(d.cls, np.int64)[idx])
+        src.append(np.full(len(idx), k, np.int64))
+        stats["detections"] += len(d)
+    p = np.concatenate(params) if params else np.zeros((0, 7))
+    s = np.concatenate(score) if score else np.zeros(0)
+    c = np.concatenate(cls) if cls else EMPTY
+    fr = np.concatenate(src) if src else EMPTY
+    keep = s >= cfg.min_confidence
+    stats["low_confidence"] += int(len(s) - keep.sum())
+    p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
+    pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
+    cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    x, y = p[:, 0], p[:, 1]
+    xy = np.column_stack([pose[:, 0] + cs * x - sn * y, pose[:, 1] + sn * x + cs * y])
+    yaw = wrap(p[:, 6] + pose[:, 2])
+    det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr)
+    if cfg.drop_in_static and len(det):
+        inside = _in_static(static_map, det.xy)
+        if inside.any():
+            stats["in_static_map"] += int(inside.sum())
+            det = _subset(det, ~inside)
+    return det
+
+
+def _in_static(static_map: StaticMap, xy: np.ndarray) -> np.ndarray:
+    """(D,) bool: the point lies on an occupied cell of the static map."""
+    rc = np.floor(static_map.world_to_cell(xy)).astype(np.int64)
+    rows, cols = static_map.shape
+    ok = (rc[:, 0] >= 0) & (rc[:, 0] < rows) & (rc[:, 1] >= 0) & (rc[:, 1] < cols)
+    out = np.zeros(len(xy), bool)
+    out[ok] = static_map.occupancy[rc[ok, 0], rc[ok, 1]] >= 50
+    return out
+
+
+def _subset(det: Detections, keep: np.ndarray) -> Detections:
+    return Detections(
+        det.cls[keep],
+        det.xy[keep],
+        det.yaw[keep],
+        det.w[keep],
+        det.l[keep],
+        det.score[keep],
+        det.stamp[keep],
+        det.frame[keep],
+    )
+
+
+def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np.ndarray:
+    """(K,) the class posterior of instance ``slots[k]`` for class ``cls[k]``."""
+    votes = store.cls_votes[slots]
+    total = votes.sum(axis=1)
+    p = votes[np.arange(len(slots)), cls] / np.maximum(total, 1e-12)
+    return np.where(total > 0, p, (store.cls[slots] == cls).astype(np.float64))
+
+
+def match(
+    det: Detections,
+    store: InstanceStore,
+    robot_slots: np.ndarray,
+    cfg: MappingConfig,
+    stats: Counter[str],
+) -> Pairs:
+    """One-to-one matches per source within the class-agnostic gates.
+
+    Gate: ``gate_scale`` x the larger of the two rays; a lost instance's ray grows with
+    the time it has been gone and it matches only classes its posterior holds with at
+    least ``reid_min_probability``. Cost: distance + ``class_cost`` (1 - posterior of
+    the detection's class) + ``lost_cost`` for a lost instance.
+    """
+    acfg, st = cfg.association, store
+    act = st.active()
+    if not len(det) or not len(act):
+        return Pairs.empty()
+    t_ref = float(det.stamp.max())
+    ray_m = (st.w[act] + st.l[act]) / 2
+    unseen = t_ref - st.last_seen[act]
+    lost = unseen > cfg.reid_timeout
+    # a lost instance's ray grows with the time it has been gone, at its last speed
+    # (at least reid_growth), up to reid_max_gate
+    speed = np.maximum(np.hypot(st.kx[act, 0, 1], st.kx[act, 1, 1]), cfg.reid_growth)
+    grown = np.where(
+        lost,
+        np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate)),
+        ray_m,
+    )
+    reach = acfg.gate_scale * max(float(det.ray.max()), float(grown.max())) + 0.2
+    i, j = close_pairs(det.xy, predicted_xy(st, act, t_ref, cfg.coast_time), reach)
+    slot = act[j]
+    pxy = predicted_xy(st, slot, det.stamp[i], cfg.coast_time)  # at each detection's stamp
+    dist = np.hypot(det.xy[i, 0] - pxy[:, 0], det.xy[i, 1] - pxy[:, 1])
+    post = posterior_of(st, slot, det.cls[i])
+    lost_p = (det.stamp[i] - st.last_seen[slot]) > cfg.reid_timeout
+    gate = acfg.gate_scale * np.maximum(det.ray[i], grown[j])
+    ok = (dist <= gate) & (~lost_p | (post >= acfg.reid_min_probability))
+    ok &= slot != robot_slots[det.frame[i]]  # a robot does not detect itself
+    i, slot, dist, post, lost_p = i[ok], slot[ok], dist[ok], post[ok], lost_p[ok]
+    cost = dist + acfg.class_cost * (1.0 - post) + acfg.lost_cost * lost_p
+    # A source whose detections and instances pair up uniquely needs no solver.
+    src = det.frame[i]
+    row_dup = np.bincount(i)[i] > 1
+    key = src * st.capacity + slot
+    col_dup = np.bincount(key)[key] > 1
+    contested = np.zeros(int(det.frame.max()) + 1, bool)
+    contested[src[row_dup | col_dup]] = True
+    keep = ~contested[src]
+    rows, slots = [i[keep]], [slot[keep]]
+    for k in np.flatnonzero(contested).tolist():
+        sel = np.flatnonzero(src == k)
+        ur, ri = np.unique(i[sel], return_inverse=True)
+        uc, ci = np.unique(slot[sel], return_inverse=True)
+        dense = np.full((len(ur), len(uc)), np.inf)
+        dense[ri, ci] = cost[sel]
+        r, c = linear_sum_assignment(np.where(np.isfinite(dense), dense, 1e9))
+        good = np.isfinite(dense[r, c])
+        rows.append(ur[r[good]])
+        slots.append(uc[c[good]])
+    r_all, s_all = np.concatenate(rows), np.concatenate(slots)
+    stats["matched"] += len(r_all)
+    return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
+
+
+def new_detection_groups(
+    det: Detections,
+    pairs: Pairs,
+    store: InstanceStore,
+    cfg: MappingConfig,
+    stats: Counter[str],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The unmatched detections that start new objects, grouped.
+
+    A double adds at most ``double_new_fraction`` new footprint to an instance (of any
+    class) seen within ``double_detection_dt``, or to a better detection of the same new
+    object. The detections of one new object by several sources form one cluster.
+
+    Returns:
+        (rows, group) of the kept detections: at most one per source and group (its
+        best), ``group`` (K,) int64 cluster index 0..G-1.
+    """
+    st = store
+    free = np.ones(len(det), bool)
+    free[pairs.rows] = False
+    u = np.flatnonzero(free)
+    if not len(u):
+        return EMPTY, EMPTY
+    # doubles of recently seen instances
+    act = st.active()
+    recent = act[(float(det.stamp.max()) - st.last_seen[act]) <= cfg.double_detection_dt]
+    a, b = close_pairs(det.xy[u], st.kx[recent, :, 0], float(det.ray[u].max()) + 1.5)
+    if len(a):
+        s = recent[b]
+        cand = np.abs(det.stamp[u[a]] - st.last_seen[s]) <= cfg.double_detection_dt
+        cand &= np.hypot(*(det.xy[u[a]] - st.kx[s, :, 0]).T) <= np.maximum(
+            det.ray[u[a]], (st.w[s] + st.l[s]) / 2
+        )
+        if cand.any():
+            old = np.column_stack(
+                [st.kx[s[cand], :, 0], st.w[s[cand]], st.l[s[cand]], st.ky[s[cand], 0, 0]]
+            )
+            dbl = new_area_fraction(det.box(u[a[cand]]), old) <= cfg.double_new_fraction
+            drop = np.unique(a[cand][dbl])
+            stats["doubles"] += len(drop)
+            u = np.delete(u, drop)
+    if not len(u):
+        return EMPTY, EMPTY
+    # one cluster per new object: close in time, overlapping (any class)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    a, b = close_pairs(det.xy[u], det.xy[u], float(det.ray[u].max()))
+    link = (a < b) & (np.abs(det.stamp[u[a]] - det.stamp[u[b]]) <= cfg.double_detection_dt)
+    link &= np.hypot(*(det.xy[u[a]] - det.xy[u[b]]).T) <= np.maximum(det.ray[u[a]], det.ray[u[b]])
+    a, b = a[link], b[link]
+    if len(a):
+        frac = np.maximum(
+            new_area_fraction(det.box(u[a]), det.box(u[b])),
+            new_area_fraction(det.box(u[b]), det.box(u[a])),
+        )
+        a, b = a[frac <= cfg.double_new_fraction], b[frac <= cfg.double_new_fraction]
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(u), len(u)))
+    _, comp = connected_components(graph, directed=False)
+    # one member per source and cluster (the best one)
+    best = ranks(comp * (len(det) + 1) + det.frame[u], -det.score[u]) == 0
+    stats["doubles"] += int((~best).sum())
+    u, comp = u[best], comp[best]
+    _, group = np.unique(comp, return_inverse=True)
+    return u, group.astype(np.int64)

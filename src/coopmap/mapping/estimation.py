@@ -1,0 +1,270 @@
+"""State estimation (step 5 of Algorithm A1): Kalman filters, orientation, footprint.
+
+Every instance carries two constant-velocity filters (:mod:`coopmap.mapping.kalman`):
+position (x, y, vx, vy) and the box's **axis** (yaw modulo pi, yaw rate). The axis is
+what a LiDAR box detector measures reliably; which way along it the object faces is
+the network's weakest output (180-degree flips), so it is kept apart:
+
+* every detection's yaw is folded to within pi/2 of the predicted axis, so a flip never
+  moves the filter;
+* for classes that are not yaw-symmetric (``classes.py``) the direction along the axis
+  is a score-weighted vote with forgetting (``dir_vote``: > 0 the axis as filtered);
+* an instance of a class that drives or walks forwards (``yaw.motion_classes``) and
+  moves faster than ``yaw.motion_speed`` takes its heading from its Kalman velocity,
+  which also votes for the direction;
+* a box whose w / l order disagrees with its class's (turned by pi/2) is turned back
+  and its w and l swapped before it is used.
+
+The detections of one instance from several sources in one cycle are fused into one
+measurement weighted by their scores (mean position at the mean stamp, variance
+``sigma**2 / sum(scores)``): exact for sources seeing a constant-velocity object at
+slightly different times, and a confident detection weighs more than a doubtful one.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+
+from coopmap.classes import CLASS_NAMES, CLASSES, yaw_symmetric_mask
+from coopmap.mapping.config import MappingConfig
+from coopmap.mapping.instances import InstanceStore
+from coopmap.mapping.kalman import cv_init, cv_predict, cv_update
+
+__all__ = ["StateEstimator", "heading", "predicted_axis", "predicted_xy"]
+
+_GROUPS = np.array([c.group for c in CLASSES])
+_SYMMETRIC = yaw_symmetric_mask()
+_NOMINAL = np.array([c.dims[:2] for c in CLASSES])  # (14, 2) nominal (w, l), m
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _fold(a: np.ndarray) -> np.ndarray:
+    """Angles to [-pi/2, pi/2) (modulo pi)."""
+    return (a + np.pi / 2) % np.pi - np.pi / 2
+
+
+def _horizon(
+    st: InstanceStore, slots: np.ndarray, t: np.ndarray | float, coast: float
+) -> np.ndarray:
+    horizon = np.minimum(t, st.last_seen[slots] + coast)
+    return np.maximum(horizon - st.t_state[slots], 0.0)
+
+
+def predicted_xy(
+    st: InstanceStore, slots: np.ndarray, t: np.ndarray | float, coast_time: float
+) -> np.ndarray:
+    """(M, 2) filter positions at ``t`` (held after ``coast_time`` unseen), m."""
+    dt = _horizon(st, slots, t, coast_time)
+    return st.kx[slots, :, 0] + dt[:, None] * st.kx[slots, :, 1]
+
+
+def predicted_axis(
+    st: InstanceStore, slots: np.ndarray, t: np.ndarray | float, coast_time: float
+) -> np.ndarray:
+    """(M,) the filtered box axis at ``t`` (held after ``coast_time`` unseen), rad."""
+    dt = _horizon(st, slots, t, coast_time)
+    return _wrap(st.ky[slots, 0, 0] + dt * st.ky[slots, 0, 1])
+
+
+def heading(
+    st: InstanceStore, slots: np.ndarray, t: np.ndarray | float, coast_time: float
+) -> np.ndarray:
+    """(M,) headings at ``t``: the axis, turned by pi where the direction vote says so
+    (never for yaw-symmetric classes), rad in [-pi, pi)."""
+    axis = predicted_axis(st, slots, t, coast_time)
+    turn = (st.dir_vote[slots] < 0) & ~_SYMMETRIC[st.cls[slots]]
+    return _wrap(axis + np.pi * turn)
+
+
+class StateEstimator:
+    """Fuses matched detections into the instances' filters, heading and footprint."""
+
+    def __init__(self, store: InstanceStore, config: MappingConfig) -> None:
+        self.store, self.config = store, config
+        k = config.kalman
+        self.q = np.array([k.accel_noise[g] for g in _GROUPS])
+        self.q_min = np.array([k.accel_noise_min[g] for g in _GROUPS])
+        self.q_yaw = np.array([k.yaw_accel_noise[g] for g in _GROUPS])
+        self.motion = np.isin(np.array(CLASS_NAMES), config.yaw.motion_classes)
+
+    # ---------------------------------------------------------------------------------
+    def set_class_noise(self, slots: np.ndarray) -> None:
+        """The process noise of ``slots`` from their (new) class."""
+        st = self.store
+        cls = st.cls[slots]
+        st.q[slots], st.q_min[slots], st.q_yaw[slots] = (
+            self.q[cls],
+            self.q_min[cls],
+            self.q_yaw[cls],
+        )
+        st.nis[slots] = 2.0  # the expected NIS of a 2-D innovation
+
+    def init(self, slots: np.ndarray, xy: np.ndarray, yaw: np.ndarray, t: np.ndarray) -> None:
+        """Start the filters of new instances at a detection."""
+        st, k = self.store, self.config.kalman
+        self.set_class_noise(slots)
+        st.kx[slots, :, 0], st.kx[slots, :, 1] = xy, 0.0
+        st.kP[slots] = cv_init(len(slots), k.pos_sigma**2, k.init_vel_sigma**2)
+        st.ky[slots, 0, 0], st.ky[slots, 0, 1] = yaw, 0.0
+        st.yP[slots] = cv_init(len(slots), k.yaw_sigma**2, 1.0)
+        st.dir_vote[slots] = 0.0
+        st.t_state[slots] = t
+
+    def place_robot(self, slot: int, pose: tuple[float, float, float], restart: bool) -> None:
+        """(Re)start a reporting robot's filters at its own pose."""
+        st, k = self.store, self.config.kalman
+        if restart:
+            st.kx[slot, :, 0], st.kx[slot, :, 1] = pose[:2], 0.0
+            st.kP[slot] = cv_init(1, k.robot_pos_sigma**2, k.init_vel_sigma**2)[0]
+            st.ky[slot, 0] = (pose[2], 0.0)
+            st.yP[slot] = cv_init(1, k.robot_yaw_sigma**2, 1.0)[0]
+        st.dir_vote[slot] = 1e6  # a robot's own heading is never turned
+
+    def robot_update(self, slots: np.ndarray, t: np.ndarray, pose: np.ndarray) -> None:
+        """Fuse robots' own poses (F, 3) at stamps ``t`` (distinct slots)."""
+        st, k = self.store, self.config.kalman
+        dt = np.maximum(t - st.t_state[slots], 0.0)
+        kx, kp = cv_predict(st.kx[slots], st.kP[slots], dt, st.q[slots])
+        st.kx[slots], st.kP[slots] = cv_update(kx, kp, pose[:, :2], k.robot_pos_sigma**2)
+        ky, yp = cv_predict(st.ky[slots], st.yP[slots], dt, st.q_yaw[slots])
+        st.ky[slots], st.yP[slots] = cv_update(ky, yp, pose[:, 2:], k.robot_yaw_sigma**2, wrap=True)
+        st.t_state[slots] = st.last_seen[slots] = np.maximum(st.t_state[slots], t)
+
+    # ---------------------------------------------------------------------------------
+    def unswap(
+        self,
+        cls: np.ndarray,
+        w: np.ndarray,
+        l: np.ndarray,
+        yaw: np.ndarray,  # noqa: E741
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Boxes turned by pi/2 (w / l order against their class's) turned back.
+
+        Returns (w, l, yaw, swapped) as new arrays.
+        """
+        nom = _NOMINAL[cls]
+        elong = nom[:, 1] - nom[:, 0]
+        swapped = (
+            (np.abs(elong) > 0.1 * nom.max(axis=1))
+            & (np.abs(l - w) > 0.05)
+            & (np.sign(l - w) != np.sign(elong))
+        )
+        if not self.config.yaw.fix_swaps:
+            swapped[:] = False
+        return (
+            np.where(swapped, l, w),
+            np.where(swapped, w, l),
+            _wrap(yaw + np.pi / 2 * swapped),
+            swapped,
+        )
+
+    def update(
+        self,
+        slots: np.ndarray,
+        t: np.ndarray,
+        xy: np.ndarray,
+        yaw: np.ndarray,
+        w: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        score: np.ndarray,
+        stats: Counter[str],
+    ) -> None:
+        """Fuse K detections (map frame) into instances ``slots`` (K,), several per slot
+        allowed: one score-weighted measurement per instance."""
+        if not len(slots):
+            return
+        cfg, st = self.config, self.store
+        cls = st.cls[slots]
+        w, l, yaw, swapped = self.unswap(cls, w, l, yaw)  # noqa: E741
+        stats["swaps_fixed"] += int(swapped.sum())
+        axis = predicted_axis(st, slots, t, cfg.coast_time)
+        d = _wrap(yaw - axis)
+        rel = _fold(d)  # the detection's axis relative to the prediction, |rel| <= pi/2
+        direction = np.where(np.abs(d) <= np.pi / 2, 1.0, -1.0)
+        stats["flips_fixed"] += int((direction < 0).sum())
+
+        uslots, inv = np.unique(slots, return_inverse=True)
+        wsum = np.bincount(inv, weights=score)
+
+        def mean(values: np.ndarray) -> np.ndarray:
+            return np.bincount(inv, weights=values * score) / np.maximum(wsum, 1e-12)
+
+        tm = mean(t)
+        mxy = np.column_stack([mean(xy[:, 0]), mean(xy[:, 1])])
+        mrel = mean(rel)
+        vote = np.bincount(inv, weights=score * direction)
+        first = np.zeros(len(uslots), np.int64)
+        first[inv[::-1]] = np.arange(len(inv))[::-1]
+        a0 = axis[first]  # the predicted axis per instance (same for all its rows)
+        self._fuse(uslots, tm, mxy, a0 + mrel, mean(w), mean(l), mean(score), vote, wsum, stats)
+
+    def _fuse(
+        self,
+        s: np.ndarray,
+        t: np.ndarray,
+        xy: np.ndarray,
+        yaw: np.ndarray,
+        w: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        score: np.ndarray,
+        vote: np.ndarray,
+        weight: np.ndarray,
+        stats: Counter[str],
+    ) -> None:
+        cfg, st, k, ycfg = self.config, self.store, self.config.kalman, self.config.yaw
+        lost = (t - st.last_seen[s]) > cfg.reid_timeout
+        if lost.any():  # re-identified: same id, filters restarted at the detection
+            r = s[lost]
+            old = heading(st, r, t[lost], cfg.coast_time)
+            st.kx[r, :, 0], st.kx[r, :, 1] = xy[lost], 0.0
+            st.kP[r] = cv_init(len(r), k.pos_sigma**2, k.init_vel_sigma**2)
+            axis = old + _fold(yaw[lost] - old)  # keep the direction it had
+            st.ky[r, 0, 0], st.ky[r, 0, 1] = _wrap(axis), 0.0
+            st.yP[r] = cv_init(len(r), k.yaw_sigma**2, 1.0)
+            sym = _SYMMETRIC[st.cls[r]]
+            st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
+            st.t_state[r] = t[lost]
+            yaw = yaw.copy()
+            yaw[lost] = axis
+            vote = np.where(lost, 0.0, vote)
+            stats["reidentified"] += len(r)
+        dt = _horizon(st, s, t, cfg.coast_time)
+        r_pos = k.pos_sigma**2 / np.maximum(weight, 1e-3)
+        # adaptive process noise: q_min at constant velocity, up to q when manoeuvring
+        lam = np.clip((st.nis[s] - k.nis_low) / (k.nis_high - k.nis_low), 0.0, 1.0)
+        q = st.q_min[s] * (st.q[s] / st.q_min[s]) ** lam
+        kx, kp = cv_predict(st.kx[s], st.kP[s], dt, q)
+        innov = xy - kx[:, :, 0]
+        nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
+        st.nis[s] = (1 - k.nis_alpha) * st.nis[s] + k.nis_alpha * nis
+        st.kx[s], st.kP[s] = cv_update(kx, kp, xy, r_pos)
+        # heading: from the motion for classes that move forwards, else the detections
+        r_yaw = k.yaw_sigma**2 / np.maximum(weight, 1e-3)
+        ky, yp = cv_predict(st.ky[s], st.yP[s], dt, st.q_yaw[s])
+        v = st.kx[s, :, 1]
+        speed = np.hypot(v[:, 0], v[:, 1])
+        vel_std = np.sqrt(np.maximum(st.kP[s, 1, 1], 0.0))
+        moving = self.motion[st.cls[s]] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
+        if moving.any():
+            h = np.arctan2(v[:, 1], v[:, 0])
+            pred = ky[:, 0, 0]
+            yaw = np.where(moving, pred + _fold(h - pred), yaw)
+            r_yaw = np.where(moving, ycfg.motion_sigma**2, r_yaw)
+            vote = vote + np.where(
+                moving, ycfg.motion_vote * np.where(np.cos(h - pred) >= 0, 1.0, -1.0), 0.0
+            )
+            stats["motion_heading"] += int(moving.sum())
+        st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
+        forget = np.exp(-np.maximum(t - st.t_state[s], 0.0) / ycfg.direction_memory)
+        st.dir_vote[s] = np.where(_SYMMETRIC[st.cls[s]], 0.0, st.dir_vote[s] * forget + vote)
+        a, b = cfg.dims_alpha, cfg.confidence_alpha
+        st.w[s] = (1 - a) * st.w[s] + a * w
+        st.l[s] = (1 - a) * st.l[s] + a * l
+        st.conf[s] = (1 - b) * st.conf[s] + b * score
+        st.t_state[s] = np.maximum(st.t_state[s], t)
+        st.last_seen[s] = np.maximum(st.last_seen[s], t)

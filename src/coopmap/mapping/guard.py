@@ -1,0 +1,112 @@
+"""Bad input to the map builder: sanity limits, rate-limited warnings, counted drops.
+
+The builder must survive anything a robot (or a broken network) may send: non-finite
+or absurd boxes, class maps of the wrong size, poses that jump, late frames. What
+cannot be used is dropped and counted in ``MapBuilder.stats``; each kind of problem is
+logged at most once per ``limits.warn_period`` s (:class:`RateLimitedWarner`), with how
+many were suppressed since the last message.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from coopmap.boxes import Boxes
+from coopmap.classes import NUM_CLASSES
+from coopmap.mapping.config import LimitsConfig
+
+__all__ = ["RateLimitedWarner", "sane_detections"]
+
+_LOG = logging.getLogger("coopmap.mapping")
+
+
+class RateLimitedWarner:
+    """Log each kind of problem at most once per ``period`` s (wall clock).
+
+    ``warn(kind, text)`` logs ``text`` (plus the number suppressed since the last
+    message of that kind) through ``log`` (default: the ``coopmap.mapping`` logger's
+    warning); every call is counted in :attr:`counts`.
+    """
+
+    def __init__(
+        self,
+        period: float = 10.0,
+        log: Callable[[str], object] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.period = float(period)
+        self.log = log or _LOG.warning
+        self.clock = clock
+        self.counts: dict[str, int] = {}
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    def warn(self, kind: str, text: str) -> bool:
+        """Count one ``kind`` problem; log ``text`` unless one was logged within the
+        period. Returns whether it was logged."""
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        now = self.clock()
+        last = self._last.get(kind)
+        if last is not None and now - last < self.period:
+            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
+            return False
+        n = self._suppressed.pop(kind, 0)
+        more = f" ({n} more since the last message)" if n else ""
+        self.log(f"{text}{more}")
+        self._last[kind] = now
+        return True
+
+
+def sane_detections(boxes: Boxes, limits: LimitsConfig) -> tuple[np.ndarray, dict[str, int]]:
+    """Which detections of one frame are usable (sensor frame).
+
+    Returns:
+        (N,) bool keep mask and ``{reason: count}`` of the dropped ones: "non_finite"
+        (a NaN or inf value or score), "bad_class", "bad_size" (w or l outside
+        ``[min_box_size, max_box_size]``), "too_far" (centre farther than
+        ``max_distance`` from the sensor), "too_many" (beyond ``max_detections``, the
+        least confident go).
+    """
+    n = len(boxes)
+    keep = np.ones(n, bool)
+    reasons: dict[str, int] = {}
+    if not n:
+        return keep, reasons
+
+    def drop(mask: np.ndarray, reason: str) -> None:
+        new = mask & keep
+        if new.any():
+            reasons[reason] = int(new.sum())
+            keep[new] = False
+
+    p = np.asarray(boxes.params, np.float64)
+    score = np.asarray(boxes.score, np.float64)
+    drop(~(np.isfinite(p).all(axis=1) & np.isfinite(score)), "non_finite")
+    drop((boxes.cls < 0) | (boxes.cls >= NUM_CLASSES), "bad_class")
+    with np.errstate(invalid="ignore"):
+        w, length = p[:, 3], p[:, 4]
+        bad = ~(
+            (w >= limits.min_box_size)
+            & (w <= limits.max_box_size)
+            & (length >= limits.min_box_size)
+            & (length <= limits.max_box_size)
+        )
+        drop(bad, "bad_size")
+        drop(~(np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance), "too_far")
+    if keep.sum() > limits.max_detections:
+        idx = np.flatnonzero(keep)
+        order = idx[np.argsort(-score[idx], kind="stable")]
+        extra = np.zeros(n, bool)
+        extra[order[limits.max_detections :]] = True
+        drop(extra, "too_many")
+    return keep, reasons
+
+
+def finite(*values: float) -> bool:
+    """All values are finite floats."""
+    return all(math.isfinite(v) for v in values)

@@ -1,0 +1,334 @@
+"""Occupancy (step 6 of Algorithm A1): segmentation patches, free-space evidence, painting.
+
+* :meth:`Occupancy.crop`: each matched instance's segmentation pixels accumulate into its
+  patch, kept in the instance's own frame so that it moves with it.
+* :meth:`Occupancy.observe`: what each robot's segmentation says about the footprints
+  of the instances it should see this cycle (inside its BEV region, in range, not
+  hidden behind the static map, another instance or segmented pixels): supported (an
+  object is there) or empty (free space). Track management turns that into existence.
+* :meth:`Occupancy.labels`: which confirmed instance owns each map cell
+  (:func:`coopmap.mapping.render.paint_instances`), the input of the three map modes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coopmap.mapping import render as _render
+from coopmap.mapping.association import Detections, Pairs, close_pairs, ranks
+from coopmap.mapping.config import MappingConfig
+from coopmap.mapping.estimation import heading, predicted_xy
+from coopmap.mapping.instances import InstanceStore, RobotFrame
+from coopmap.mapping.static_map import StaticMap
+
+__all__ = ["Occupancy", "Sightings"]
+
+_EMPTY = np.zeros(0, np.int64)
+_WINDOW_STEPS = np.array(
+    [4, 6, 9, 13, 18, 24, 32, 48, 64]
+)  # half-window sizes of crop batches, cells
+_FOOTPRINT = (np.arange(5) - 2) / 5.0  # 5 x 5 samples of a footprint, fractions of w / l
+
+
+class Sightings:
+    """Which robot frame should see which instance this cycle, and what it showed.
+
+    Attributes: (K,) arrays ``frame`` (index into the cycle's frames), ``slot``,
+    ``support`` (bool: the frame's segmentation shows an object in the footprint).
+    """
+
+    def __init__(self, frame: np.ndarray, slot: np.ndarray, support: np.ndarray) -> None:
+        self.frame, self.slot, self.support = frame, slot, support
+
+    @classmethod
+    def empty(cls) -> Sightings:
+        return cls(_EMPTY, _EMPTY, np.zeros(0, bool))
+
+    def __len__(self) -> int:
+        return len(self.slot)
+
+
+class Occupancy:
+    """Patches, free-space observations and the painted labels of a builder."""
+
+    def __init__(self, store: InstanceStore, config: MappingConfig, static_map: StaticMap) -> None:
+        self.store, self.config, self.static_map = store, config, static_map
+        res = static_map.resolution
+        cells = max(3, math.ceil(config.patch.size / res))
+        self.patch_axis = (np.arange(cells) - (cells - 1) / 2) * res  # (P,) m
+        self._cycle = 0
+
+    # patches ----------------------------------------------------------------------------
+    def crop(self, frames: list[RobotFrame], det: Detections, pairs: Pairs) -> None:
+        """Accumulate each matched instance's segmentation pixels into its patch.
+
+        An instance adds one observation per cycle, from one of the sources that saw it
+        (they take turns from cycle to cycle, so that all viewpoints reach the patch).
+        Its patch cells inside its box (+ margin) are sampled (inverse warping) in that
+        source's class map at the instance's filtered pose at the source's stamp: a cell
+        is observed when it falls inside the class map, a hit when the class map shows
+        an object there (``patch.class_agnostic``; else the instance's class). Observed
+        cells' evidence decays by ``patch.decay`` per observation. Instances are batched
+        by window size, each batch one dense (S, ni, nj) array.
+        """
+        keep = ~self.store.is_robot[pairs.slots]
+        rows, slots = pairs.rows[keep], pairs.slots[keep]
+        if not len(rows):
+            return
+        self._cycle += 1
+        if np.bincount(slots).max() > 1:  # one source per instance this cycle
+            one = ranks(slots, (det.frame[rows] + self._cycle) % len(frames)) == 0
+            rows, slots = rows[one], slots[one]
+        src = det.frame[rows]
+        geo = frames[0].geometry
+        if any(f.geometry is not geo and f.geometry != geo for f in frames):  # one by one
+            for k in np.unique(src).tolist():
+                sel = src == k
+                self._crop_batch(
+                    [frames[k]],
+                    np.zeros(int(sel.sum()), np.int64),
+                    det.stamp[rows[sel]],
+                    slots[sel],
+                    frames[k].class_map[None],
+                )
+            return
+        maps = (
+            frames[0].class_map[None]
+            if len(frames) == 1
+            else np.stack([f.class_map for f in frames])
+        )
+        self._crop_batch(frames, src, det.stamp[rows], slots, maps)
+
+    def _crop_batch(
+        self,
+        frames: list[RobotFrame],
+        src: np.ndarray,
+        stamp: np.ndarray,
+        slots: np.ndarray,
+        maps: np.ndarray,
+    ) -> None:
+        """Crop distinct ``slots`` from class maps ``maps`` (F, rows, cols) of ``frames``."""
+        st, pcfg = self.store, self.config.patch
+        geo = frames[0].geometry
+        axis, p = self.patch_axis, len(self.patch_axis)
+        res, mid = float(axis[1] - axis[0]), (p - 1) // 2
+        # the instance's pose in the source's sensor frame, at the source's stamp
+        pose = np.array([f.pose.as_tuple() for f in frames])[src]  # (S, 3)
+        xy = predicted_xy(st, slots, stamp, self.config.coast_time)
+        dx, dy = xy[:, 0] - pose[:, 0], xy[:, 1] - pose[:, 1]
+        cr, sr = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        r0 = (cr * dx + sr * dy - geo.min_x) / geo.res_x  # continuous pixel (row, col)
+        c0 = (-sr * dx + cr * dy - geo.min_y) / geo.res_y
+        yaw = heading(st, slots, stamp, self.config.coast_time) - pose[:, 2]
+        cy, sy = np.cos(yaw), np.sin(yaw)
+        half_l, half_w = st.l[slots] / 2 + pcfg.margin, st.w[slots] / 2 + pcfg.margin
+        bi = np.minimum(
+            np.searchsorted(_WINDOW_STEPS, np.ceil(half_l / res)), len(_WINDOW_STEPS) - 1
+        )  # window size buckets (a patch never exceeds the largest)
+        bj = np.minimum(
+            np.searchsorted(_WINDOW_STEPS, np.ceil(half_w / res)), len(_WINDOW_STEPS) - 1
+        )
+        if (
+            len(slots) * (2 * _WINDOW_STEPS[bi.max()] + 1) * (2 * _WINDOW_STEPS[bj.max()] + 1)
+            <= 20000
+        ):
+            bi[:], bj[:] = bi.max(), bj.max()  # few instances: one batch of the largest window
+        key = bi * len(_WINDOW_STEPS) + bj
+        order = np.argsort(key, kind="stable")
+        cuts = np.flatnonzero(np.diff(key[order])) + 1
+        hits, seen = st.patch_hits.reshape(-1), st.patch_obs.reshape(-1)
+        decay = np.float32(pcfg.decay)
+        flat_maps = maps.reshape(-1)
+        for k in np.split(order, cuts):  # one dense batch: S instances x ni x nj cells
+            hi = min(int(_WINDOW_STEPS[bi[k[0]]]), mid)
+            hj = min(int(_WINDOW_STEPS[bj[k[0]]]), mid)
+            u = axis[mid - hi : mid + hi + 1]  # (ni,) along the heading, m
+            v = axis[mid - hj : mid + hj + 1]  # (nj,) to its left, m
+            c, s = cy[k, None], sy[k, None]
+            rowf = (r0[k, None] + c * u / geo.res_x)[:, :, None] - (s * v / geo.res_x)[:, None, :]
+            colf = (c0[k, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
+            obs = (np.abs(u) <= half_l[k, None])[:, :, None] & (np.abs(v) <= half_w[k, None])[
+                :, None, :
+            ]
+            obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
+            # in the grid, truncation is the floor
+            lin = (src[k, None, None] * geo.rows + rowf.astype(np.int32)) * geo.cols + colf.astype(
+                np.int32
+            )
+            val = flat_maps[np.where(obs, lin, 0)]
+            want = (st.cls[slots[k]] + 1)[:, None, None]
+            hit = (val > 0) if pcfg.class_agnostic else (val == want)
+            hit &= obs
+            base = (slots[k] * p + mid - hi) * p + mid - hj
+            flat = (
+                base[:, None, None] + (np.arange(2 * hi + 1) * p)[:, None] + np.arange(2 * hj + 1)
+            )[obs]
+            hits[flat] = hits[flat] * decay + hit[obs]
+            seen[flat] = seen[flat] * decay + 1.0
+            st.has_patch[slots[k[hit.any(axis=(1, 2))]]] = True
+
+    # free space -------------------------------------------------------------------------
+    def observe(self, frames: list[RobotFrame], now: float) -> Sightings:
+        """The (frame, instance) pairs in which the frame's robot should see the instance's
+        footprint, and whether its segmentation shows an object there.
+
+        Should see: the footprint (its circumscribed circle) lies inside the frame's
+        BEV region with ``existence.border`` to spare, within ``existence.max_range`` of
+        the sensor; the instance moves slower than ``existence.max_speed``; the line of
+        sight from the sensor to the footprint crosses no occupied static-map cell, no
+        other instance and no segmented pixel (samples every ``occlusion_step`` m).
+        Support: at least ``support_fraction`` of 5 x 5 samples of the footprint show an
+        object in the class map.
+        """
+        ecfg, st = self.config.existence, self.store
+        act = st.active()
+        act = act[~st.is_robot[act]]
+        if not len(act) or not frames:
+            return Sightings.empty()
+        v = st.kx[act, :, 1]
+        act = act[np.hypot(v[:, 0], v[:, 1]) <= ecfg.max_speed]
+        if not len(act):
+            return Sightings.empty()
+        xy = predicted_xy(st, act, now, self.config.coast_time)
+        yaw = heading(st, act, now, self.config.coast_time)
+        radius = np.hypot(st.w[act], st.l[act]) / 2
+        pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
+        # every instance in every frame's sensor frame (F, M)
+        dx = xy[None, :, 0] - pose[:, None, 0]
+        dy = xy[None, :, 1] - pose[:, None, 1]
+        c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        rad = radius[None, :] + ecfg.border
+        inside = np.zeros(lx.shape, bool)
+        for k, f in enumerate(frames):
+            g = f.geometry
+            inside[k] = (
+                (lx[k] - rad[0] >= g.min_x)
+                & (lx[k] + rad[0] <= g.max_x)
+                & (ly[k] - rad[0] >= g.min_y)
+                & (ly[k] + rad[0] <= g.max_y)
+            )
+        inside &= np.hypot(lx, ly) <= ecfg.max_range
+        fk, mk = np.nonzero(inside)
+        if not len(fk):
+            return Sightings.empty()
+        slots = act[mk]
+        support = self._support(frames, fk, lx[fk, mk], ly[fk, mk], yaw[mk] - pose[fk, 2], slots)
+        visible = ~self._occluded(frames, fk, lx[fk, mk], ly[fk, mk], radius[mk], slots, xy, act)
+        return Sightings(fk[visible], slots[visible], support[visible])
+
+    def _support(
+        self,
+        frames: list[RobotFrame],
+        fk: np.ndarray,
+        lx: np.ndarray,
+        ly: np.ndarray,
+        lyaw: np.ndarray,
+        slots: np.ndarray,
+    ) -> np.ndarray:
+        """(K,) bool: the class map of frame ``fk`` shows an object in the footprint."""
+        st = self.store
+        u = _FOOTPRINT[None, :, None] * st.l[slots, None, None]  # (K, 5, 1) along
+        v = _FOOTPRINT[None, None, :] * st.w[slots, None, None]  # (K, 1, 5) left
+        c, s = np.cos(lyaw)[:, None, None], np.sin(lyaw)[:, None, None]
+        px = lx[:, None, None] + c * u - s * v
+        py = ly[:, None, None] + s * u + c * v
+        occ = self._class_map_values(frames, fk, px, py) > 0
+        return occ.reshape(len(fk), -1).mean(axis=1) >= self.config.existence.support_fraction
+
+    def _class_map_values(
+        self, frames: list[RobotFrame], fk: np.ndarray, px: np.ndarray, py: np.ndarray
+    ) -> np.ndarray:
+        """Class-map values of frame ``fk`` (K,) at sensor-frame points (K, ...); 0
+        outside the grid."""
+        out = np.zeros(px.shape, np.int64)
+        for k in np.unique(fk).tolist():
+            sel = fk == k
+            g, cm = frames[k].geometry, frames[k].class_map
+            r = np.floor((px[sel] - g.min_x) / g.res_x).astype(np.int64)
+            q = np.floor((py[sel] - g.min_y) / g.res_y).astype(np.int64)
+            ok = (r >= 0) & (r < cm.shape[0]) & (q >= 0) & (q < cm.shape[1])
+            vals = np.zeros(r.shape, np.int64)
+            vals[ok] = cm[r[ok], q[ok]]
+            out[sel] = vals
+        return out
+
+    def _occluded(
+        self,
+        frames: list[RobotFrame],
+        fk: np.ndarray,
+        lx: np.ndarray,
+        ly: np.ndarray,
+        radius: np.ndarray,
+        slots: np.ndarray,
+        all_xy: np.ndarray,
+        all_slots: np.ndarray,
+    ) -> np.ndarray:
+        """(K,) bool: something lies on the line of sight from the sensor of frame ``fk``
+        to the footprint (stopping ``radius`` + 0.1 m short of its centre)."""
+        step = self.config.existence.occlusion_step
+        dist = np.hypot(lx, ly)
+        reach = np.maximum(dist - radius - 0.1, 0.0)
+        n = int(np.ceil(reach.max() / step)) if len(reach) else 0
+        if n <= 0:
+            return np.zeros(len(fk), bool)
+        f = (np.arange(n) + 0.5) * step  # (n,) m along the line
+        valid = f[None, :] <= reach[:, None]  # (K, n)
+        ux, uy = lx / np.maximum(dist, 1e-9), ly / np.maximum(dist, 1e-9)
+        px, py = ux[:, None] * f[None, :], uy[:, None] * f[None, :]
+        # segmented pixels (something the LiDAR saw) between sensor and footprint
+        blocked = (self._class_map_values(frames, fk, px, py) > 0) & valid
+        # the static map (walls, racks)
+        pose = np.array([fr.pose.as_tuple() for fr in frames])[fk]
+        c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+        wx = pose[:, 0, None] + c * px - s * py
+        wy = pose[:, 1, None] + s * px + c * py
+        smap = self.static_map
+        rc = np.floor(smap.world_to_cell(np.stack([wx, wy], axis=-1).reshape(-1, 2))).astype(
+            np.int64
+        )
+        rows, cols = smap.shape
+        ok = (rc[:, 0] >= 0) & (rc[:, 0] < rows) & (rc[:, 1] >= 0) & (rc[:, 1] < cols)
+        occ = np.zeros(len(rc), bool)
+        occ[ok] = smap.occupancy[rc[ok, 0], rc[ok, 1]] >= 50
+        blocked |= occ.reshape(blocked.shape) & valid
+        # other instances (their inscribed circles)
+        st = self.store
+        inner = np.minimum(st.w[all_slots], st.l[all_slots]) / 2
+        pts = np.stack([wx[valid], wy[valid]], axis=1)
+        owner = np.broadcast_to(np.arange(len(fk))[:, None], valid.shape)[valid]
+        if len(pts) and len(all_slots):
+            a, b = close_pairs(pts, all_xy, float(inner.max()))
+            hit = (all_slots[b] != slots[owner[a]]) & (
+                np.hypot(*(pts[a] - all_xy[b]).T) <= inner[b]
+            )
+            blocked_any = np.zeros(len(fk), bool)
+            blocked_any[owner[a[hit]]] = True
+            return blocked.any(axis=1) | blocked_any
+        return blocked.any(axis=1)
+
+    # painting ---------------------------------------------------------------------------
+    def labels(self, slots: np.ndarray, now: float) -> np.ndarray:
+        """(rows, cols) int64 owner of each map cell as an index into ``slots`` (-1 none)."""
+        st, pcfg = self.store, self.config.patch
+        xy = (
+            predicted_xy(st, slots, now, self.config.coast_time) if len(slots) else np.zeros((0, 2))
+        )
+        yaw = heading(st, slots, now, self.config.coast_time)
+        obs = st.patch_obs[slots]
+        ratio = np.where(
+            obs >= pcfg.min_observations, st.patch_hits[slots] / np.maximum(obs, 1e-6), 0.0
+        )
+        patch = np.where(ratio >= pcfg.occupied_ratio, ratio, 0.0).astype(np.float32)
+        return _render.paint_instances(
+            self.static_map,
+            xy,
+            yaw,
+            st.w[slots],
+            st.l[slots],
+            patch,
+            st.has_patch[slots],
+            pcfg.margin,
+        )

@@ -1,0 +1,265 @@
+"""Track management (steps 1, 4 and the end of Algorithm A1): robots, birth, existence,
+confirmation, doubles, deletion.
+
+* the reporting robots are instances placed at their own poses (step 1); a pose that
+  jumps faster than ``limits.max_robot_speed`` restarts the robot's filter (warned);
+* new instances start from the unmatched, non-double detections (step 4), tentative;
+* existence: an instance's log-odds grow with every detection (score-weighted) and
+  shrink for every robot that should see it and does not, more when that robot's
+  segmentation shows its footprint empty (free-space evidence, see
+  :class:`~coopmap.mapping.config.ExistenceConfig`); it is confirmed (painted,
+  published) at ``existence.confirm`` and deleted at ``existence.delete``: a removed
+  object leaves the map within about a second of being seen empty;
+* ``unique_dict``: an instance touched this cycle that doubles another (both seen
+  within ``double_detection_dt``, few new pixels; any classes) is merged into the older;
+* deletion: tentative instances unseen ``tentative_timeout``, lost moving ones unseen
+  ``lost_dynamic_max_age``, any unseen ``max_age``; the reporting robots stay.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from coopmap.mapping.association import (
+    Detections,
+    Pairs,
+    close_pairs,
+    new_area_fraction,
+    ranks,
+)
+from coopmap.mapping.class_estimation import ClassEstimator
+from coopmap.mapping.config import MappingConfig
+from coopmap.mapping.estimation import StateEstimator, predicted_axis
+from coopmap.mapping.guard import RateLimitedWarner
+from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame
+from coopmap.mapping.occupancy import Sightings
+
+__all__ = ["TrackManager"]
+
+_TRACKED_WITHIN = 0.25  # s: unseen longer than this (but < reid_timeout) is "coasting"
+
+
+class TrackManager:
+    """Birth, existence, confirmation, merging and deletion of the instances."""
+
+    def __init__(
+        self,
+        store: InstanceStore,
+        config: MappingConfig,
+        estimator: StateEstimator,
+        classes: ClassEstimator,
+        stats: Counter[str],
+        warner: RateLimitedWarner,
+    ) -> None:
+        self.store, self.config, self.stats, self.warner = store, config, stats, warner
+        self.estimator, self.classes = estimator, classes
+        self.robot_slot: dict[str, int] = {}
+        self._next_id = 1
+
+    def new_slots(self, n: int) -> np.ndarray:
+        slots = self.store.new_slots(n)
+        self.store.ids[slots] = np.arange(self._next_id, self._next_id + n)
+        self._next_id += n
+        return slots
+
+    # step 1 ---------------------------------------------------------------------------
+    def place_robots(self, frames: list[RobotFrame]) -> np.ndarray:
+        """Put each frame's robot in the table at its reported pose; (F,) slots."""
+        st, lim = self.store, self.config.limits
+        slots = np.empty(len(frames), np.int64)
+        for k, f in enumerate(frames):
+            slot = self.robot_slot.get(f.robot)
+            restart = slot is None
+            if slot is None:
+                slot = self._adopt_detected_robot(f)
+                if slot is None:
+                    slot = int(self.new_slots(1)[0])
+                    st.first_seen[slot] = st.t_state[slot] = f.stamp
+                self.robot_slot[f.robot] = slot
+                st.is_robot[slot] = st.confirmed[slot] = True
+                st.robot[slot] = f.robot
+            else:
+                dt = max(f.stamp - float(st.t_state[slot]), 1e-3)
+                jump = math.hypot(f.pose.x - st.kx[slot, 0, 0], f.pose.y - st.kx[slot, 1, 0])
+                if jump > lim.max_robot_speed * dt + 0.5:
+                    restart = True
+                    self.stats["pose_jumps"] += 1
+                    self.warner.warn(
+                        f"{f.robot}/pose_jump",
+                        f"map builder: {f.robot}'s pose jumped {jump:.2f} m in {dt:.3f} s "
+                        f"(limit {lim.max_robot_speed:g} m/s); its filter restarts there",
+                    )
+            st.cls[slot] = f.robot_class
+            st.w[slot], st.l[slot] = f.robot_dims
+            st.cls_votes[slot] = 0.0
+            st.cls_votes[slot, f.robot_class] = 1.0
+            self.estimator.set_class_noise(np.array([slot]))
+            self.estimator.place_robot(slot, f.pose.as_tuple(), restart)
+            st.conf[slot] = 1.0
+            st.exist[slot] = self.config.existence.cap
+            slots[k] = slot
+            st.seen_by[slot].add(f.robot)
+        stamps = np.array([f.stamp for f in frames])
+        pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
+        unique = len(set(slots.tolist())) == len(slots)
+        rank = np.zeros(len(slots), np.int64) if unique else ranks(slots, stamps)
+        for k in range(int(rank.max()) + 1):  # a robot with two frames in one step: in order
+            sel = rank == k
+            self.estimator.robot_update(slots[sel], stamps[sel], pose[sel])
+            st.hits[slots[sel]] += 1
+        return slots
+
+    def _adopt_detected_robot(self, frame: RobotFrame) -> int | None:
+        """An unnamed instance of the robot's class at its pose (others saw it first)."""
+        st = self.store
+        act = st.active()
+        act = act[~st.is_robot[act] & (st.cls[act] == frame.robot_class)]
+        if not len(act):
+            return None
+        d = np.hypot(st.kx[act, 0, 0] - frame.pose.x, st.kx[act, 1, 0] - frame.pose.y)
+        i = int(np.argmin(d))
+        return int(act[i]) if d[i] <= sum(frame.robot_dims) / 2 else None
+
+    # step 4 ---------------------------------------------------------------------------
+    def birth(self, det: Detections, pairs: Pairs, rows: np.ndarray, group: np.ndarray) -> Pairs:
+        """New tentative instances, one per ``group`` of unmatched detections ``rows``
+        (the earliest member starts it); all members are returned as pairs."""
+        if not len(rows):
+            return pairs
+        st, ecfg = self.store, self.config.existence
+        head = ranks(group, det.stamp[rows] - 1e-9 * det.score[rows]) == 0
+        h = rows[head]
+        s = self.new_slots(len(h))
+        # unswap against the detection's own class (the posterior starts from it)
+        w, l, yaw, _ = self.estimator.unswap(det.cls[h], det.w[h], det.l[h], det.yaw[h])  # noqa: E741
+        st.cls[s], st.w[s], st.l[s], st.conf[s] = det.cls[h], w, l, det.score[h]
+        self.estimator.init(s, det.xy[h], yaw, det.stamp[h])
+        st.first_seen[s] = st.last_seen[s] = st.t_votes[s] = det.stamp[h]
+        st.exist[s] = ecfg.birth
+        self.stats["new"] += len(s)
+        group_slot = np.empty(int(group.max()) + 1, np.int64)
+        group_slot[group[head]] = s
+        return Pairs(
+            np.concatenate([pairs.rows, rows]),
+            np.concatenate([pairs.slots, group_slot[group]]),
+            np.concatenate([pairs.init, head]),
+        )
+
+    # existence ------------------------------------------------------------------------
+    def update_existence(
+        self, det: Detections, pairs: Pairs, sightings: Sightings, frames: list[RobotFrame]
+    ) -> None:
+        """Support from the matched detections, misses and free space from the robots
+        that should have seen an instance; confirmation and deletion."""
+        st, ecfg = self.store, self.config.existence
+        for r, s in zip(det.frame[pairs.rows].tolist(), pairs.slots.tolist(), strict=True):
+            st.seen_by[s].add(frames[r].robot)
+        obj = ~st.is_robot[pairs.slots]
+        slots, rows = pairs.slots[obj], pairs.rows[obj]
+        np.add.at(st.exist, slots, ecfg.hit * det.score[rows])
+        np.add.at(st.hits, slots, 1)
+        if len(sightings):
+            # a frame that matched the instance supports it; the others may miss it
+            matched = set(zip(det.frame[rows].tolist(), slots.tolist(), strict=True))
+            miss = np.array(
+                [
+                    (f, s) not in matched
+                    for f, s in zip(sightings.frame.tolist(), sightings.slot.tolist(), strict=True)
+                ],
+                bool,
+            )
+            ms = sightings.slot[miss]
+            loss = ecfg.miss + ecfg.free * ~sightings.support[miss]
+            np.subtract.at(st.exist, ms, loss)
+            self.stats["misses"] += int(miss.sum())
+            self.stats["free_space"] += int((~sightings.support[miss]).sum())
+        touched = np.unique(np.concatenate([slots, sightings.slot]))
+        touched = touched[st.alive[touched] & ~st.is_robot[touched]]
+        st.exist[touched] = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
+        st.confirmed[touched] |= st.exist[touched] >= ecfg.confirm
+        gone = touched[st.exist[touched] <= ecfg.delete]
+        if len(gone):
+            self.stats["removed_free_space"] += int(st.confirmed[gone].sum())
+            self.stats["removed"] += len(gone)
+            st.remove(gone)
+
+    # after all sources ----------------------------------------------------------------
+    def merge_doubles(self, touched: np.ndarray) -> None:
+        """``unique_dict``: an instance touched this cycle that doubles another (both
+        seen within ``double_detection_dt``, few new pixels, any classes) is merged into
+        the older id; a reporting robot's own instance always survives."""
+        if not len(touched):
+            return
+        cfg, st = self.config, self.store
+        touched = touched[st.alive[touched]]
+        act = st.active()
+        if not len(touched) or not len(act):
+            return
+        ray = (st.w + st.l) / 2
+        a, b = close_pairs(st.kx[touched, :, 0], st.kx[act, :, 0], float(ray[act].max()))
+        a, b = touched[a], act[b]
+        cand = (a != b) & ~(st.is_robot[a] & st.is_robot[b])
+        cand &= np.abs(st.last_seen[a] - st.last_seen[b]) <= cfg.double_detection_dt
+        cand &= np.hypot(*(st.kx[a, :, 0] - st.kx[b, :, 0]).T) <= np.maximum(ray[a], ray[b])
+        a, b = a[cand], b[cand]
+        if not len(a):
+            return
+        # keep the reporting robot, else the confirmed one, else the older id
+        score_a = st.is_robot[a] * 4 + st.confirmed[a] * 2 + (st.ids[a] < st.ids[b])
+        score_b = st.is_robot[b] * 4 + st.confirmed[b] * 2 + (st.ids[b] < st.ids[a])
+        a_keeps = score_a >= score_b
+        keep, drop = np.where(a_keeps, a, b), np.where(a_keeps, b, a)
+        box = lambda k: np.column_stack(  # noqa: E731
+            [st.kx[k, :, 0], st.w[k], st.l[k], predicted_axis(st, k, st.t_state[k], 0.0)]
+        )
+        dbl = new_area_fraction(box(drop), box(keep)) <= cfg.double_new_fraction
+        for k, d in zip(keep[dbl].tolist(), drop[dbl].tolist(), strict=True):
+            if not (st.alive[k] and st.alive[d]) or st.is_robot[d]:
+                continue
+            st.hits[k] += st.hits[d]
+            if not st.is_robot[k]:
+                st.cls_votes[k] += st.cls_votes[d]
+                st.exist[k] = min(max(st.exist[k], st.exist[d]), self.config.existence.cap)
+                st.confirmed[k] |= st.confirmed[d]
+            st.last_seen[k] = max(st.last_seen[k], st.last_seen[d])
+            st.first_seen[k] = min(st.first_seen[k], st.first_seen[d])
+            st.seen_by[k] |= st.seen_by[d]
+            st.remove(np.array([d]))
+            self.stats["merged"] += 1
+
+    def was_moving(self, slots: np.ndarray) -> np.ndarray:
+        """(M,) bool: the filter's last velocity exceeds ``paint_lost_speed``."""
+        v = self.store.kx[slots, :, 1]
+        return np.hypot(v[:, 0], v[:, 1]) > self.config.paint_lost_speed
+
+    def remove_old(self, now: float) -> None:
+        """Delete tentative instances unseen ``tentative_timeout``, lost moving ones
+        unseen ``lost_dynamic_max_age`` and any unseen ``max_age``; the reporting robots
+        stay (marked stale)."""
+        cfg, st = self.config, self.store
+        act = st.active()
+        act = act[~st.is_robot[act]]
+        unseen = now - st.last_seen[act]
+        old = ~st.confirmed[act] & (unseen > cfg.tentative_timeout)
+        if cfg.max_age is not None:
+            old |= unseen > cfg.max_age
+        if cfg.lost_dynamic_max_age is not None:
+            old |= (unseen > cfg.lost_dynamic_max_age) & self.was_moving(act)
+        if old.any():
+            st.remove(act[old])
+            self.stats["removed"] += int(old.sum())
+
+    # states ---------------------------------------------------------------------------
+    def state_of(self, slot: int, now: float, last_received: dict[str, float]) -> InstanceState:
+        st = self.store
+        name = st.robot[slot]
+        if st.is_robot[slot] and name is not None:
+            last = last_received.get(name, float(st.last_seen[slot]))
+            return "stale" if now - last > self.config.stale_after else "tracked"
+        unseen = now - st.last_seen[slot]
+        if unseen > self.config.reid_timeout:
+            return "lost" if self.was_moving(np.array([slot]))[0] else "held"
+        return "coasting" if unseen > _TRACKED_WITHIN else "tracked"
