@@ -3,7 +3,7 @@
 Used by ``coopmap detect``, the scenario's ``cnn`` detection source and the ROS
 detector node. One call of :class:`Detector` does, timing each step:
 
-1. filter: drop non-finite points, scale 0..255 intensities to [0, 1];
+1. filter: drop non-finite points, bring 0..255 / 16-bit intensities to [0, 1];
 2. floor: find the floor under the sensor (``ground``, see :class:`DetectorConfig`) and
    move the scan into the *levelled* frame (:func:`coopmap.ground.level_points`): the
    floor at the BEV's ``min_z`` (-0.5 m, where the simulator's training data have it),
@@ -45,6 +45,7 @@ from coopmap.ground import (
     estimate_floor,
     level_points,
 )
+from coopmap.io.intensity import normalize_intensity
 
 __all__ = ["SCORE_THRESHOLD", "Detection", "Detector", "DetectorConfig", "GroundMode"]
 
@@ -380,8 +381,9 @@ def _as_cloud(points: np.ndarray) -> np.ndarray:
     out = np.zeros((len(arr), 4), np.float32)
     out[:, : min(4, arr.shape[1])] = arr[:, :4]
     out = out[np.isfinite(out).all(axis=1)]
-    # The simulator's intensities are reflectances in [0, 1]; drivers that report
-    # 0..255 (Velodyne, Hesai) are brought to the same scale.
+    # The simulator's intensities are reflectances in [0, 1]; arrays straight from a
+    # driver (0..255 Velodyne / Hesai / Livox, 16-bit Ouster) are brought to the same scale
+    # (the readers in coopmap.io have done it already: then this changes nothing).
     if len(out) and out[:, 3].max() > 1.0:
-        out[:, 3] = np.clip(out[:, 3] / 255.0, 0.0, 1.0)
+        out[:, 3] = normalize_intensity(out[:, 3], "auto")
     return out

@@ -62,13 +62,13 @@ def test_points_round_trip_and_organised_cloud(tmp_path: Path, encoding: str) ->
     pts = rng.uniform(-30, 30, size=(6 * 40, 4)).astype(np.float32)
     pts[5] = np.nan
     write_points(tmp_path / "a.pcd", pts, encoding=encoding)
-    np.testing.assert_array_equal(read_points(tmp_path / "a.pcd"), pts)
+    np.testing.assert_array_equal(read_points(tmp_path / "a.pcd", intensity="raw"), pts)
     structured = np.zeros(len(pts), dtype=[(n, "<f4") for n in ("x", "y", "z", "intensity")])
     for i, n in enumerate(structured.dtype.names or ()):
         structured[n] = pts[:, i]
     write_pcd(tmp_path / "org.pcd", structured, encoding=encoding, width=40, height=6)
     assert b"WIDTH 40\nHEIGHT 6\n" in (tmp_path / "org.pcd").read_bytes()
-    np.testing.assert_array_equal(read_points(tmp_path / "org.pcd"), pts)
+    np.testing.assert_array_equal(read_points(tmp_path / "org.pcd", intensity="raw"), pts)
 
 
 def test_padding_fields_are_skipped(tmp_path: Path) -> None:
@@ -103,7 +103,7 @@ def test_padding_fields_are_skipped(tmp_path: Path) -> None:
     cloud = read_pcd(path)
     assert cloud.dtype.names == ("x", "y", "z", "ring", "intensity")
     assert cloud["ring"].tolist() == [0, 1, 31]
-    np.testing.assert_array_equal(read_points(path), [[1, 4, 7, 10], [2, 5, 8, 20], [3, 6, 9, 30]])
+    np.testing.assert_array_equal(read_points(path, intensity="raw"), [[1, 4, 7, 10], [2, 5, 8, 20], [3, 6, 9, 30]])
 
 
 def test_ascii_pcd_written_by_hand(tmp_path: Path) -> None:
@@ -132,7 +132,7 @@ def test_open3d_reads_our_compressed_pcd_and_we_read_its(tmp_path: Path) -> None
     cloud.point.intensity = o3d.core.Tensor(pts[:, 3:])
     o3d.t.io.write_point_cloud(str(tmp_path / "o3d.pcd"), cloud, write_ascii=False, compressed=True)
     assert b"DATA binary_compressed" in (tmp_path / "o3d.pcd").read_bytes()[:400]
-    np.testing.assert_array_equal(read_points(tmp_path / "o3d.pcd"), pts)
+    np.testing.assert_array_equal(read_points(tmp_path / "o3d.pcd", intensity="raw"), pts)
 
 
 @settings(max_examples=60, deadline=None)
@@ -165,7 +165,9 @@ def test_real_frames_load(real_dir: Path) -> None:
     assert xt32.shape == (63_021, 4) and xt32.dtype == np.float32
     assert vlp16.shape == (14_831, 4) and vlp16.dtype == np.float32
     assert not xt32[:, 3].any()  # x y z only: intensity 0
-    assert vlp16[:, 3].min() >= 0 and vlp16[:, 3].max() <= 255 and vlp16[:, 3].any()
+    raw = read_points(real_dir / "vlp16_office.pcd", intensity="raw")
+    assert raw[:, 3].max() > 1 and raw[:, 3].max() <= 255  # uint8 intensity, as stored
+    np.testing.assert_allclose(vlp16[:, 3], raw[:, 3] / 255, atol=1e-7)  # auto: uint8 / 255
     fields = read_pcd(real_dir / "vlp16_office.pcd").dtype
     assert fields.names == (
         "x",
@@ -195,9 +197,9 @@ def test_real_frames_load(real_dir: Path) -> None:
 def test_bin_and_npy_round_trip(tmp_path: Path, suffix: str) -> None:
     pts = np.random.default_rng(5).standard_normal((100, 4)).astype(np.float32)
     write_points(tmp_path / f"a{suffix}", pts)
-    np.testing.assert_array_equal(read_points(tmp_path / f"a{suffix}"), pts)
+    np.testing.assert_array_equal(read_points(tmp_path / f"a{suffix}", intensity="raw"), pts)
     write_points(tmp_path / f"b{suffix}", pts[:, :3].astype(np.float64))
-    back = read_points(tmp_path / f"b{suffix}")
+    back = read_points(tmp_path / f"b{suffix}", intensity="raw")
     np.testing.assert_array_equal(back[:, :3], pts[:, :3])
     assert not back[:, 3].any()
 
@@ -207,7 +209,7 @@ def test_structured_npy(tmp_path: Path) -> None:
     arr["x"], arr["intensity"] = [1, 2, 3, 4], [9, 8, 7, 6]
     np.save(tmp_path / "s.npy", arr)
     np.testing.assert_array_equal(
-        read_points(tmp_path / "s.npy")[:, [0, 3]], [[1, 9], [2, 8], [3, 7], [4, 6]]
+        read_points(tmp_path / "s.npy", intensity="raw")[:, [0, 3]], [[1, 9], [2, 8], [3, 7], [4, 6]]
     )
 
 
@@ -274,7 +276,7 @@ def test_bad_files_raise_naming_file_and_problem(tmp_path: Path) -> None:
         read_points(tmp_path / "odd.bin")
     with pytest.raises(PointCloudError, match=r"unknown point-cloud format '\.las'"):
         read_points(tmp_path / "scan.las")
-    with pytest.raises(PointCloudError, match=r"cannot read point-cloud file .*missing\.pcd"):
+    with pytest.raises(PointCloudError, match=r"point-cloud file .*missing\.pcd does not exist"):
         read_points(tmp_path / "missing.pcd")
     with pytest.raises(PointCloudError, match=r"points must be \(N, 3\) or \(N, 4\)"):
         write_points(tmp_path / "x.bin", np.zeros((3, 5)))

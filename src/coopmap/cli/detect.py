@@ -33,7 +33,7 @@ __all__ = [
     "scan_files",
 ]
 
-SCAN_SUFFIXES: tuple[str, ...] = (".bin", ".pcd", ".npy")
+SCAN_SUFFIXES: tuple[str, ...] = (".bin", ".pcd", ".npy", ".ply")  # .bin includes .pcd.bin
 """Point-cloud files ``coopmap detect`` reads (via :func:`coopmap.io.read_points`)."""
 
 EPILOG = """Examples:

@@ -1,27 +1,43 @@
-"""Point-cloud files: KITTI ``.bin``, NumPy ``.npy`` and PCD (ascii / binary / binary_compressed).
+"""Point-cloud files: PCD, KITTI ``.bin``, nuScenes ``.pcd.bin``, PLY and NumPy ``.npy``.
 
 Every reader ends in the same array: (N, 4) float32 ``[x, y, z, intensity]`` in the sensor
-frame, metres (intensity 0 where the file has none). Rows are kept as stored, NaN
-included; dropping invalid points is the BEV encoder's job.
+frame, metres, intensity on the [0, 1] scale (:mod:`coopmap.io.intensity`; 0 where the
+file has none). Rows are kept as stored, NaN included; dropping invalid points is the BEV
+encoder's job.
 
 PCD files are read field by field into a NumPy structured array first
-(:func:`read_pcd`), so fields of any size, type and count work, and padding fields
-(named ``_``, as PCL writes them) are skipped. ``binary_compressed`` data are LZF
-(liblzf format) over a field-major layout: all values of the first field, then the second.
+(:func:`read_pcd`), so fields of any size, type, count and order work, and padding fields
+(named ``_``, as PCL writes them) and fields with ``COUNT 0`` are skipped.
+``binary_compressed`` data are LZF (liblzf format) over a field-major layout: all values
+of the first field, then the second.
+
+Bounded resources: no reader allocates more than its header (or the file size) promises.
+Headers are read from the first 64 KiB only; ``POINTS x point size`` (PCD), the vertex
+count (PLY), the file size (``.bin``) and the array shape (``.npy``, memory-mapped) are
+checked against the file and against ``max_points`` (:data:`MAX_POINTS`) before the data
+are read, and only the bytes the points need are read. Every error is one line that names
+the file.
 """
 
 from __future__ import annotations
 
+import logging
+import stat
 from collections.abc import Sequence
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 from numpy.lib.recfunctions import repack_fields
 
 from coopmap.errors import PointCloudError
+from coopmap.io.intensity import INTENSITY_FIELDS, normalize_intensity
 
 __all__ = [
+    "MAX_POINTS",
     "PCD_ENCODINGS",
+    "POINT_SUFFIXES",
+    "intensity_field",
     "lzf_compress",
     "lzf_decompress",
     "read_pcd",
@@ -30,6 +46,15 @@ __all__ = [
     "write_pcd",
     "write_points",
 ]
+
+_log = logging.getLogger(__name__)
+
+MAX_POINTS: int = 1 << 25
+"""Largest point count a reader accepts by default (33.5 M points, 537 MB as (N, 4) float32):
+a single scan of any LiDAR is far below it, a 2 GB sparse file far above."""
+
+POINT_SUFFIXES: tuple[str, ...] = (".pcd", ".bin", ".pcd.bin", ".ply", ".npy")
+"""File names :func:`read_points` reads (``.pcd.bin``: nuScenes)."""
 
 PCD_ENCODINGS: tuple[str, ...] = ("ascii", "binary", "binary_compressed")
 
@@ -165,17 +190,53 @@ def lzf_compress(data: bytes | memoryview) -> bytes:
 
 
 # ------------------------------------------------------------------------------------------
+# opening files with bounded memory
+# ------------------------------------------------------------------------------------------
+def _open_regular(p: Path) -> tuple[BinaryIO, int]:
+    """Open ``p`` for reading; (file, size in bytes). One-line errors for what is not a file."""
+    try:
+        st = p.stat()
+    except FileNotFoundError:
+        if p.is_symlink():
+            raise PointCloudError(f"{p} is a dangling symbolic link") from None
+        raise PointCloudError(f"point-cloud file {p} does not exist") from None
+    except OSError as err:
+        raise PointCloudError(f"cannot read point-cloud file {p}: {err.strerror}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise PointCloudError(f"{p} is a directory, not a point-cloud file")
+    if not stat.S_ISREG(st.st_mode):
+        raise PointCloudError(f"{p} is not a regular file (a FIFO, socket or device)")
+    try:
+        return p.open("rb"), st.st_size
+    except OSError as err:
+        raise PointCloudError(f"cannot read point-cloud file {p}: {err.strerror}") from None
+
+
+def _check_count(p: Path, n: int, max_points: int) -> None:
+    if n > max_points:
+        raise PointCloudError(
+            f"{p}: {n} points exceed the limit of {max_points} (max_points); is it a single scan?"
+        )
+
+
+def _read_exact(f: BinaryIO, offset: int, size: int) -> bytes:
+    f.seek(offset)
+    return f.read(size)
+
+
+# ------------------------------------------------------------------------------------------
 # PCD
 # ------------------------------------------------------------------------------------------
 def _parse_pcd_header(path: Path, raw: bytes) -> tuple[dict[str, list[str]], str, int]:
-    """Return (header fields, DATA encoding, byte offset of the payload)."""
+    """Return (header fields, DATA encoding, byte offset of the payload) from the file's start."""
     header: dict[str, list[str]] = {}
     pos = 0
     while True:
         end = raw.find(b"\n", pos)
         if end < 0 or end > _MAX_HEADER_BYTES:
             raise PointCloudError(
-                f"{path}: PCD header has no DATA line (truncated or not a PCD file)"
+                f"{path}: PCD header has no DATA line in its first {_MAX_HEADER_BYTES} bytes "
+                "(truncated or not a PCD file)"
             )
         line = raw[pos:end].decode("ascii", errors="replace").strip()
         pos = end + 1
@@ -189,16 +250,25 @@ def _parse_pcd_header(path: Path, raw: bytes) -> tuple[dict[str, list[str]], str
             encoding = values[0].lower()
             if encoding not in PCD_ENCODINGS:
                 raise PointCloudError(
-                    f"{path}: unknown PCD DATA encoding {values[0]!r}; expected one of {', '.join(PCD_ENCODINGS)}"
+                    f"{path}: unknown PCD DATA encoding {_cut(values[0])!r}; expected one of "
+                    f"{', '.join(PCD_ENCODINGS)}"
                 )
             return header, encoding, pos
         if key not in _HEADER_KEYS:
-            raise PointCloudError(f"{path}: unknown PCD header line {line!r}")
+            raise PointCloudError(f"{path}: unknown PCD header line {_cut(line)!r}")
         header[key] = values
 
 
+def _cut(text: str, limit: int = 120) -> str:
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def _pcd_dtype(path: Path, header: dict[str, list[str]]) -> tuple[np.dtype, int]:
-    """Structured dtype of one PCD point (packed, little-endian) and the number of points."""
+    """Structured dtype of one PCD point (packed, little-endian) and the number of points.
+
+    Fields with ``COUNT 0`` take no bytes and are left out; padding fields named ``_`` are
+    kept under internal names (dropped after reading).
+    """
     for key in ("FIELDS", "SIZE", "TYPE", "WIDTH"):
         if key not in header:
             raise PointCloudError(f"{path}: PCD header lacks the {key} line")
@@ -219,83 +289,112 @@ def _pcd_dtype(path: Path, header: dict[str, list[str]]) -> tuple[np.dtype, int]
         raise PointCloudError(
             f"{path}: PCD header has a non-integer WIDTH/HEIGHT/POINTS/SIZE/COUNT"
         ) from None
-    if n_points < 0 or any(c < 1 for c in count_ints):
+    if n_points < 0 or width < 0 or height < 0 or any(c < 0 for c in count_ints):
         raise PointCloudError(
-            f"{path}: PCD header has POINTS {n_points} or a COUNT below 1 ({counts})"
+            f"{path}: PCD header has a negative WIDTH {width}, HEIGHT {height}, POINTS "
+            f"{n_points} or COUNT ({_cut(' '.join(counts))})"
+        )
+    if width * height != n_points:
+        raise PointCloudError(
+            f"{path}: PCD header says WIDTH {width} x HEIGHT {height} = {width * height} points "
+            f"but POINTS {n_points}"
         )
     fields: list[tuple[str, str] | tuple[str, str, tuple[int]]] = []
     seen: set[str] = set()
-    for name, typ, size, count in zip(names, types, size_ints, count_ints, strict=True):
+    for k, (name, typ, size, count) in enumerate(
+        zip(names, types, size_ints, count_ints, strict=True)
+    ):
         kind = _PCD_TO_NUMPY.get((typ.upper(), size))
         if kind is None:
             raise PointCloudError(
-                f"{path}: unknown PCD field type TYPE {typ} SIZE {size} for field {name!r}"
+                f"{path}: unknown PCD field type TYPE {_cut(typ)} SIZE {size} for field "
+                f"{_cut(name)!r}"
             )
+        if count == 0:  # takes no bytes
+            continue
         # padding fields ("_") may repeat: give each a unique name, dropped after reading
-        unique = f"{_PAD}{len(fields)}" if name == "_" else name
+        unique = f"{_PAD}{k}" if name == "_" else name
         if unique in seen:
-            raise PointCloudError(f"{path}: PCD field {name!r} appears twice")
+            raise PointCloudError(f"{path}: PCD field {_cut(name)!r} appears twice")
         seen.add(unique)
         fields.append((unique, "<" + kind) if count == 1 else (unique, "<" + kind, (count,)))
+    if not fields:
+        raise PointCloudError(f"{path}: PCD header has no field with data (every COUNT is 0)")
     return np.dtype(fields), n_points
 
 
-def read_pcd(path: str | Path) -> np.ndarray:
+def read_pcd(path: str | Path, max_points: int = MAX_POINTS) -> np.ndarray:
     """Read a PCD file into a structured array of shape (POINTS,), one named field per PCD field.
 
-    Works for ascii, binary and binary_compressed data and fields of any size (1, 2, 4, 8
-    bytes), type (I, U, F) and count. Padding fields named ``_`` are dropped. Organised
-    clouds (HEIGHT > 1) come back flattened row by row.
+    Works for ascii, binary and binary_compressed data, fields of any size (1, 2, 4, 8
+    bytes), type (I, U, F), count and order. Padding fields named ``_`` and fields with
+    ``COUNT 0`` are dropped. Organised clouds (HEIGHT > 1) come back flattened row by row.
+
+    Memory stays bounded by the header's POINTS: only the header's first 64 KiB are read
+    before it is checked, ``POINTS x point size`` is checked against the file size, and
+    only the bytes the points need are read. Data for more points than POINTS give a
+    logged warning (the first POINTS are read); WIDTH x HEIGHT != POINTS is an error.
+
+    Args:
+        max_points: more points than this are refused before anything is allocated.
 
     Raises:
-        PointCloudError: the file is missing, truncated, or its header or data are invalid;
-            the message names the file and the problem.
+        PointCloudError: the file is missing, not a regular file, too large, truncated, or
+            its header or data are invalid; the one-line message names the file and the
+            problem.
     """
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except OSError as err:
-        raise PointCloudError(f"cannot read point-cloud file {p}: {err.strerror}") from None
-    header, encoding, offset = _parse_pcd_header(p, raw)
-    dtype, n = _pcd_dtype(p, header)
-    if encoding == "binary":
-        need = n * dtype.itemsize
-        if len(raw) - offset < need:
-            raise PointCloudError(
-                f"{p}: truncated PCD binary data: {len(raw) - offset} bytes for {n} points of "
-                f"{dtype.itemsize} bytes ({need} needed)"
-            )
-        arr = np.frombuffer(raw, dtype=dtype, count=n, offset=offset).copy()
-    elif encoding == "binary_compressed":
-        arr = _read_binary_compressed(p, raw, offset, dtype, n)
-    else:
-        arr = _read_ascii(p, raw[offset:], dtype, n)
+    f, size = _open_regular(p)
+    with f:
+        head = f.read(_MAX_HEADER_BYTES + 1)
+        header, encoding, offset = _parse_pcd_header(p, head)
+        dtype, n = _pcd_dtype(p, header)
+        _check_count(p, n, max_points)
+        avail = size - offset
+        if encoding == "binary":
+            need = n * dtype.itemsize
+            if avail < need:
+                raise PointCloudError(
+                    f"{p}: truncated PCD binary data: {avail} bytes for {n} points of "
+                    f"{dtype.itemsize} bytes ({need} needed)"
+                )
+            extra = (avail - need) // dtype.itemsize
+            if extra:
+                _log.warning(
+                    "%s: the PCD data hold %d more points than POINTS %d; reading %d",
+                    p, extra, n, n,
+                )  # fmt: skip
+            f.seek(offset)
+            arr = np.fromfile(f, dtype=dtype, count=n) if n else np.zeros(0, dtype)
+        elif encoding == "binary_compressed":
+            arr = _read_binary_compressed(p, f, offset, avail, dtype, n)
+        else:
+            arr = _read_ascii(p, f, offset, avail, dtype, n)
     keep = [name for name in dtype.names or () if not name.startswith(_PAD)]
     return repack_fields(arr[keep]) if len(keep) != len(dtype.names or ()) else arr
 
 
 def _read_binary_compressed(
-    p: Path, raw: bytes, offset: int, dtype: np.dtype, n: int
+    p: Path, f: BinaryIO, offset: int, avail: int, dtype: np.dtype, n: int
 ) -> np.ndarray:
-    if len(raw) - offset < 8:
+    if avail < 8:
         raise PointCloudError(
             f"{p}: truncated PCD binary_compressed data: no size words after the header"
         )
-    compressed_size, raw_size = np.frombuffer(raw, dtype="<u4", count=2, offset=offset).tolist()
-    start = offset + 8
-    if len(raw) - start < compressed_size:
-        raise PointCloudError(
-            f"{p}: truncated PCD binary_compressed data: {len(raw) - start} of {compressed_size} compressed bytes"
-        )
+    words = np.frombuffer(_read_exact(f, offset, 8), dtype="<u4", count=2)
+    compressed_size, raw_size = (int(v) for v in words)
     if raw_size != n * dtype.itemsize:
         raise PointCloudError(
-            f"{p}: PCD binary_compressed data hold {raw_size} bytes, {n} points of {dtype.itemsize} bytes "
-            f"need {n * dtype.itemsize}"
+            f"{p}: PCD binary_compressed data hold {raw_size} bytes, {n} points of "
+            f"{dtype.itemsize} bytes need {n * dtype.itemsize}"
+        )
+    if avail - 8 < compressed_size:
+        raise PointCloudError(
+            f"{p}: truncated PCD binary_compressed data: {avail - 8} of {compressed_size} "
+            "compressed bytes"
         )
     try:
-        payload = (
-            lzf_decompress(memoryview(raw)[start : start + compressed_size], raw_size) if n else b""
-        )
+        payload = lzf_decompress(f.read(compressed_size), raw_size) if n else b""
     except ValueError as err:
         raise PointCloudError(f"{p}: corrupt PCD binary_compressed data: {err}") from None
     arr = np.empty(n, dtype=dtype)
@@ -310,27 +409,41 @@ def _read_binary_compressed(
     return arr
 
 
-def _read_ascii(p: Path, body: bytes, dtype: np.dtype, n: int) -> np.ndarray:
-    tokens = body.split()
+_ASCII_BYTES_PER_VALUE = 40
+"""Most bytes one ascii value plus its separator may take (longer data are not read)."""
+
+
+def _read_ascii(
+    p: Path, f: BinaryIO, offset: int, avail: int, dtype: np.dtype, n: int
+) -> np.ndarray:
     names = dtype.names or ()
     widths = [int(np.prod(dtype.fields[name][0].shape, dtype=np.int64)) for name in names]  # type: ignore[index]
     per_point = sum(widths)
-    if len(tokens) < n * per_point:
+    need = n * per_point
+    limit = need * _ASCII_BYTES_PER_VALUE + 4096
+    body = _read_exact(f, offset, min(avail, limit))
+    tokens = body.split(maxsplit=need) if need else []
+    if len(tokens) < need:
         raise PointCloudError(
-            f"{p}: truncated PCD ascii data: {len(tokens)} values for {n} points of {per_point} values"
+            f"{p}: truncated PCD ascii data: {len(tokens)} values for {n} points of "
+            f"{per_point} values"
         )
-    table = np.array(tokens[: n * per_point], dtype=object).reshape(n, per_point)
+    if avail > limit or (len(tokens) > need and len(tokens[need].split()) >= per_point):
+        _log.warning("%s: the PCD ascii data go on past POINTS %d; reading %d points", p, n, n)
+    table = np.array(tokens[:need], dtype=bytes).reshape(n, per_point)
     arr = np.empty(n, dtype=dtype)
     col = 0
     for name, width in zip(names, widths, strict=True):
         base = dtype.fields[name][0].base  # type: ignore[index]
-        cells = table[:, col : col + width].astype(str)
+        cells = table[:, col : col + width]
         try:
             values = (
                 cells.astype(np.float64).astype(base) if base.kind == "f" else cells.astype(base)
             )
-        except ValueError as err:
-            raise PointCloudError(f"{p}: bad value in PCD ascii field {name!r}: {err}") from None
+        except (ValueError, OverflowError) as err:
+            raise PointCloudError(
+                f"{p}: bad value in PCD ascii field {name!r}: {_cut(str(err))}"
+            ) from None
         arr[name] = values.reshape(arr[name].shape)
         col += width
     return arr
@@ -427,90 +540,221 @@ def _as_structured(data: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------------------------
 # the common (N, 4) array
 # ------------------------------------------------------------------------------------------
-def structured_to_points(arr: np.ndarray, source: str = "<array>") -> np.ndarray:
+def intensity_field(names: Sequence[str], wanted: str | None = None) -> str | None:
+    """The field taken as intensity: ``wanted``, else the first of :data:`INTENSITY_FIELDS`
+    present (case-insensitive), else None."""
+    by_lower = {n.lower(): n for n in names}
+    if wanted is not None:
+        return by_lower.get(wanted.lower())
+    for cand in INTENSITY_FIELDS:
+        if cand in by_lower:
+            return by_lower[cand]
+    return None
+
+
+def structured_to_points(
+    arr: np.ndarray,
+    source: str = "<array>",
+    intensity: str = "auto",
+    intensity_name: str | None = None,
+) -> np.ndarray:
     """(N,) structured array with fields x, y, z [, intensity] -> (N, 4) float32.
 
-    Intensity is 0 where the array has no ``intensity`` (or ``i``) field.
+    The intensity is the field ``intensity_name`` or the first of
+    :data:`~coopmap.io.intensity.INTENSITY_FIELDS` present, scaled by ``intensity``
+    (:func:`~coopmap.io.intensity.normalize_intensity`); 0 where there is none.
     """
     names = arr.dtype.names or ()
     missing = [c for c in ("x", "y", "z") if c not in names]
     if missing:
         raise PointCloudError(
-            f"{source}: point cloud has no {'/'.join(missing)} field (fields: {', '.join(names)})"
+            f"{source}: point cloud has no {'/'.join(missing)} field (fields: "
+            f"{_cut(', '.join(names))})"
         )
     flat = arr.reshape(-1)
     out = np.zeros((len(flat), 4), dtype=np.float32)
     for i, name in enumerate(("x", "y", "z")):
-        out[:, i] = flat[name]
-    inten = "intensity" if "intensity" in names else ("i" if "i" in names else None)
+        out[:, i] = _first(flat[name])
+    inten = intensity_field(names, intensity_name)
+    if intensity_name is not None and inten is None:
+        raise PointCloudError(
+            f"{source}: no intensity field {intensity_name!r} (fields: {_cut(', '.join(names))})"
+        )
     if inten is not None:
-        out[:, 3] = flat[inten]
+        out[:, 3] = normalize_intensity(_first(flat[inten]), intensity)
     return out
 
 
-def read_points(path: str | Path) -> np.ndarray:
+def _first(values: np.ndarray) -> np.ndarray:
+    """A field's values, its first element where it has COUNT > 1."""
+    return values.reshape(len(values), -1)[:, 0] if values.ndim > 1 else values
+
+
+def _read_bin(p: Path, columns: int, max_points: int) -> np.ndarray:
+    """Packed little-endian float32 records of ``columns`` values (KITTI 4, nuScenes 5)."""
+    f, size = _open_regular(p)
+    with f:
+        record = 4 * columns
+        if size % record:
+            hint = " (a nuScenes sweep must be named *.pcd.bin)" if columns == 4 else ""
+            kind = "KITTI .bin" if columns == 4 else "nuScenes .pcd.bin"
+            raise PointCloudError(
+                f"{p}: {kind} size {size} bytes is not a multiple of {record} "
+                f"({columns} float32 per point){hint}"
+            )
+        n = size // record
+        _check_count(p, n, max_points)
+        return np.fromfile(f, dtype="<f4", count=n * columns).reshape(n, columns)
+
+
+def _read_npy(p: Path, max_points: int) -> np.ndarray:
+    """A .npy array, memory-mapped so its shape is checked before anything is read."""
+    f, _size = _open_regular(p)
+    f.close()
+    try:
+        arr = np.load(p, mmap_mode="r", allow_pickle=False)
+    except (OSError, ValueError, EOFError) as err:
+        raise PointCloudError(f"cannot read point-cloud file {p}: {_cut(str(err))}") from None
+    if not isinstance(arr, np.ndarray):
+        raise PointCloudError(f"{p}: .npy holds no array")
+    _check_count(p, int(arr.shape[0]) if arr.ndim else 0, max_points)
+    return arr
+
+
+def _read_ply(p: Path, max_points: int) -> np.ndarray:
+    """The ``vertex`` element of a PLY file (ascii or binary) as a structured array."""
+    from plyfile import PlyData, PlyHeaderParseError, PlyParseError
+
+    f, _size = _open_regular(p)
+    with f:
+        head = f.read(_MAX_HEADER_BYTES)
+        end = head.find(b"end_header")
+        if not head.startswith(b"ply") or end < 0:
+            raise PointCloudError(
+                f"{p}: not a PLY file (no 'ply' ... 'end_header' header in the first "
+                f"{_MAX_HEADER_BYTES} bytes)"
+            )
+        n = 0
+        for line in head[:end].decode("ascii", errors="replace").splitlines():
+            parts = line.split()
+            if len(parts) == 3 and parts[0] == "element" and parts[1] == "vertex":
+                try:
+                    n = int(parts[2])
+                except ValueError:
+                    raise PointCloudError(
+                        f"{p}: PLY vertex count {_cut(parts[2])!r} is not an integer"
+                    ) from None
+        _check_count(p, n, max_points)
+        f.seek(0)
+        try:
+            ply = PlyData.read(f, mmap=False)
+        except (PlyParseError, PlyHeaderParseError, ValueError, EOFError, OSError) as err:
+            raise PointCloudError(f"{p}: invalid PLY file: {_cut(str(err))}") from None
+    try:
+        vertex = ply["vertex"]
+    except KeyError:
+        raise PointCloudError(f"{p}: PLY file has no vertex element") from None
+    return np.asarray(vertex.data)
+
+
+def read_points(
+    path: str | Path,
+    intensity: str = "auto",
+    intensity_name: str | None = None,
+    max_points: int = MAX_POINTS,
+) -> np.ndarray:
     """Read a point-cloud file into (N, 4) float32 ``[x, y, z, intensity]``, sensor frame, m.
 
-    Formats, chosen by suffix: ``.bin`` (KITTI: packed float32 x 4 per point), ``.npy``
-    ((N, 3) / (N, >= 4) numbers or a structured array with x, y, z [, intensity]) and
-    ``.pcd`` (any PCD v0.7). Rows with NaN are kept.
+    Formats, chosen by the name:
+
+    ==============  ==============================================================
+    ``*.pcd``       any PCD v0.7 (:func:`read_pcd`: any field order, padding, COUNT 0)
+    ``*.pcd.bin``   nuScenes: packed float32 x y z intensity (0..255) ring
+    ``*.bin``       KITTI: packed float32 x y z reflectance (0..1)
+    ``*.ply``       PLY, ascii or binary: the ``vertex`` element's x y z [intensity]
+    ``*.npy``       (N, 3) / (N, >= 4) numbers, or a structured array with x y z
+    ==============  ==============================================================
+
+    Args:
+        intensity: the intensity scale (:mod:`coopmap.io.intensity`): "auto" (by the
+            values' type and range; nuScenes: 0..255), "unit", "byte", "u16" or "raw".
+        intensity_name: the field to take as intensity (PCD, PLY, structured .npy);
+            None = the first of ``reflectivity``, ``intensity``, ``reflectance``,
+            ``remission``, ``i``, ``scalar_intensity`` present.
+        max_points: larger files are refused before anything is allocated.
+
+    Rows with NaN are kept.
 
     Raises:
-        PointCloudError: unknown suffix, unreadable, truncated or malformed file.
+        PointCloudError: unknown suffix, unreadable, too large, truncated or malformed file.
     """
     p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix == ".pcd":
-        return structured_to_points(read_pcd(p), str(p))
-    if suffix == ".bin":
-        try:
-            raw = p.read_bytes()
-        except OSError as err:
-            raise PointCloudError(f"cannot read point-cloud file {p}: {err.strerror}") from None
-        if len(raw) % 16:
-            raise PointCloudError(
-                f"{p}: KITTI .bin size {len(raw)} bytes is not a multiple of 16 (float32 x, y, z, intensity)"
-            )
-        return np.frombuffer(raw, dtype="<f4").reshape(-1, 4).astype(np.float32)
-    if suffix == ".npy":
-        try:
-            arr = np.load(p, allow_pickle=False)
-        except (OSError, ValueError) as err:
-            raise PointCloudError(f"cannot read point-cloud file {p}: {err}") from None
+    name = p.name.lower()
+    if name.endswith(".pcd"):
+        return structured_to_points(read_pcd(p, max_points), str(p), intensity, intensity_name)
+    if name.endswith(".pcd.bin"):
+        rec = _read_bin(p, 5, max_points)
+        out = np.array(rec[:, :4], dtype=np.float32)
+        out[:, 3] = normalize_intensity(rec[:, 3], "byte" if intensity == "auto" else intensity)
+        return out
+    if name.endswith(".bin"):
+        out = np.array(_read_bin(p, 4, max_points), dtype=np.float32)
+        out[:, 3] = normalize_intensity(out[:, 3], intensity)
+        return out
+    if name.endswith(".ply"):
+        return structured_to_points(_read_ply(p, max_points), str(p), intensity, intensity_name)
+    if name.endswith(".npy"):
+        arr = _read_npy(p, max_points)
         if arr.dtype.names:
-            return structured_to_points(arr, str(p))
+            return structured_to_points(np.asarray(arr), str(p), intensity, intensity_name)
         if arr.ndim != 2 or arr.shape[1] < 3 or arr.dtype.kind not in "iuf":
             raise PointCloudError(
                 f"{p}: .npy must hold (N, >= 3) numbers, got {arr.dtype} of shape {arr.shape}"
             )
         out = np.zeros((len(arr), 4), dtype=np.float32)
         out[:, : min(4, arr.shape[1])] = arr[:, :4]
+        if arr.shape[1] >= 4:
+            out[:, 3] = normalize_intensity(np.asarray(arr[:, 3]), intensity)
         return out
     raise PointCloudError(
-        f"{p}: unknown point-cloud format {p.suffix!r}; expected .bin, .npy or .pcd"
+        f"{p}: unknown point-cloud format {p.suffix!r}; expected {', '.join(POINT_SUFFIXES)}"
     )
 
 
 def write_points(path: str | Path, points: np.ndarray, encoding: str = "binary") -> None:
-    """Write (N, 3) / (N, 4) points as ``.bin`` (float32 x 4), ``.npy`` (float32 (N, 4)) or ``.pcd``.
+    """Write points as ``.bin`` (float32 x 4), ``.pcd.bin`` (nuScenes float32 x 5, ring 0),
+    ``.npy`` (float32 (N, 4)), ``.ply`` (binary little-endian float32 x y z intensity;
+    ``encoding="ascii"`` for ascii) or ``.pcd``.
 
-    ``encoding`` applies to PCD only ("ascii", "binary", "binary_compressed"); the PCD
+    ``encoding`` applies to PCD ("ascii", "binary", "binary_compressed") and PLY; the PCD
     fields are float32 ``x y z intensity``. A structured array may be given for PCD.
+    Values are written as given (no intensity scaling).
     """
     p = Path(path)
-    suffix = p.suffix.lower()
+    name = p.name.lower()
     arr = np.asarray(points)
-    if suffix == ".pcd":
+    if name.endswith(".pcd"):
         write_pcd(p, arr if arr.dtype.names else _as_points4(arr, p), encoding=encoding)
         return
     pts = _as_points4(arr, p)
-    if suffix == ".bin":
+    if name.endswith(".pcd.bin"):
+        rec = np.zeros((len(pts), 5), "<f4")
+        rec[:, :4] = pts
+        p.write_bytes(rec.tobytes())
+    elif name.endswith(".bin"):
         p.write_bytes(pts.astype("<f4").tobytes())
-    elif suffix == ".npy":
+    elif name.endswith(".npy"):
         np.save(p, pts)
+    elif name.endswith(".ply"):
+        from plyfile import PlyData, PlyElement
+
+        vertex = np.zeros(len(pts), dtype=[(n, "<f4") for n in ("x", "y", "z", "intensity")])
+        for i, n in enumerate(("x", "y", "z", "intensity")):
+            vertex[n] = pts[:, i]
+        PlyData([PlyElement.describe(vertex, "vertex")], text=encoding == "ascii").write(str(p))
     else:
         raise PointCloudError(
-            f"{p}: unknown point-cloud format {p.suffix!r}; expected .bin, .npy or .pcd"
+            f"{p}: unknown point-cloud format {p.suffix!r}; expected {', '.join(POINT_SUFFIXES)}"
         )
 
 

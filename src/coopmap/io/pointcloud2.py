@@ -22,12 +22,14 @@ from typing import Any, Literal
 import numpy as np
 
 from coopmap.errors import PointCloudError
+from coopmap.io.intensity import normalize_intensity
 
 __all__ = [
     "POINTFIELD_DATATYPES",
     "array_to_pointcloud2",
     "pointcloud2_dtype",
     "pointcloud2_to_array",
+    "pointcloud2_to_points",
     "pointcloud2_to_structured",
 ]
 
@@ -173,6 +175,45 @@ def pointcloud2_to_array(
     for i, name in enumerate(fields):
         if name in names:
             out[:, i] = cloud[name].reshape(cloud.size, -1)[:, 0]
+    return out
+
+
+def pointcloud2_to_points(
+    msg: Any, intensity: str = "auto", intensity_name: str | None = None
+) -> np.ndarray:
+    """PointCloud2 of any driver -> (N, 4) float32 ``[x, y, z, intensity]``, N = height * width.
+
+    The layouts of the common drivers all work (any field order, padding, organised or
+    not, NaN rows of organised clouds kept): Velodyne (x y z intensity float32, ring u16,
+    time f32), Ouster (x y z f32, intensity f32 signal, t u32, reflectivity u16, ring,
+    ambient u16, range u32; padded to 48 bytes, organised), Hesai (nebula: intensity u8,
+    return_type u8, channel u16, azimuth, elevation, distance f32, time_stamp u32;
+    HesaiLidar_ROS_2: intensity f32, ring u16, timestamp f64) and Livox (x y z intensity
+    f32, tag u8, line u8, timestamp f64; 26 bytes).
+
+    The intensity is the field ``intensity_name`` or the first of
+    :data:`~coopmap.io.intensity.INTENSITY_FIELDS` present (Ouster: ``reflectivity``),
+    scaled by ``intensity`` (:func:`~coopmap.io.intensity.normalize_intensity`: the field's
+    type and range decide for "auto"); 0 where the message has none.
+
+    Raises:
+        PointCloudError: no x/y/z field, no field ``intensity_name``, or a layout that does
+            not fit the data.
+    """
+    from coopmap.io.pointcloud import intensity_field
+
+    names = [f.name for f in msg.fields]
+    inten = intensity_field(names, intensity_name)
+    if intensity_name is not None and inten is None:
+        raise PointCloudError(
+            f"PointCloud2 has no intensity field {intensity_name!r} (fields: {', '.join(names)})"
+        )
+    xyz = pointcloud2_to_array(msg, _XYZ)
+    out = np.zeros((len(xyz), 4), dtype=np.float32)
+    out[:, :3] = xyz
+    if inten is not None and len(out):
+        values = pointcloud2_to_structured(msg)[inten].reshape(len(out), -1)[:, 0]
+        out[:, 3] = normalize_intensity(values, intensity)
     return out
 
 

@@ -247,14 +247,14 @@ class DetectorNode(Node):
 
     def process(self, cloud: PointCloud2, pose: Pose2D) -> None:
         """Detect on one cloud and publish detections, segmentation and markers."""
-        from coopmap.io.pointcloud2 import pointcloud2_to_array
+        from coopmap.io.pointcloud2 import pointcloud2_to_points
 
         t0 = time.perf_counter()
         if cloud.width * cloud.height == 0:
             self.problems.warn("empty cloud", "skipping an empty point cloud (no points)")
             return
         try:
-            points = pointcloud2_to_array(cloud)
+            points = pointcloud2_to_points(cloud)  # any driver's layout, intensity in [0, 1]
         except (CoopmapError, ValueError) as err:
             self.problems.warn("bad cloud", f"skipping a point cloud: {err}")
             return
