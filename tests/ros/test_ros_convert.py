@@ -107,7 +107,9 @@ def test_stamps_and_markers() -> None:
     for t in (0.0, 1.1, 12345.000000001):
         assert convert.stamp_to_sec(convert.sec_to_stamp(t)) == pytest.approx(t, abs=1e-9)
     markers = convert.boxes_to_markers(_boxes(), 1.0, "r1/sensor")
-    assert markers.markers[0].action == markers.markers[0].DELETEALL and len(markers.markers) == 4
+    assert markers.markers[0].action == markers.markers[0].DELETEALL and len(markers.markers) == 7
+    texts = [m for m in markers.markers if m.type == m.TEXT_VIEW_FACING]  # one label per cube
+    assert len(texts) == 3 and texts[0].text.startswith("person ")
     cube = markers.markers[2]
     assert (cube.scale.x, cube.scale.y) == (pytest.approx(0.76), pytest.approx(0.67))  # x = length
     tracks = convert.tracks_to_markers(_boxes().with_(ids=np.array([4, 7, 9]), frame="map"), 1.0)

@@ -54,6 +54,22 @@ USER_ERRORS: tuple[type[BaseException], ...] = (
 
 err_console = Console(stderr=True)
 
+
+def _hide_flag_types() -> None:
+    """Typer >= 0.20 prints a ``<bool>`` type beside every on/off flag in ``--help``; a
+    flag takes no value, so show none (the one place this is set)."""
+    from typer.core import TyperOption
+
+    shown = TyperOption.display_type_rich
+
+    def display_type_rich(self: TyperOption, ctx: object) -> str | None:
+        return None if self.is_flag else shown(self, ctx)  # type: ignore[arg-type]
+
+    TyperOption.display_type_rich = display_type_rich  # type: ignore[method-assign]
+
+
+_hide_flag_types()
+
 app = typer.Typer(
     name="coopmap",
     help="Multi-robot LiDAR perception for industrial halls: BEV detection, segmentation and a fused semantic map.",

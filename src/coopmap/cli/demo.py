@@ -37,9 +37,11 @@ def register(app: typer.Typer) -> None:
             None, help="Demo config YAML (default configs/demo/default.yaml)."
         ),
     ) -> None:
-        """Run the whole system: simulated scans -> BEV -> CNN -> ROS 2 message path ->
-        fused map -> evaluation, and write report.md / report.html, the maps, the
-        instance table, the GIF and an MCAP bag of every topic.
+        """Run the whole system on paper1 and write one report (HTML and Markdown).
+
+        Simulated scans -> BEV -> CNN -> ROS 2 message path -> fused map -> evaluation;
+        writes report.md / report.html, the maps, the instance table, the GIF and an
+        MCAP bag of every topic into OUT (default demo_out/).
 
         Examples:
 

@@ -52,6 +52,15 @@ def register(app: typer.Typer) -> None:
             "default", "--mapping-config", help="Map builder preset (configs/mapping) or YAML file."
         ),
         threads: int = typer.Option(2, "--threads", help="CPU threads for torch / the network."),
+        foxglove: bool = typer.Option(
+            False,
+            "--foxglove",
+            help="Serve a live Foxglove view while it runs: map, clouds, boxes, tracks "
+            "(Foxglove: Open connection -> ws://127.0.0.1:PORT; needs foxglove-sdk).",
+        ),
+        foxglove_port: int = typer.Option(
+            8765, "--foxglove-port", min=0, max=65535, help="Port of the Foxglove server."
+        ),
     ) -> None:
         """Simulate a scenario, detect in every robot's scans, fuse them into one map, score it.
 
@@ -67,6 +76,8 @@ def register(app: typer.Typer) -> None:
             coopmap map --scenario reid --duration 12 --no-gif --out out/reid
 
             coopmap map --scenario paper1,paper2 --out out/table3
+
+            coopmap map --scenario paper1 --foxglove --out out/live   # watch in Foxglove
 
             coopmap map --scenario my_hall.yaml --detector cnn --weights models/coopmap_fast.pt --out out/cnn
         """
@@ -117,15 +128,26 @@ def register(app: typer.Typer) -> None:
             )
         names = [n.strip() for n in scenario.split(",") if n.strip()]
         runs = []
-        for name in names:
-            world = load_scenario(name, seed=seed, duration=duration)
-            run_out = out if len(names) == 1 else out / world.config.name
-            result = run_scenario(world, source, run_out, mapping_config=mcfg, gif=gif)
-            runs.append(result.metrics)
-            console.print(
-                f"outputs in [bold]{run_out}[/]: " + ", ".join(sorted(result.files)),
-                highlight=False,
-            )
+        view = None
+        if foxglove:
+            from coopmap.ros.foxglove import FoxgloveSource, FoxgloveView
+
+            view = FoxgloveView(port=foxglove_port)
+            console.print(f"Foxglove: open connection [bold]{view.url}[/]", highlight=False)
+        try:
+            for name in names:
+                world = load_scenario(name, seed=seed, duration=duration)
+                run_out = out if len(names) == 1 else out / world.config.name
+                src = source if view is None else FoxgloveSource(source, world, view, mcfg)
+                result = run_scenario(world, src, run_out, mapping_config=mcfg, gif=gif)
+                runs.append(result.metrics)
+                console.print(
+                    f"outputs in [bold]{run_out}[/]: " + ", ".join(sorted(result.files)),
+                    highlight=False,
+                )
+        finally:
+            if view is not None:
+                view.close()
         metrics = runs[0]
         if len(runs) > 1:  # one Table 3 over all the runs, as the paper's
             metrics = merge_metrics(runs)

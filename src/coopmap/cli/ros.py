@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -48,6 +50,13 @@ def launch(
         None, help="Write each process's output to LOG_DIR/<name>.log."
     ),
     domain_id: int | None = typer.Option(None, help="ROS_DOMAIN_ID for every process."),
+    foxglove: bool = typer.Option(
+        False,
+        "--foxglove",
+        help="Also serve a live Foxglove view of the topics (map, clouds, boxes, tracks) at "
+        "ws://127.0.0.1:PORT; no ROS tools needed on the viewing side.",
+    ),
+    foxglove_port: int = typer.Option(8765, min=0, max=65535, help="Port of the Foxglove server."),
 ) -> None:
     """Start the scenario player, one detector per robot and the map builder as processes.
 
@@ -95,21 +104,65 @@ def launch(
     env = {"ROS_DOMAIN_ID": str(domain_id)} if domain_id is not None else {}
     console = Console()
     console.print(f"starting {len(specs)} processes for robots {robots} (Ctrl-C stops them)")
-    with ProcessGroup(specs, log_dir=log_dir) as group:
-        group.start(env)
-        group.wait(
-            duration if duration > 0 else None,
-            until_exit=None if duration > 0 else "scenario_player",
-        )
-        if group.poll()["scenario_player"] is not None:
-            group.wait(2.0)  # let the detectors and the map builder finish the last frames
-        codes = group.stop()
+    bridge = (
+        _start_foxglove(scenario, robots, foxglove_port, domain_id, console) if foxglove else None
+    )
+    try:
+        with ProcessGroup(specs, log_dir=log_dir) as group:
+            group.start(env)
+            group.wait(
+                duration if duration > 0 else None,
+                until_exit=None if duration > 0 else "scenario_player",
+            )
+            if group.poll()["scenario_player"] is not None:
+                group.wait(2.0)  # let the detectors and the map builder finish the last frames
+            codes = group.stop()
+    finally:
+        if bridge is not None:
+            bridge()
     table = Table(title="coopmap ros launch")
     table.add_column("process")
     table.add_column("exit code", justify="right")
     for name, code in codes.items():
         table.add_row(name, str(code))
     console.print(table)
+
+
+def _start_foxglove(
+    scenario: str, robots: list[str], port: int, domain_id: int | None, console: Any
+) -> Callable[[], None]:
+    """Start the Foxglove server and a bridge node spinning in a thread of this process;
+    return the function that stops both."""
+    import threading
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from coopmap.ros.foxglove import FoxgloveView, bridge_node
+
+    heights: dict[str, float] = {}
+    if not scenario.endswith(".npz"):
+        from coopmap.scenario import load_scenario_config
+
+        heights = {r.name: r.sensor_height for r in load_scenario_config(scenario).robots}
+    view = FoxgloveView(port=port)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = bridge_node(view, robots, heights, context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, name="foxglove-bridge", daemon=True)
+    thread.start()
+    console.print(f"Foxglove: open connection [bold]{view.url}[/]", highlight=False)
+
+    def stop() -> None:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+        thread.join(timeout=5)
+        view.close()
+
+    return stop
 
 
 @ros_app.command("ticks")

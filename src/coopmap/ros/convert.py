@@ -360,9 +360,16 @@ def _cube(
 
 
 def boxes_to_markers(
-    boxes: Boxes, stamp: float | Time, frame_id: str, ns: str = "detections", lifetime: float = 0.5
+    boxes: Boxes,
+    stamp: float | Time,
+    frame_id: str,
+    ns: str = "detections",
+    lifetime: float = 0.5,
+    labels: bool = True,
 ) -> MarkerArray:
-    """Boxes -> MarkerArray: a DELETEALL, then one CUBE per box (class colour).
+    """Boxes -> MarkerArray: a DELETEALL, one CUBE per box (class colour), then with
+    ``labels`` one TEXT_VIEW_FACING per box above it (ns ``<ns>_labels``: class name and
+    score). The standard way to view detections in RViz / Foxglove.
 
     The cube's x scale is the box length (along the heading), y its width, z its height.
     """
@@ -372,7 +379,31 @@ def boxes_to_markers(
         _cube(header, ns, i, int(c), p, lifetime)
         for i, (c, p) in enumerate(zip(boxes.cls, boxes.params, strict=True))
     ]
+    if labels:
+        markers += [
+            _text(header, f"{ns}_labels", i, p, f"{CLASSES[int(c)].name} {float(s):.2f}", lifetime)
+            for i, (c, p, s) in enumerate(zip(boxes.cls, boxes.params, boxes.score, strict=True))
+        ]
     return MarkerArray(markers=markers)
+
+
+def _text(
+    header: Header, ns: str, mid: int, params: np.ndarray, text: str, lifetime: float
+) -> Marker:
+    """A white TEXT_VIEW_FACING marker 0.3 m above the top of box ``params``."""
+    x, y, z, h = float(params[0]), float(params[1]), float(params[2]), float(params[5])
+    return Marker(
+        header=header,
+        ns=ns,
+        id=mid,
+        type=Marker.TEXT_VIEW_FACING,
+        action=Marker.ADD,
+        pose=pose2d_to_pose(Pose2D(x, y, 0.0), z=z + h / 2 + 0.3),
+        scale=Vector3(x=0.0, y=0.0, z=0.3),
+        color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0),
+        text=text,
+        lifetime=Duration(sec=int(lifetime), nanosec=int((lifetime % 1) * 1e9)),
+    )
 
 
 def tracks_to_markers(

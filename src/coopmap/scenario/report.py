@@ -32,14 +32,16 @@ def summary_table(metrics: dict[str, Any]) -> Any:
     from rich.table import Table
 
     m = ScenarioMetrics.from_dict(metrics)
-    table = Table(title=f"{m.scenario} [{m.source}]: ours (paper)", box=box.SIMPLE_HEAD)
+    table = Table(
+        title=f"{m.scenario} [{m.source}]: ours (paper's)", box=box.SIMPLE_HEAD, pad_edge=False
+    )
     table.add_column("Class", no_wrap=True)
     for c in T3_HEADER[1:]:
-        table.add_column(c.replace(" error", ""), justify="right", no_wrap=True)
+        table.add_column(c.replace(" error", "").replace("Precision", "Prec."), justify="right")
     for label, cells, n in table3_rows(m):
         table.add_row(
             label,
-            *(f"{c.ours} ({c.paper})" for c in cells),
+            *(f"{c.ours}\n[dim]({c.paper})[/]" for c in cells),
             n,
             style="bold" if label == "Total" else None,
         )

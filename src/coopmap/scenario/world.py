@@ -40,7 +40,7 @@ from coopmap.boxes import Boxes
 from coopmap.classes import CLASSES
 from coopmap.errors import ScenarioError
 from coopmap.geometry import Pose2D
-from coopmap.mapping.static_map import FREE, OCCUPIED, StaticMap
+from coopmap.mapping.static_map import FREE, OCCUPIED, UNKNOWN, StaticMap
 from coopmap.scenario.config import (
     ActorSpec,
     RobotSpec,
@@ -336,7 +336,9 @@ class World:
         """The hall's walls and racks on a map_server grid of ``hall.resolution`` cells.
 
         The map covers the hall with its walls; a cell is occupied when its centre lies
-        within half a cell of an obstacle's footprint, free otherwise.
+        within half a cell of an obstacle's footprint, free otherwise; as in a SLAM map,
+        cells deeper than 1.5 cells inside a wall or rack (never seen by a LiDAR) are
+        unknown (-1).
         """
         h = self.config.hall
         res = h.resolution
@@ -348,6 +350,8 @@ class World:
         solid = shapely.union_all(self.obstacles).buffer(res / 2, join_style="mitre")
         occ = shapely.contains_xy(solid, xy[..., 0], xy[..., 1])
         smap.occupancy[occ] = OCCUPIED
+        inner = shapely.union_all(self.obstacles).buffer(-1.5 * res, join_style="mitre")
+        smap.occupancy[shapely.contains_xy(inner, xy[..., 0], xy[..., 1])] = UNKNOWN
         return smap
 
     def check(self) -> None:
