@@ -24,42 +24,72 @@ DRIVERS = {
     # velodyne_pointcloud PointXYZIRT: intensity float 0..255
     "velodyne": (
         _layout(
-            [("x", "<f4", 0), ("y", "<f4", 4), ("z", "<f4", 8), ("intensity", "<f4", 12),
-             ("ring", "<u2", 16), ("time", "<f4", 18)],
+            [
+                ("x", "<f4", 0),
+                ("y", "<f4", 4),
+                ("z", "<f4", 8),
+                ("intensity", "<f4", 12),
+                ("ring", "<u2", 16),
+                ("time", "<f4", 18),
+            ],
             22,
-        ),  # fmt: skip
+        ),
         "intensity",
         255.0,
     ),
     # ouster-ros PointOS: padded x y z, signal 'intensity' float, 'reflectivity' uint16 0..255
     "ouster": (
         _layout(
-            [("x", "<f4", 0), ("y", "<f4", 4), ("z", "<f4", 8), ("intensity", "<f4", 16),
-             ("t", "<u4", 20), ("reflectivity", "<u2", 24), ("ring", "<u2", 26),
-             ("ambient", "<u2", 28), ("range", "<u4", 32)],
+            [
+                ("x", "<f4", 0),
+                ("y", "<f4", 4),
+                ("z", "<f4", 8),
+                ("intensity", "<f4", 16),
+                ("t", "<u4", 20),
+                ("reflectivity", "<u2", 24),
+                ("ring", "<u2", 26),
+                ("ambient", "<u2", 28),
+                ("range", "<u4", 32),
+            ],
             48,
-        ),  # fmt: skip
+        ),
         "reflectivity",
         255.0,
     ),
     # nebula (Hesai): uint8 intensity after z, then return type, channel, polar coordinates
     "hesai": (
         _layout(
-            [("x", "<f4", 0), ("y", "<f4", 4), ("z", "<f4", 8), ("intensity", "u1", 12),
-             ("return_type", "u1", 13), ("channel", "<u2", 14), ("azimuth", "<f4", 16),
-             ("elevation", "<f4", 20), ("distance", "<f4", 24), ("time_stamp", "<u4", 28)],
+            [
+                ("x", "<f4", 0),
+                ("y", "<f4", 4),
+                ("z", "<f4", 8),
+                ("intensity", "u1", 12),
+                ("return_type", "u1", 13),
+                ("channel", "<u2", 14),
+                ("azimuth", "<f4", 16),
+                ("elevation", "<f4", 20),
+                ("distance", "<f4", 24),
+                ("time_stamp", "<u4", 28),
+            ],
             32,
-        ),  # fmt: skip
+        ),
         "intensity",
         255.0,
     ),
     # livox_ros_driver2 PointCloud2: float intensity (reflectivity 0..255), tag, line, f8 time
     "livox": (
         _layout(
-            [("x", "<f4", 0), ("y", "<f4", 4), ("z", "<f4", 8), ("intensity", "<f4", 12),
-             ("tag", "u1", 16), ("line", "u1", 17), ("timestamp", "<f8", 18)],
+            [
+                ("x", "<f4", 0),
+                ("y", "<f4", 4),
+                ("z", "<f4", 8),
+                ("intensity", "<f4", 12),
+                ("tag", "u1", 16),
+                ("line", "u1", 17),
+                ("timestamp", "<f8", 18),
+            ],
             26,
-        ),  # fmt: skip
+        ),
         "intensity",
         255.0,
     ),

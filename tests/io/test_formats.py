@@ -114,7 +114,9 @@ def test_kitti_and_nuscenes_bins(tmp_path: Path) -> None:
     # a 5-column file named like a KITTI scan is caught by its size (40 x 20 bytes is a
     # multiple of 16 only by accident; 41 points are not)
     (tmp_path / "five.bin").write_bytes(np.zeros((41, 5), "<f4").tobytes())
-    with pytest.raises(PointCloudError, match=r"five\.bin: KITTI \.bin size 820 bytes .*\.pcd\.bin"):
+    with pytest.raises(
+        PointCloudError, match=r"five\.bin: KITTI \.bin size 820 bytes .*\.pcd\.bin"
+    ):
         read_points(tmp_path / "five.bin")
 
 

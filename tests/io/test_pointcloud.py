@@ -103,7 +103,9 @@ def test_padding_fields_are_skipped(tmp_path: Path) -> None:
     cloud = read_pcd(path)
     assert cloud.dtype.names == ("x", "y", "z", "ring", "intensity")
     assert cloud["ring"].tolist() == [0, 1, 31]
-    np.testing.assert_array_equal(read_points(path, intensity="raw"), [[1, 4, 7, 10], [2, 5, 8, 20], [3, 6, 9, 30]])
+    np.testing.assert_array_equal(
+        read_points(path, intensity="raw"), [[1, 4, 7, 10], [2, 5, 8, 20], [3, 6, 9, 30]]
+    )
 
 
 def test_ascii_pcd_written_by_hand(tmp_path: Path) -> None:
@@ -209,7 +211,8 @@ def test_structured_npy(tmp_path: Path) -> None:
     arr["x"], arr["intensity"] = [1, 2, 3, 4], [9, 8, 7, 6]
     np.save(tmp_path / "s.npy", arr)
     np.testing.assert_array_equal(
-        read_points(tmp_path / "s.npy", intensity="raw")[:, [0, 3]], [[1, 9], [2, 8], [3, 7], [4, 6]]
+        read_points(tmp_path / "s.npy", intensity="raw")[:, [0, 3]],
+        [[1, 9], [2, 8], [3, 7], [4, 6]],
     )
 
 
