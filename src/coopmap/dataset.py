@@ -58,6 +58,8 @@ __all__ = [
 LAYOUTS = ("auto", "coopmap", "authors")
 AUTHORS_PIXEL_SIZE = 10.0 / 608.0
 """Metres per BEV pixel of the authors' label dimensions d1, d2."""
+MAX_LABEL_BYTES = 16 << 20
+"""Largest label file read, bytes (a scan's labels are a few kB)."""
 
 # subdirectory names per modality; the authors' layout accepts a few spellings
 _DIRS = {
@@ -174,9 +176,18 @@ def read_label_file(
     ``layout="authors"`` converts the pixel dimensions d1, d2 to metres (w, l).
     """
     try:
-        text = Path(path).read_text()
+        with Path(path).open("rb") as f:
+            raw = f.read(MAX_LABEL_BYTES + 1)
     except OSError as err:
         raise DatasetError(f"cannot read label file {path}: {err.strerror}") from None
+    if len(raw) > MAX_LABEL_BYTES:
+        raise DatasetError(f"label file {path} is larger than {MAX_LABEL_BYTES >> 20} MiB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise DatasetError(
+            f"{path} is not a text label file (byte {err.start} is not UTF-8)"
+        ) from None
     rows: list[list[float]] = []
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split()
@@ -184,12 +195,16 @@ def read_label_file(
             continue
         if len(parts) < 8:
             raise DatasetError(
-                f"{path}:{lineno}: expected 8 values 'class x y z w l h yaw', got {line!r}"
+                f"{path}:{lineno}: expected 8 values 'class x y z w l h yaw', got {line[:120]!r}"
             )
         try:
             rows.append([float(v) for v in parts[:8]])
         except ValueError:
-            raise DatasetError(f"{path}:{lineno}: non-numeric value in {line!r}") from None
+            raise DatasetError(f"{path}:{lineno}: non-numeric value in {line[:120]!r}") from None
+        if not (rows[-1][4] > 0 and rows[-1][5] > 0):  # also NaN
+            raise DatasetError(
+                f"{path}:{lineno}: box size w = {rows[-1][4]:g}, l = {rows[-1][5]:g} must be > 0"
+            )
     arr = np.asarray(rows, dtype=np.float64).reshape(-1, 8)
     if layout == "authors":
         arr[:, 4:6] *= pixel_size  # d1 -> w, d2 -> l
@@ -277,6 +292,11 @@ class DatasetSplit(collections.abc.Sequence[Sample]):
             if not self._dirs[key].is_dir():
                 raise DatasetError(f"{self.root}: no {key} directory ({self._dirs[key].name}/)")
         self._names = sorted(p.stem for p in self._dirs["label"].glob("*.txt"))
+        self.unlabelled = sorted(
+            {p.stem for p in self._dirs["lidar"].glob("*.bin")} - set(self._names)
+        )
+        """Scans in the lidar folder without a label file: not samples of the split
+        (``coopmap evaluate`` reports them as skipped)."""
         pixel = self.meta.get("authors_pixel_size", AUTHORS_PIXEL_SIZE)
         self._pixel_size = float(pixel)
 
@@ -289,6 +309,31 @@ class DatasetSplit(collections.abc.Sequence[Sample]):
     def names(self) -> list[str]:
         """Sample names (file stems) in sorted order."""
         return list(self._names)
+
+    def check(self, limit: int | None = None) -> None:
+        """Read every label file and check every point-cloud file's size (the first
+        ``limit`` samples), so a bad sample stops a run before it starts, not mid-epoch.
+
+        Raises:
+            DatasetError: naming the first bad sample and how many there are.
+        """
+        bad: list[str] = []
+        for name in self._names[:limit]:
+            lidar = self._dirs["lidar"] / f"{name}.bin"
+            try:
+                size = lidar.stat().st_size
+                if size % 16:
+                    raise DatasetError(f"{lidar}: {size} bytes is not whole (x, y, z, i) points")
+                read_label_file(self._dirs["label"] / f"{name}.txt", self.layout, self._pixel_size)
+            except OSError as err:
+                bad.append(f"cannot read point cloud {lidar}: {err.strerror}")
+            except DatasetError as err:
+                bad.append(str(err))
+        if bad:
+            raise DatasetError(
+                f"{self.root}: {len(bad)} of {len(self._names[:limit])} samples are invalid; "
+                f"first: {bad[0]}"
+            )
 
     def __len__(self) -> int:
         return len(self._names)

@@ -21,6 +21,7 @@ __all__ = [
     "PointCloudError",
     "ScenarioError",
     "SimulationError",
+    "file_problem",
 ]
 
 
@@ -63,3 +64,35 @@ class ScenarioError(CoopmapError, ValueError):
 
 class BagError(CoopmapError, ValueError):
     """A rosbag2 file cannot be read, written or merged."""
+
+
+def file_problem(path: object) -> str | None:
+    """Why ``path`` cannot be read as a regular file, in words (None when it can).
+
+    Tells a missing path from a dangling symbolic link, a directory, a FIFO, a socket or a
+    device, so an error says what the path is rather than "does not exist".
+    """
+    import os
+    import stat
+    from pathlib import Path
+
+    p = Path(str(path))
+    try:
+        mode = p.stat().st_mode
+    except FileNotFoundError:
+        if p.is_symlink():
+            return f"is a dangling symbolic link (to {os.readlink(p)}, which does not exist)"
+        return "does not exist"
+    except OSError as err:
+        return f"cannot be opened: {err.strerror}"
+    if stat.S_ISREG(mode):
+        return None
+    kinds = {
+        stat.S_ISDIR: "a directory",
+        stat.S_ISFIFO: "a FIFO (named pipe)",
+        stat.S_ISSOCK: "a socket",
+        stat.S_ISCHR: "a character device",
+        stat.S_ISBLK: "a block device",
+    }
+    kind = next((name for test, name in kinds.items() if test(mode)), "not a regular file")
+    return f"is {kind}, not a regular file"

@@ -57,8 +57,10 @@ def evaluate(
 
     if not data.is_dir():
         raise DatasetError(f"--data {data} is not a directory")
-    if weights is not None and not weights.is_file():
-        raise ModelError(f"--weights {weights} does not exist")
+    from coopmap.errors import file_problem
+
+    if weights is not None and (problem := file_problem(weights)) is not None:
+        raise ModelError(f"--weights {weights} {problem}")
 
     from rich.console import Console
 
@@ -69,6 +71,9 @@ def evaluate(
     split = DatasetSplit(data)
     if len(split) == 0:
         raise DatasetError(f"{data} holds no samples (no label/*.txt)")
+    if max_samples is not None:  # only the unlabelled scans among the first M count
+        last = split.names()[min(max_samples, len(split)) - 1]
+        split.unlabelled = [s for s in split.unlabelled if s <= last]
     detector = Detector(
         weights=weights, device=device, score_threshold=score_threshold, ground_relative=False
     )
@@ -100,6 +105,15 @@ def evaluate(
     if ms is not None:
         console.print(f"mean detector time {ms:.1f} ms per scan")
     console.print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, {out / 'detections'}/")
+    skipped = result.info.get("skipped", [])
+    if skipped:  # the batch went on; its exit code says that it was incomplete
+        for s in skipped:
+            console.print(f"[yellow]skipped[/] {s['sample']}: {s['reason']}", highlight=False)
+        raise DatasetError(
+            f"{len(skipped)} of {len(skipped) + result.n_samples} samples skipped "
+            f"(listed above and in {out / 'metrics.json'}); the scores cover the other "
+            f"{result.n_samples}"
+        )
 
 
 def register(app: typer.Typer) -> None:

@@ -18,16 +18,51 @@ from typing import Any
 
 import torch
 
-from coopmap.config import CONFIG_DIR, config_from_dict
+from coopmap.config import config_from_dict
 from coopmap.errors import ModelError
 from coopmap.model.config import ModelConfig
 from coopmap.model.net import CoopNet, build_model_from_config
 
-__all__ = ["default_weights_path", "load_checkpoint", "read_checkpoint", "save_checkpoint"]
+__all__ = [
+    "config_mismatch",
+    "default_weights_path",
+    "load_checkpoint",
+    "load_state_dict_checked",
+    "read_checkpoint",
+    "save_checkpoint",
+]
 
 FORMAT = "coopmap-model"
 VERSION = 1
 _GZIP_MAGIC = b"\x1f\x8b"
+_ZIP_MAGIC = b"PK\x03\x04"  # torch.save's archive
+_PICKLE_MAGIC = b"\x80"  # torch.save's legacy format (a pickle, protocol >= 2)
+MAX_UNCOMPRESSED = 4 << 30
+"""Largest gunzipped checkpoint read, bytes (the paper model is a few hundred MB)."""
+
+
+def _reason(err: BaseException) -> str:
+    text = str(err).strip().splitlines()[0] if str(err).strip() else ""
+    text = text if len(text) <= 200 else text[:197] + "..."
+    return f"{type(err).__name__}: {text}" if text else type(err).__name__
+
+
+def _gunzip(p: Path) -> bytes:
+    """The gunzipped content of ``p``, at most :data:`MAX_UNCOMPRESSED` bytes."""
+    import zlib
+
+    out = io.BytesIO()
+    inflater = zlib.decompressobj(16 + zlib.MAX_WBITS)
+    with p.open("rb") as f:
+        while chunk := f.read(1 << 20):
+            out.write(inflater.decompress(chunk, MAX_UNCOMPRESSED + 1 - out.tell()))
+            if out.tell() > MAX_UNCOMPRESSED or inflater.unconsumed_tail:
+                raise ModelError(
+                    f"weights file {p} unpacks to more than {MAX_UNCOMPRESSED >> 30} GiB"
+                )
+    if not inflater.eof:
+        raise ModelError(f"cannot read weights file {p}: a truncated gzip file")
+    return out.getvalue()
 
 
 def default_weights_path() -> Path:
@@ -71,18 +106,36 @@ def read_checkpoint(path: str | Path) -> dict[str, Any] | None:
     """The raw checkpoint dict of a coopmap file, or None for another state dict.
 
     Raises:
-        ModelError: the file is missing or cannot be read by ``torch.load``.
+        ModelError: the path is missing or not a regular file, the file is empty, is not
+            a torch.save archive (text, ONNX ...), or is damaged or truncated.
     """
+    from coopmap.errors import file_problem
+
     p = Path(path)
-    if not p.is_file():
-        raise ModelError(f"weights file {p} does not exist")
+    problem = file_problem(p)
+    if problem is not None:
+        raise ModelError(f"weights file {p} {problem}")
     try:
         with p.open("rb") as f:
-            gzipped = f.read(2) == _GZIP_MAGIC
-        source: Any = io.BytesIO(gzip.decompress(p.read_bytes())) if gzipped else p
+            head = f.read(16)
+        if not head:
+            raise ModelError(f"cannot read weights file {p}: it is empty (0 bytes)")
+        source: Any = p
+        if head.startswith(_GZIP_MAGIC):
+            source = io.BytesIO(_gunzip(p))
+            head = source.getvalue()[:16]
+        if not head.startswith((_ZIP_MAGIC, _PICKLE_MAGIC)):
+            raise ModelError(
+                f"cannot read weights file {p}: not a PyTorch checkpoint (it starts with {head!r}; "
+                "a torch.save archive starts with b'PK')"
+            )
         data = torch.load(source, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises several types for corrupt files
-        raise ModelError(f"cannot read weights file {p}: {err}") from None
+    except ModelError:
+        raise
+    except (Exception, RecursionError) as err:  # torch raises several types for corrupt files
+        raise ModelError(
+            f"cannot read weights file {p} (damaged or truncated?): {_reason(err)}"
+        ) from None
     if isinstance(data, dict) and data.get("format") == FORMAT:
         if data.get("version") != VERSION:
             raise ModelError(
@@ -107,9 +160,48 @@ def load_checkpoint(
     config = config_from_dict(ModelConfig, data["config"], source=f"{path} [config]")
     model = build_model_from_config(config.model_copy(update={"backbone_weights": None}))
     state = {k: v.float() if v.is_floating_point() else v for k, v in data["state_dict"].items()}
-    try:
-        model.load_state_dict(state)
-    except RuntimeError as err:
-        raise ModelError(f"weights in {path} do not fit their config: {err}") from None
+    load_state_dict_checked(model, state, f"weights in {path} do not fit their config")
     model.config = config
     return model.to(map_location).eval(), dict(data.get("meta", {}))
+
+
+def load_state_dict_checked(model: torch.nn.Module, state: dict[str, Any], what: str) -> None:
+    """``model.load_state_dict(state)``; a mismatch raises ModelError starting with ``what``
+    and counting the missing, unexpected and reshaped tensors (naming the first one),
+    instead of torch's message that lists every key."""
+    try:
+        model.load_state_dict(state)
+        return
+    except (RuntimeError, KeyError, TypeError, AttributeError):
+        pass
+    own = model.state_dict()
+    missing = [k for k in own if k not in state]
+    unexpected = [k for k in state if k not in own]
+    reshaped = [k for k in own if k in state and getattr(state[k], "shape", None) != own[k].shape]
+    parts = []
+    if missing:
+        parts.append(f"{len(missing)} tensors missing (first {missing[0]})")
+    if unexpected:
+        parts.append(f"{len(unexpected)} unexpected (first {unexpected[0]})")
+    if reshaped:
+        k = reshaped[0]
+        got = tuple(getattr(state[k], "shape", ()))
+        parts.append(
+            f"{len(reshaped)} of another shape (first {k}: {got} vs {tuple(own[k].shape)})"
+        )
+    raise ModelError(f"{what}: " + ("; ".join(parts) or "the state dict does not load"))
+
+
+def config_mismatch(checkpoint: dict[str, Any], config: ModelConfig) -> str | None:
+    """How the model config stored in ``checkpoint`` differs from ``config`` (the
+    differing top-level fields, values cut short), or None when they are equal."""
+    from coopmap.config import short_repr
+
+    stored = checkpoint.get("config") or {}
+    wanted = config.model_dump(mode="json")
+    keys = [k for k in wanted if k != "backbone_weights" and stored.get(k) != wanted[k]]
+    if not keys:
+        return None
+    return ", ".join(
+        f"{k} {short_repr(stored.get(k), 60)} vs {short_repr(wanted[k], 60)}" for k in keys[:4]
+    )

@@ -83,23 +83,41 @@ class OnnxModel:
     def __init__(self, path: str | Path, threads: int = 2) -> None:
         import onnxruntime as ort
 
+        from coopmap.errors import file_problem
+
         p = Path(path)
-        if not p.is_file():
-            raise ModelError(f"ONNX model {p} does not exist")
+        problem = file_problem(p)
+        if problem is not None:
+            raise ModelError(f"ONNX model {p} {problem}")
+        if threads < 1:
+            raise ModelError(f"threads must be >= 1, got {threads}")
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
+        try:
+            self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
+        except Exception as err:  # onnxruntime: InvalidProtobuf, InvalidGraph, Fail ...
+            first = (str(err).strip().splitlines() or [""])[0][:200]
+            raise ModelError(
+                f"cannot load ONNX model {p} (damaged, truncated or not ONNX?): "
+                f"{type(err).__name__}: {first}"
+            ) from None
+        if not self.session.get_inputs():
+            raise ModelError(f"ONNX model {p} has no input")
         inp = self.session.get_inputs()[0]
         self.input_name = inp.name
         self.input_shape = tuple(inp.shape)
         self.output_names = [o.name for o in self.session.get_outputs()]
         meta = self.session.get_modelmeta().custom_metadata_map
+        try:
+            stored = json.loads(meta[CONFIG_KEY]) if CONFIG_KEY in meta else None
+        except json.JSONDecodeError as err:
+            raise ModelError(
+                f"ONNX model {p}: its coopmap config metadata is not JSON: {err}"
+            ) from None
         self.config: ModelConfig | None = (
-            config_from_dict(ModelConfig, json.loads(meta[CONFIG_KEY]), source=f"{p} [metadata]")
-            if CONFIG_KEY in meta
-            else None
+            None if stored is None else config_from_dict(ModelConfig, stored, f"{p} [metadata]")
         )
         """The exported model's config (None for a file not written by :func:`export_onnx`)."""
 

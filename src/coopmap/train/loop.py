@@ -35,7 +35,7 @@ import torch
 import yaml
 from torch.utils.data import DataLoader
 
-from coopmap.errors import ConfigError, DatasetError
+from coopmap.errors import ConfigError, CoopmapError, DatasetError
 from coopmap.train.config import TrainConfig
 from coopmap.train.data import BEVTrainingSet, EpochSampler, collate_batch
 from coopmap.train.distributed import any_rank, cleanup_distributed, setup_distributed
@@ -154,6 +154,14 @@ class Trainer:
             except KeyboardInterrupt:  # Ctrl-C: keep what was trained, resumable
                 self._save(self.paths.last, self.epochs_done)
                 return "interrupted"
+            except CoopmapError as err:  # a bad sample mid-epoch: keep what was trained
+                self._save(self.paths.last, self.epochs_done)
+                reason = str(err)
+                if "Traceback" in reason:  # re-raised from a DataLoader worker: its last line
+                    reason = reason.strip().splitlines()[-1].split("Error: ", 1)[-1]
+                raise type(err)(
+                    f"{reason} (training stopped; {self.paths.last} kept for --resume)"
+                ) from None
             self.epochs_done = epoch + 1 if p.batches_done == self.batches_per_epoch else epoch
             if stop or self.epochs_done % cfg.val_every == 0 or self.epochs_done == cfg.epochs:
                 self._validate_and_keep_best(self.epochs_done)
@@ -377,8 +385,10 @@ class Trainer:
                     f"{root} has no train/ split (run `coopmap generate --out {root}`)"
                 )
             train_src = DatasetSplit(root / "train")
+            train_src.check(self.cfg.data.max_train_samples)  # bad samples: stop before training
             if val_src is None and (root / "val").is_dir():
                 val_src = DatasetSplit(root / "val")
+                val_src.check(self.cfg.data.max_val_samples)
         return train_src, val_src
 
     def _loader(self, ds: BEVTrainingSet, shuffle: bool) -> tuple[DataLoader, EpochSampler]:
@@ -433,7 +443,14 @@ class Trainer:
     def _restore(self) -> None:
         """Model, optimizer, schedule, progress and RNG state from last.pt."""
         state = read_resume_state(self.paths.last)
-        self.model.load_state_dict(state.state_dict)
+        from coopmap.model.checkpoint import load_state_dict_checked
+
+        load_state_dict_checked(
+            self.model,
+            state.state_dict,
+            f"--resume: {self.paths.last} holds another model (another --preset or model "
+            "overrides than the run's?)",
+        )
         self.optimizer.load_state_dict(state.optimizer)
         self.scheduler.load_state_dict(state.scheduler)
         # the schedule follows this invocation's --epochs and batch settings
