@@ -31,6 +31,7 @@ __all__ = [
     "register",
     "render_detection",
     "scan_files",
+    "scan_names",
 ]
 
 SCAN_SUFFIXES: tuple[str, ...] = (".bin", ".pcd", ".npy", ".ply")  # .bin includes .pcd.bin
@@ -55,34 +56,76 @@ def scan_files(path: Path) -> list[Path]:
     """The scans named by ``path``: the file itself, or the .bin/.pcd/.npy files in a
     directory (sorted; a dataset split's ``lidar/`` folder when the directory has none).
 
-    Raises:
-        PointCloudError: the path does not exist, has another suffix, or holds no scans.
-    """
-    from coopmap.errors import PointCloudError
+    In a directory every entry with a scan suffix is listed, also a FIFO or a dangling
+    link, so that the batch reports it instead of passing over it.
 
-    if path.is_file():
+    Raises:
+        PointCloudError: the path is missing (or a dangling link, a FIFO ...), has another
+            suffix, or holds no scans.
+    """
+    from coopmap.errors import PointCloudError, file_problem
+
+    if not path.is_dir():
+        problem = file_problem(path)
+        if problem is not None:
+            raise PointCloudError(f"{path} {problem}")
         if path.suffix.lower() not in SCAN_SUFFIXES:
             raise PointCloudError(
                 f"{path}: unknown point-cloud format {path.suffix!r}; expected one of {SCAN_SUFFIXES}"
             )
         return [path]
-    if not path.is_dir():
-        raise PointCloudError(f"{path} does not exist")
     for folder in (path, path / "lidar"):
         files = sorted(
-            p for p in folder.glob("*") if p.is_file() and p.suffix.lower() in SCAN_SUFFIXES
+            p for p in folder.glob("*") if not p.is_dir() and p.suffix.lower() in SCAN_SUFFIXES
         )
         if files:
             return files
     raise PointCloudError(f"{path} holds no {'/'.join(SCAN_SUFFIXES)} scans")
 
 
-def file_scans(paths: Iterable[Path]) -> Iterator[tuple[str, np.ndarray]]:
-    """Yield ``(stem, points)`` for each file, read with :func:`coopmap.io.read_points`."""
+def scan_names(paths: Iterable[Path]) -> list[str]:
+    """Output names of scan files: the stem, or the whole file name where two files share
+    a stem (``s.bin`` and ``s.npy`` give ``s.bin`` and ``s.npy``, so neither result is
+    written over the other).
+
+    Raises:
+        PointCloudError: two files still share a name (the same name in two folders).
+    """
+    from collections import Counter
+
+    from coopmap.errors import PointCloudError
+
+    paths = list(paths)
+    stems = Counter(p.stem for p in paths)
+    names = [p.stem if stems[p.stem] == 1 else p.name for p in paths]
+    repeated = sorted(n for n, k in Counter(names).items() if k > 1)
+    if repeated:
+        raise PointCloudError(f"several scans would write the same outputs: {repeated[:5]}")
+    return names
+
+
+def file_scans(
+    paths: Iterable[Path], failures: list[tuple[str, str]] | None = None
+) -> Iterator[tuple[str, np.ndarray]]:
+    """Yield ``(name, points)`` for each file (names by :func:`scan_names`), read with
+    :func:`coopmap.io.read_points`.
+
+    With a ``failures`` list, a file that cannot be read (:class:`CoopmapError`) is
+    appended as ``(name, reason)`` and passed over; without one, the error is raised.
+    """
+    from coopmap.errors import CoopmapError
     from coopmap.io import read_points
 
-    for p in paths:
-        yield p.stem, read_points(p)
+    paths = list(paths)
+    for name, p in zip(scan_names(paths), paths, strict=True):
+        try:
+            points = read_points(p)
+        except CoopmapError as err:
+            if failures is None:
+                raise
+            failures.append((name, str(err)))
+            continue
+        yield name, points
 
 
 # --------------------------------------------------------------------------- output
@@ -147,20 +190,30 @@ def detect_scans(
     out: Path,
     pictures: bool = True,
     progress: bool = True,
+    failures: list[tuple[str, str]] | None = None,
 ) -> list[tuple[str, int, Detection]]:
     """Run ``detector`` on each ``(name, points)`` scan; write OUT/<name>.txt and .png.
 
-    Returns ``(name, number of points, detection)`` per scan, in order.
+    Returns ``(name, number of points, detection)`` per scan, in order. With a
+    ``failures`` list, a scan the detector rejects (:class:`CoopmapError`) is appended
+    as ``(name, reason)`` and the batch goes on; without one, the error is raised.
     """
     from tqdm import tqdm
 
+    from coopmap.errors import CoopmapError
     from coopmap.evaluate import write_detections
     from coopmap.viz import save_png
 
     out.mkdir(parents=True, exist_ok=True)
     results: list[tuple[str, int, Detection]] = []
     for name, points in tqdm(scans, desc="detect", unit="scan", disable=not progress):
-        det = detector(points)
+        try:
+            det = detector(points)
+        except CoopmapError as err:
+            if failures is None:
+                raise
+            failures.append((name, str(err)))
+            continue
         write_detections(out / f"{name}.txt", det.boxes)
         if pictures:
             save_png(out / f"{name}.png", render_detection(det, detector.geometry))
@@ -320,8 +373,10 @@ def detect(
     if (scan_or_dir is None) == (bag is None):
         raise PointCloudError("give either SCAN_OR_DIR or --bag BAG (one of them)")
     files = scan_files(scan_or_dir) if scan_or_dir is not None else []
-    if weights is not None and not weights.is_file():
-        raise ModelError(f"--weights {weights} does not exist")
+    from coopmap.errors import file_problem
+
+    if weights is not None and (problem := file_problem(weights)) is not None:
+        raise ModelError(f"--weights {weights} {problem}")
     if backend not in ("torch", "onnx"):
         raise ModelError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
 
@@ -336,18 +391,27 @@ def detect(
         )
     )  # fmt: skip
     results: list[tuple[str, int, Detection]] = []
+    failures: list[tuple[str, str]] = []  # the batch goes on past a bad scan
     if bag is not None:
         from coopmap.ros.bag import bag_scans
 
-        results = detect_scans(bag_scans(bag, topic), detector, out, pictures=pictures)
+        scans = bag_scans(bag, topic)
     else:
-        results = detect_scans(file_scans(files), detector, out, pictures=pictures)
+        scans = file_scans(files, failures)
+    results = detect_scans(scans, detector, out, pictures=pictures, failures=failures)
     _write_floor_json(out / "detect.json", results)
     console = Console()
     console.print(_summary_table(results))
     console.print(
         f"wrote {len(results)} detection files{' and pictures' if pictures else ''} to {out}/"
     )
+    if failures:
+        for name, reason in failures:
+            console.print(f"[red]failed[/] {name}: {reason}", highlight=False)
+        raise PointCloudError(
+            f"{len(failures)} of {len(failures) + len(results)} scans failed (listed above); "
+            f"first: {failures[0][0]}: {failures[0][1]}"
+        )
 
 
 def register(app: typer.Typer) -> None:
