@@ -13,7 +13,7 @@ import torch
 
 from coopmap.demo import BAG_NAME, DemoConfig, run_demo
 from coopmap.errors import CoopmapError, ModelError
-from coopmap.report_html import Figure, Figures, Pair, Paragraph, Report, Section, Table
+from coopmap.report import Figure, Figures, Pair, Paragraph, Report, Section, Table
 
 ROBOTS = ("kairos_1", "kairos_2", "kairos_3")
 

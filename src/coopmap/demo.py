@@ -15,7 +15,7 @@
    recorded into an MCAP bag; tracking and localisation against the ground truth;
 5. the real Hesai XT-32 scan through the same detector, ground-relative;
 6. pictures (per-robot BEV frames, maps, the GIF of the run) and the report
-   (``report.md`` + ``report.html``, :mod:`coopmap.report_html`).
+   (``report.md`` + ``report.html``, :mod:`coopmap.report.demo`).
 """
 
 from __future__ import annotations
@@ -656,7 +656,7 @@ def run_demo(
         DatasetError: the real scan is missing.
         CoopmapError: ``ros=True`` without the ROS 2 wheels.
     """
-    from coopmap.report_html import build_report
+    from coopmap.report.demo import build_report
 
     cfg = config or load_demo_config()
     say = say or (lambda _text: None)
@@ -711,6 +711,6 @@ def run_demo(
 
 def summary_rows(result: DemoResult) -> Sequence[tuple[str, str, str]]:
     """(figure, ours, paper's) rows of the short summary the CLI prints."""
-    from coopmap.report_html import summary_figures
+    from coopmap.report.demo import summary_figures
 
     return summary_figures(result)

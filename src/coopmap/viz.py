@@ -309,10 +309,10 @@ def map_figure(
     """
     arr = np.asarray(img, np.uint8)
     if arr.ndim != 3 or arr.shape[2] != 3:
-        raise ValueError(f"map_figure needs an (H, W, 3) image, got shape {arr.shape}")
+        raise InputError(f"map_figure needs an (H, W, 3) image, got shape {arr.shape}")
     x0, x1, y0, y1 = (float(v) for v in extent)
     if not (x1 > x0 and y1 > y0):
-        raise ValueError(f"extent must be (x_min, x_max, y_min, y_max), got {extent}")
+        raise InputError(f"extent must be (x_min, x_max, y_min, y_max), got {extent}")
     k = max(1, -(-min_size // max(arr.shape[:2])))
     arr = np.repeat(np.repeat(arr, k, axis=0), k, axis=1)
     h, w = arr.shape[:2]
@@ -389,7 +389,7 @@ def error_plot(
         (H, W, 3) uint8 on white.
     """
     if not errors:
-        raise ValueError("error_plot needs at least one tick of errors")
+        raise InputError("error_plot needs at least one tick of errors")
     t = np.array([e["stamp"] for e in errors], np.float64)
     f, fs = font(15), font(13)
     pad_l, pad_r, pad_t, gap, pad_b = 78, 20, 30, 34, 44
@@ -481,7 +481,7 @@ def map_picture(
         stamp: the map's time, s, written in the title.
     """
     if kind not in _MAP_TITLES:
-        raise ValueError(f"unknown map kind {kind!r}; expected one of {', '.join(_MAP_TITLES)}")
+        raise InputError(f"unknown map kind {kind!r}; expected one of {', '.join(_MAP_TITLES)}")
     rgb = np.asarray(img, np.uint8)
     if rgb.ndim == 2:
         rgb = np.repeat(rgb[..., None], 3, axis=2)
