@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coopmap.bev import BEVGeometry
-from coopmap.boxes import Boxes
+from coopmap.boxes import Boxes, footprint_polygon, footprint_windows, rasterize_footprints
 from coopmap.geometry import Pose2D, angle_diff
 
 
@@ -121,3 +121,45 @@ def test_invalid_boxes_raise() -> None:
         Boxes([0, 1], [[0] * 7, [0, np.nan, 0, 0, 0, 0, 0]])
     with pytest.raises(ValueError, match=r"Boxes\.score has 2 entries, params has 1"):
         Boxes([0], np.zeros((1, 7)), score=[0.5, 0.6])
+
+
+# footprints ---------------------------------------------------------------------------
+def test_footprint_polygon_matches_the_corners_and_grows_each_side() -> None:
+    b = sample_boxes(6, seed=3)
+    for k in range(len(b)):
+        pose = Pose2D(float(b.x[k]), float(b.y[k]), float(b.yaw[k]))
+        dims = (float(b.w[k]), float(b.l[k]), float(b.h[k]))
+        poly = footprint_polygon(dims, pose)
+        np.testing.assert_allclose(np.asarray(poly.exterior.coords)[:4], b.corners_bev()[k])
+        assert poly.area == pytest.approx(b.w[k] * b.l[k])
+        grown = footprint_polygon(dims, pose, grow=0.1)
+        assert grown.area == pytest.approx((b.w[k] + 0.2) * (b.l[k] + 0.2))
+
+
+def test_rasterised_footprint_is_the_cells_whose_centre_is_inside() -> None:
+    geo = BEVGeometry().downsampled(4)
+    b = sample_boxes(12, seed=5)
+    grid = rasterize_footprints(b, geo)
+    xs, ys = geo.cell_centres()
+    xy = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    flat = b.with_(params=b.params * [1, 1, 0, 1, 1, 1, 1]).contains_points(
+        np.c_[xy, np.zeros(len(xy))]
+    )  # (N, cells): centre inside box n (z flattened)
+    expected = np.zeros(len(xy), np.uint8)
+    for k in range(len(b)):  # later boxes over earlier ones
+        expected[flat[k]] = b.cls[k] + 1
+    np.testing.assert_array_equal(grid, expected.reshape(geo.shape))
+
+
+def test_axis_aligned_footprint_cell_count_and_window_order() -> None:
+    geo = BEVGeometry()  # 10 m / 608 = 0.01645 m cells
+    x0, y0 = float(geo.cell_centres()[0][200]), float(geo.cell_centres()[1][300])
+    b = Boxes([3, 5], [[x0, y0, 0, 0.5, 1.0, 1, 0], [50.0, 50.0, 0, 1, 1, 1, 0]])
+    windows = list(footprint_windows(b, geo, order=[1, 0]))
+    assert [k for k, *_ in windows] == [0]  # box 1 lies off the grid
+    _, rows, cols, inside = windows[0]
+    # 1.0 m along x (rows) and 0.5 m along y (cols) about a cell centre: 61 x 31 centres
+    assert (
+        inside.sum() == 61 * 31 == (2 * int(0.5 / geo.res_x) + 1) * (2 * int(0.25 / geo.res_y) + 1)
+    )
+    assert rows.start <= 200 < rows.stop and cols.start <= 300 < cols.stop

@@ -88,3 +88,16 @@ def test_unknown_class_raises() -> None:
         ValueError, match=r"unknown class name 'forklift'; expected one of person, "
     ):
         class_by_name("forklift")
+
+
+def test_detection_robot_identity_is_the_rbkairos_entry() -> None:
+    from coopmap.classes import (
+        CLASSES,
+        DETECTION_ROBOT,
+        DETECTION_ROBOT_DIMS,
+        DETECTION_ROBOT_ID,
+    )
+
+    assert DETECTION_ROBOT.name == "rbkairos" and DETECTION_ROBOT_ID == 9
+    assert CLASSES[DETECTION_ROBOT_ID] is DETECTION_ROBOT
+    assert DETECTION_ROBOT_DIMS == (0.67, 0.76) == DETECTION_ROBOT.dims[:2]

@@ -1,13 +1,19 @@
-"""The typed container for oriented 3D boxes.
+"""The typed container for oriented 3D boxes, and their footprints.
 
 A box is (class, score, x, y, z, w, l, h, yaw) in a named frame: (x, y, z) is the box
 centre in metres, ``l`` its extent along the heading, ``w`` across it, ``h`` its height,
 ``yaw`` the heading in radians counter-clockwise from the frame's x axis (REP-103).
+
+A box's footprint is its rotated ``l`` x ``w`` rectangle in the (x, y) plane. It is
+defined here once: as corners (:meth:`Boxes.corners_bev`), as a shapely polygon
+(:func:`footprint_polygon`) and as grid cells (:func:`footprint_windows`,
+:func:`rasterize_footprints`: a cell belongs to a box when its centre lies inside).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+import math
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -18,9 +24,11 @@ from coopmap.errors import InputError
 from coopmap.geometry import Pose2D, wrap_angle
 
 if TYPE_CHECKING:
+    from shapely import Polygon
+
     from coopmap.bev.geometry import BEVGeometry
 
-__all__ = ["Boxes"]
+__all__ = ["Boxes", "footprint_polygon", "footprint_windows", "rasterize_footprints"]
 
 _COLS = ("x", "y", "z", "w", "l", "h", "yaw")
 
@@ -249,3 +257,56 @@ class Boxes:
             axis=1,
         )
         return cls(cls_ids, params, score, frame=frame)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------------ footprints
+def footprint_polygon(dims: tuple[float, float, float], pose: Pose2D, grow: float = 0.0) -> Polygon:
+    """The footprint of one box of size ``dims`` = (w, l, h) m at ``pose`` (its centre
+    and heading), each side pushed out by ``grow`` m, as a shapely polygon in the pose's
+    parent frame; corners counter-clockwise from front-left, as :meth:`Boxes.corners_bev`."""
+    from shapely import Polygon
+
+    hl, hw = dims[1] / 2 + grow, dims[0] / 2 + grow
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    corners = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+    return Polygon([(pose.x + c * u - s * v, pose.y + s * u + c * v) for u, v in corners])
+
+
+def footprint_windows(
+    boxes: Boxes, geometry: BEVGeometry, order: Iterable[int] | None = None
+) -> Iterator[tuple[int, slice, slice, np.ndarray]]:
+    """The grid cells of each box's footprint, one window of the grid per box.
+
+    Args:
+        boxes: N boxes in the grid's frame.
+        geometry: the grid (cell centres from :meth:`BEVGeometry.cell_centres`).
+        order: the box indices to visit, in this order (default 0..N-1).
+
+    Yields:
+        ``(k, rows, cols, inside)`` for every box ``k`` that reaches the grid: the
+        window ``grid[rows, cols]`` around it and the (len(rows), len(cols)) bool mask of
+        the window's cells whose centre lies in the footprint (edges included).
+    """
+    xs, ys = geometry.cell_centres()
+    for k in range(len(boxes)) if order is None else order:
+        x, y, w, l, yaw = boxes.x[k], boxes.y[k], boxes.w[k], boxes.l[k], boxes.yaw[k]  # noqa: E741
+        reach = np.hypot(w, l) / 2
+        r = np.flatnonzero(np.abs(xs - x) <= reach)
+        c = np.flatnonzero(np.abs(ys - y) <= reach)
+        if not len(r) or not len(c):
+            continue
+        rows, cols = slice(int(r[0]), int(r[-1]) + 1), slice(int(c[0]), int(c[-1]) + 1)
+        dx = xs[rows][:, None] - x
+        dy = ys[cols][None, :] - y
+        cos, sin = np.cos(yaw), np.sin(yaw)
+        inside = (np.abs(cos * dx + sin * dy) <= l / 2) & (np.abs(-sin * dx + cos * dy) <= w / 2)
+        yield int(k), rows, cols, inside
+
+
+def rasterize_footprints(boxes: Boxes, geometry: BEVGeometry) -> np.ndarray:
+    """(rows, cols) uint8 class map: cells whose centre lies in a box's footprint get
+    its class id + 1 (later boxes over earlier ones); ``boxes`` in the grid's frame."""
+    out = np.zeros(geometry.shape, np.uint8)
+    for k, rows, cols, inside in footprint_windows(boxes, geometry):
+        out[rows, cols][inside] = boxes.cls[k] + 1
+    return out

@@ -18,6 +18,9 @@ __all__ = [
     "BACKGROUND_COLOR",
     "CLASSES",
     "CLASS_NAMES",
+    "DETECTION_ROBOT",
+    "DETECTION_ROBOT_DIMS",
+    "DETECTION_ROBOT_ID",
     "NUM_CLASSES",
     "NUM_SEG_CLASSES",
     "ClassInfo",
@@ -227,16 +230,33 @@ BACKGROUND_COLOR: tuple[int, int, int] = (0, 0, 0)
 
 _BY_NAME = {c.name: c for c in CLASSES}
 
+DETECTION_ROBOT: ClassInfo = _BY_NAME["rbkairos"]
+"""The detection robots' own class (RB-Kairos): the robots that carry the LiDARs and send
+their detections; the map builder adds them from their poses and the paper's Table 3
+leaves them out."""
+DETECTION_ROBOT_ID: int = DETECTION_ROBOT.id
+"""Class id of the detection robots (9)."""
+DETECTION_ROBOT_DIMS: tuple[float, float] = DETECTION_ROBOT.dims[:2]
+"""Nominal footprint ``(w, l)`` of a detection robot, m (0.67 x 0.76)."""
+
 
 def class_info(class_id: int) -> ClassInfo:
-    """Return the catalogue entry of ``class_id`` (0..13); raise ValueError otherwise."""
+    """Return the catalogue entry of ``class_id`` (0..13).
+
+    Raises:
+        InputError: ``class_id`` is out of range (a ``ValueError``).
+    """
     if not 0 <= int(class_id) < NUM_CLASSES:
         raise InputError(f"class id {class_id!r} is not in 0..{NUM_CLASSES - 1}")
     return CLASSES[int(class_id)]
 
 
 def class_by_name(name: str) -> ClassInfo:
-    """Return the catalogue entry called ``name``; raise ValueError naming the choices."""
+    """Return the catalogue entry called ``name``.
+
+    Raises:
+        ConfigError: no such class (names the choices; a ``ValueError``).
+    """
     try:
         return _BY_NAME[name]
     except KeyError:

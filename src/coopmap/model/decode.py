@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 
 from coopmap.bev.geometry import BEVGeometry
-from coopmap.boxes import Boxes
+from coopmap.boxes import Boxes, footprint_windows
 from coopmap.errors import ModelError
 from coopmap.model.losses import gather_at
 
@@ -161,24 +161,10 @@ def fuse_class_map(
     covered = np.zeros(out.shape, bool)
     keep = np.flatnonzero(boxes.score >= score_threshold)
     geo = geometry.scaled(*out.shape)
-    xs, ys = geo.cell_centres()  # (h,), (w,) metres
     order = keep[np.argsort(boxes.score[keep], kind="stable")]
-    corners = boxes.corners_bev()  # (N, 4, 2)
-    for i in order:
-        # the rows / columns the footprint can touch, then the exact rotated-rectangle test
-        uv = geo.metres_to_pixels(corners[i])
-        r0, c0 = np.maximum(np.floor(uv.min(axis=0)).astype(int), 0)
-        r1, c1 = np.minimum(np.ceil(uv.max(axis=0)).astype(int) + 1, out.shape)
-        if r0 >= r1 or c0 >= c1:
-            continue
-        dx = xs[r0:r1, None] - boxes.x[i]
-        dy = ys[None, c0:c1] - boxes.y[i]
-        cos, sin = np.cos(boxes.yaw[i]), np.sin(boxes.yaw[i])
-        inside = (np.abs(cos * dx + sin * dy) <= boxes.l[i] / 2) & (
-            np.abs(-sin * dx + cos * dy) <= boxes.w[i] / 2
-        )
-        covered[r0:r1, c0:c1] |= inside
-        window = out[r0:r1, c0:c1]
+    for i, rows, cols, inside in footprint_windows(boxes, geo, order):
+        covered[rows, cols] |= inside
+        window = out[rows, cols]
         if fill == "foreground":
             inside &= window > 0
         window[inside] = boxes.cls[i] + 1

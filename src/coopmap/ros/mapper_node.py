@@ -49,6 +49,7 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from coopmap.bev.geometry import BEVGeometry
+from coopmap.classes import DETECTION_ROBOT_DIMS, DETECTION_ROBOT_ID
 from coopmap.errors import CoopmapError
 from coopmap.ros import qos
 from coopmap.ros.convert import (
@@ -114,8 +115,8 @@ class MapperNode(Node):
         self.frame_id = str(self.declare_parameter("frame_id", "map").value)
         self.log_every = int(self.declare_parameter("log_every", 100).value)
         self.max_wait = float(self.declare_parameter("max_wait", 0.5).value)
-        self.robot_class = int(self.declare_parameter("robot_class", 9).value)
-        dims = [float(v) for v in self._list_param("robot_dims", [0.67, 0.76])]
+        self.robot_class = int(self.declare_parameter("robot_class", DETECTION_ROBOT_ID).value)
+        dims = [float(v) for v in self._list_param("robot_dims", list(DETECTION_ROBOT_DIMS))]
         self.robot_dims = (dims[0], dims[1])
         if not robots or len(set(robots)) != len(robots):
             raise CoopmapError(f"parameter robots must name distinct robots, got {robots}")

@@ -24,10 +24,11 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from coopmap.bev.geometry import BEVGeometry
-from coopmap.boxes import Boxes
+from coopmap.boxes import Boxes, rasterize_footprints
 from coopmap.classes import CLASSES, NUM_CLASSES
 from coopmap.config import StrictModel, load_config, preset_path
 from coopmap.errors import ScenarioError
+from coopmap.geometry import wrap_angle
 from coopmap.scenario.world import OUTPUT_GEOMETRY, RobotScan
 
 __all__ = [
@@ -99,13 +100,6 @@ def load_oracle_config(name_or_path: str | Path = "default") -> OracleConfig:
     return load_config(OracleConfig, preset_path(str(name_or_path), "oracle"))
 
 
-def _footprint_cells(boxes: Boxes, geometry: BEVGeometry) -> np.ndarray:
-    """(rows, cols) uint8 class map of the boxes' rectangles (cell centres inside)."""
-    from coopmap.mapping.synthetic import rasterize_footprints
-
-    return rasterize_footprints(boxes, geometry)
-
-
 class OracleSource:
     """Ground truth of what the robot sees, with noise (see :class:`OracleConfig`).
 
@@ -149,7 +143,7 @@ class OracleSource:
         params[:, 6] += rng.normal(0.0, cfg.sigma_yaw, k)
         params[:, 3:5] = np.maximum(params[:, 3:5] + rng.normal(0.0, cfg.sigma_dims, (k, 2)), 0.05)
         params[:, 6] += np.where(rng.random(k) < cfg.flip_rate, math.pi, 0.0)
-        params[:, 6] = (params[:, 6] + math.pi) % (2 * math.pi) - math.pi
+        params[:, 6] = wrap_angle(params[:, 6])
         cls = det.cls.copy()
         confused = rng.random(k) < cfg.confusion_rate
         # another class, uniform: shift by 1..13 modulo 14
@@ -165,7 +159,7 @@ class OracleSource:
         n_fp = int(rng.binomial(max(n, 1), cfg.false_positive_rate))
         if n_fp:
             fp = self._false_positives(rng, n_fp, scan.geometry)
-            painted = _footprint_cells(fp, scan.geometry)
+            painted = rasterize_footprints(fp, scan.geometry)
             free = class_map == 0
             class_map[free] = painted[free]
             boxes = Boxes.concat([boxes, fp])

@@ -36,8 +36,8 @@ import shapely
 from shapely.geometry import Polygon
 
 from coopmap.bev.geometry import BEVGeometry
-from coopmap.boxes import Boxes
-from coopmap.classes import CLASSES
+from coopmap.boxes import Boxes, footprint_polygon
+from coopmap.classes import CLASSES, DETECTION_ROBOT_ID
 from coopmap.errors import ScenarioError
 from coopmap.geometry import Pose2D
 from coopmap.mapping.static_map import FREE, OCCUPIED, UNKNOWN, StaticMap
@@ -211,13 +211,6 @@ def _place(vertices: np.ndarray, pose: Pose2D) -> np.ndarray:
     return out
 
 
-def _footprint(dims: tuple[float, float, float], pose: Pose2D, grow: float = 0.0) -> Polygon:
-    hl, hw = dims[1] / 2 + grow, dims[0] / 2 + grow
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    pts = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
-    return Polygon([(pose.x + c * u - s * v, pose.y + s * u + c * v) for u, v in pts])
-
-
 def _sensor_matrix(pose: Pose2D, height: float) -> np.ndarray:
     """(4, 4) world <- sensor for a planar sensor pose at ``height`` m."""
     m = np.eye(4)
@@ -261,7 +254,7 @@ class World:
         robot = isinstance(spec, RobotSpec)
         shape: int | None
         if isinstance(spec, RobotSpec):
-            class_id, seed, shape, gait = 9, None, None, 1.0
+            class_id, seed, shape, gait = DETECTION_ROBOT_ID, None, None, 1.0
         else:
             class_id, seed, shape, gait = spec.class_id, spec.seed, spec.shape, spec.gait_cycle
         traj = make_trajectory(spec.motion)
@@ -328,7 +321,7 @@ class World:
         for t in np.arange(0.0, self.config.duration + 1e-9, 0.5):
             for b in self.bodies:
                 polys.append(
-                    _footprint(CLASSES[b.class_id].dims, b.trajectory.pose(float(t)), grow)
+                    footprint_polygon(CLASSES[b.class_id].dims, b.trajectory.pose(float(t)), grow)
                 )
         return shapely.union_all(polys)
 
@@ -360,7 +353,7 @@ class World:
         obstacles = shapely.union_all(self.obstacles) if self.obstacles else Polygon()
         for k in range(round(self.config.duration / self.dt) + 1):
             t = k * self.dt
-            feet = [_footprint(self._dims(b, t), b.trajectory.pose(t)) for b in self.bodies]
+            feet = [footprint_polygon(self._dims(b, t), b.trajectory.pose(t)) for b in self.bodies]
             for b, f in zip(self.bodies, feet, strict=True):
                 if not self.inner.contains(f):
                     raise ScenarioError(

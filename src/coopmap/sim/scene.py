@@ -34,6 +34,7 @@ import shapely.affinity
 from pydantic import Field, model_validator
 from shapely.geometry import Polygon, box
 
+from coopmap.boxes import footprint_polygon
 from coopmap.classes import CLASS_NAMES, CLASSES
 from coopmap.config import StrictModel
 from coopmap.errors import SimulationError
@@ -202,7 +203,7 @@ class PlacedObject:
 
     def footprint(self) -> Polygon:
         """The box footprint in the floor frame (shapely)."""
-        return _footprint(self.asset.dims, self.pose)
+        return footprint_polygon(self.asset.dims, self.pose)
 
     def world_vertices(self) -> np.ndarray:
         """(V, 3) float64 mesh vertices in the floor frame, m."""
@@ -275,13 +276,6 @@ def _place(vertices: np.ndarray, pose: Pose2D) -> np.ndarray:
     out = np.array(vertices, dtype=np.float64)
     out[:, :2] = pose.apply(out[:, :2])
     return out
-
-
-def _footprint(dims: tuple[float, float, float], pose: Pose2D) -> Polygon:
-    hw, hl = dims[0] / 2, dims[1] / 2
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    corners = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
-    return Polygon([(pose.x + c * u - s * v, pose.y + s * u + c * v) for u, v in corners])
 
 
 def _hulls(vertices: np.ndarray, faces: np.ndarray, max_area: float) -> list[Polygon]:
@@ -452,7 +446,7 @@ def _try_place(
             float(rng.uniform(region.min_y, region.max_y)),
             float(rng.uniform(-math.pi, math.pi)),
         )
-        fp = _footprint(asset.dims, pose)
+        fp = footprint_polygon(asset.dims, pose)
         grown = fp.buffer(cfg.gap, join_style="mitre")
         if not any(grown.intersects(o) for o in obstacles):
             obstacles.append(fp)
@@ -546,7 +540,7 @@ def _walking_group(
                 anchor.y + s * du + c * dv,
                 anchor.yaw + float(rng.normal(0.0, 0.2)),
             )
-            fp = _footprint(asset.dims, pose)
+            fp = footprint_polygon(asset.dims, pose)
             if not any(fp.buffer(0.02).intersects(o) for o in obstacles):
                 obstacles.append(fp)
                 mates.append((asset, pose))
