@@ -5,20 +5,25 @@ detector node per robot (in namespace ``/<robot>``), the map builder — as plai
 :class:`ProcessSpec` s (argv + environment). :class:`ProcessGroup` starts them, each in
 its own process group, and stops them all: SIGINT first (rclpy shuts down cleanly), then
 SIGTERM, then SIGKILL for whatever is still alive after ``grace`` s.
+
+Children never outlive their launcher: on Linux each is started with
+``prctl(PR_SET_PDEATHSIG, SIGTERM)``, so the kernel signals it when the launcher dies,
+even by SIGKILL (a child whose launcher died before the call exits at once).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Literal
+from typing import IO, Any, Literal
 
 from coopmap.errors import CoopmapError
 
@@ -29,6 +34,34 @@ _NODE_MODULES = {
     "detector": "coopmap.ros.detector_node",
     "mapper": "coopmap.ros.mapper_node",
 }
+
+
+PR_SET_PDEATHSIG = 1
+"""prctl option: the signal a process gets when its parent dies (linux/prctl.h)."""
+DEATH_SIGNAL = signal.SIGTERM
+"""What a child gets when its launcher dies (rclpy shuts down on SIGTERM)."""
+
+
+def _prctl() -> Any:
+    """libc's prctl, looked up in the parent (no dynamic loading after fork)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+def _die_with_parent(prctl: Any, parent: int) -> Callable[[], None]:
+    """A ``preexec_fn``: the child gets :data:`DEATH_SIGNAL` when ``parent`` exits."""
+
+    def preexec() -> None:
+        if prctl is not None:
+            prctl(PR_SET_PDEATHSIG, int(DEATH_SIGNAL), 0, 0, 0)
+        if os.getppid() != parent:  # the launcher died before prctl took effect
+            os._exit(1)
+
+    return preexec
 
 
 @dataclass(frozen=True)
@@ -137,7 +170,8 @@ class ProcessGroup:
 
     Use as a context manager; on exit every process still running gets SIGINT, then
     SIGTERM and SIGKILL after ``grace`` s each. Output goes to ``log_dir/<name>.log``
-    (or is inherited when ``log_dir`` is None).
+    (or is inherited when ``log_dir`` is None). If the launching process dies without
+    stopping them, the kernel sends every child :data:`DEATH_SIGNAL` (Linux).
     """
 
     def __init__(
@@ -148,23 +182,34 @@ class ProcessGroup:
         self.grace = grace
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []
+        self._prctl = _prctl()
+
+    def _popen(
+        self, spec: ProcessSpec, env: Mapping[str, str] | None, mode: str
+    ) -> subprocess.Popen[bytes]:
+        out: IO[bytes] | None = None
+        if self.log_dir is not None:
+            out = open(self.log_dir / f"{spec.name.replace('/', '_')}.log", mode)  # noqa: SIM115
+            self._logs.append(out)
+        return subprocess.Popen(
+            spec.argv,
+            env={**os.environ, **(env or {}), **spec.env},
+            stdout=out,
+            stderr=subprocess.STDOUT if out is not None else None,
+            start_new_session=True,
+            preexec_fn=_die_with_parent(self._prctl, os.getpid()),
+        )
 
     def start(self, env: Mapping[str, str] | None = None) -> ProcessGroup:
         """Start every process (in list order) with ``os.environ | env | spec.env``."""
         if self.log_dir is not None:
             self.log_dir.mkdir(parents=True, exist_ok=True)
-        for spec in self.specs:
-            out: IO[bytes] | None = None
-            if self.log_dir is not None:
-                out = open(self.log_dir / f"{spec.name.replace('/', '_')}.log", "wb")  # noqa: SIM115
-                self._logs.append(out)
-            self.procs[spec.name] = subprocess.Popen(
-                spec.argv,
-                env={**os.environ, **(env or {}), **spec.env},
-                stdout=out,
-                stderr=subprocess.STDOUT if out is not None else None,
-                start_new_session=True,
-            )
+        try:
+            for spec in self.specs:
+                self.procs[spec.name] = self._popen(spec, env, "wb")
+        except BaseException:  # a failed start leaves nothing running
+            self.stop()
+            raise
         return self
 
     def poll(self) -> dict[str, int | None]:
@@ -177,20 +222,12 @@ class ProcessGroup:
 
     def restart(self, name: str, env: Mapping[str, str] | None = None) -> None:
         """Start process ``name`` again (after :meth:`kill` or its exit)."""
-        spec = next(s for s in self.specs if s.name == name)
+        spec = next((s for s in self.specs if s.name == name), None)
+        if spec is None:
+            raise CoopmapError(f"no process named {name!r}; known: {[s.name for s in self.specs]}")
         if name in self.procs and self.procs[name].poll() is None:
             raise CoopmapError(f"process {name} is still running")
-        out: IO[bytes] | None = None
-        if self.log_dir is not None:
-            out = open(self.log_dir / f"{spec.name.replace('/', '_')}.log", "ab")  # noqa: SIM115
-            self._logs.append(out)
-        self.procs[name] = subprocess.Popen(
-            spec.argv,
-            env={**os.environ, **(env or {}), **spec.env},
-            stdout=out,
-            stderr=subprocess.STDOUT if out is not None else None,
-            start_new_session=True,
-        )
+        self.procs[name] = self._popen(spec, env, "ab")
 
     def wait(self, duration: float | None, until_exit: str | None = None) -> None:
         """Block until ``duration`` s passed, process ``until_exit`` ended, Ctrl-C or SIGTERM."""
@@ -215,6 +252,7 @@ class ProcessGroup:
         _stop(list(reversed(self.procs.values())), self.grace)
         for f in self._logs:
             f.close()
+        self._logs.clear()
         return self.poll()
 
     def __enter__(self) -> ProcessGroup:
@@ -241,7 +279,8 @@ def _stop(procs: list[subprocess.Popen[bytes]], grace: float) -> None:
             time.sleep(0.05)
     for p in procs:
         if p.poll() is None:
-            p.wait(timeout=grace)
+            with contextlib.suppress(subprocess.TimeoutExpired):  # bounded: never hang here
+                p.wait(timeout=grace)
     # leftovers in a group whose leader already exited
     for p in procs:
         _signal_group(p, signal.SIGKILL)
