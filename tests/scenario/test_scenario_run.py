@@ -18,15 +18,6 @@ from coopmap.scenario.run import OUTPUT_FILES
 
 
 @pytest.fixture(scope="module")
-def light_lidar(tmp_path_factory: pytest.TempPathFactory) -> str:
-    p = tmp_path_factory.mktemp("lidar") / "xt32_light.yaml"
-    p.write_text(
-        "name: xt32_light\nchannels: 32\nvertical_min: -16\nvertical_max: 15\nazimuth_steps: 1000\n"
-    )
-    return str(p)
-
-
-@pytest.fixture(scope="module")
 def paper1_run(tmp_path_factory: pytest.TempPathFactory, light_lidar: str):
     cfg = load_scenario_config("paper1")
     cfg = cfg.model_copy(

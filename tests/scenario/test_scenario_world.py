@@ -20,16 +20,6 @@ from coopmap.sim.labels import MIN_CELLS, occupied_cells
 HALL = {"size_x": 14.0, "size_y": 12.0, "centre": [5.0, 0.0], "seed": 1}
 
 
-@pytest.fixture(scope="module")
-def light_lidar(tmp_path_factory: pytest.TempPathFactory) -> str:
-    """An XT-32 with half the azimuth steps: keeps the tests cheap."""
-    p = tmp_path_factory.mktemp("lidar") / "xt32_light.yaml"
-    p.write_text(
-        "name: xt32_light\nchannels: 32\nvertical_min: -16\nvertical_max: 15\nazimuth_steps: 1000\n"
-    )
-    return str(p)
-
-
 def scenario(
     lidar: str, actors: list[dict], robots: list[dict] | None = None, **kw: object
 ) -> ScenarioConfig:
