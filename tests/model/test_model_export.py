@@ -123,7 +123,7 @@ def test_detector_runs_on_a_scan(model, backend: str) -> None:
     assert out.bev.shape == (3, 96, 96) and out.bev.dtype == np.float32
     assert out.class_map.shape == (24, 24) and out.class_map.dtype == np.uint8
     assert out.output_geometry.shape == (24, 24)
-    assert set(out.timings) == {"filter", "bev", "network", "decode"}
+    assert set(out.timings) == {"filter", "floor", "bev", "network", "decode"}
     assert len(out.boxes) == 50 and out.boxes.frame == "sensor"  # threshold 0: all top-K
     assert np.all(np.diff(out.boxes.score) <= 0)
     assert out.bev[2].max() > 0  # points reached the BEV
@@ -136,14 +136,17 @@ def test_detector_torch_and_onnx_agree(model) -> None:
     np.testing.assert_allclose(a.boxes.score[:10], b.boxes.score[:10], atol=1e-5)
 
 
-def test_detector_ground_relative_shifts_z(model) -> None:
+@pytest.mark.parametrize("ground", ["lowest", "auto"])
+def test_detector_levels_a_lower_sensor(model, ground: str) -> None:
     scan = _scan(2)
     raised = scan.copy()
-    raised[:, 2] += 0.4  # the same scene seen by a sensor mounted 0.4 m lower
-    a = Detector.from_model(model, score_threshold=0.0, ground_relative=True)(scan)
-    b = Detector.from_model(model, score_threshold=0.0, ground_relative=True)(raised)
+    raised[:, 2] += 0.3  # the same scene seen by a sensor mounted 0.3 m lower
+    a = Detector.from_model(model, score_threshold=0.0, ground=ground)(scan)
+    b = Detector.from_model(model, score_threshold=0.0, ground=ground)(raised)
     np.testing.assert_allclose(a.bev, b.bev, atol=1e-6)
-    np.testing.assert_allclose(b.boxes.z, a.boxes.z + 0.4, atol=1e-5)
+    # boxes are in the levelled frame (floor at -0.5 m): the same for both mounts
+    np.testing.assert_allclose(b.boxes.z, a.boxes.z, atol=1e-5)
+    assert (a.floor.height, b.floor.height) == pytest.approx((0.5, 0.2), abs=0.01)
 
 
 def test_detector_errors(tmp_path: Path) -> None:
