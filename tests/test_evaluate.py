@@ -269,7 +269,7 @@ def test_cli_detect_on_npy_and_pcd(tiny_split: Path, tmp_path: Path, small_model
         with Image.open(out / f"{stem}.png") as im:
             assert im.mode == "RGB" and im.width > im.height > 128
     table = res.output[res.output.index("coopmap detect") :]
-    assert "real" in table and "yes" in table and "no" in table  # .pcd ground-relative by default
+    assert "real" in table and "fit" in table  # ground=auto: the floor fitted per scan
 
 
 def test_detect_sources_and_errors(tmp_path: Path) -> None:
@@ -287,9 +287,9 @@ def test_detect_sources_and_errors(tmp_path: Path) -> None:
         "000000.bin",
         "000001.bin",
     ]  # a split's lidar/
-    (tmp_path / "x.ply").write_text("")
-    with pytest.raises(PointCloudError, match=r"unknown point-cloud format '\.ply'"):
-        scan_files(tmp_path / "x.ply")
+    (tmp_path / "x.las").write_text("")
+    with pytest.raises(PointCloudError, match=r"unknown point-cloud format '\.las'"):
+        scan_files(tmp_path / "x.las")
 
 
 class _TargetDetector:
