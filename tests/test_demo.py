@@ -145,6 +145,23 @@ def test_bag_map_is_the_scored_map(demo) -> None:
     builder = result.scenario.builder
     assert resolution == pytest.approx(builder.static_map.resolution)
     np.testing.assert_array_equal(occupancy, builder.render("occupancy"))
+    assert {-1, 0, 100} <= set(np.unique(occupancy).tolist())  # the static map's unknown kept
+
+
+def test_bag_markers_are_labelled_boxes(demo) -> None:
+    """/<robot>/markers is the viewable encoding: a CUBE per box and a TEXT label each."""
+    pytest.importorskip("rclpy")
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from coopmap.ros.bag import read_bag
+
+    _, out = demo
+    for m in read_bag(out / BAG_NAME, ["/kairos_1/markers"]):
+        markers = deserialize_message(m.data, MarkerArray).markers
+        cubes = [k for k in markers if k.type == Marker.CUBE]
+        texts = [k for k in markers if k.type == Marker.TEXT_VIEW_FACING]
+        assert len(cubes) == len(texts) and all(t.text for t in texts)
 
 
 def test_missing_model_fails_clearly(tmp_path: Path) -> None:

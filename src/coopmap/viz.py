@@ -143,6 +143,9 @@ def _paste_text_upside_down(
     tile = tile.rotate(180)
     # on screen the label's top-left is (row, col) in array terms; rotated, it is the tile's bottom-right
     x0, y0 = round(col) - w + 1, round(row) - h + 1
+    # keep the whole label inside the picture (a box at the border keeps its label)
+    x0 = min(max(x0, 0), max(img.width - w, 0))
+    y0 = min(max(y0, 0), max(img.height - h, 0))
     img.paste(tile, (x0, y0), tile)
 
 

@@ -64,10 +64,10 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Simulate a scenario, detect in every robot's scans, fuse them into one map, score it.
 
-        Writes OUT/metrics.json, OUT/report.md (the paper's Table 3 with its figures
-        beside ours), OUT/map_instance.png, OUT/map_semantic.png (and _gt),
-        OUT/map_occupancy.png, OUT/tracks.csv, OUT/errors.csv/.png (errors over time),
-        OUT/static_map.yaml/.pgm and OUT/run.gif.
+        Writes OUT/metrics.json, OUT/report.md and OUT/report.html (the maps and the
+        paper's Table 3 with its figures beside ours), OUT/map_instance.png,
+        OUT/map_semantic.png (and _gt), OUT/map_occupancy.png, OUT/tracks.csv,
+        OUT/errors.csv/.png (errors over time), OUT/static_map.yaml/.pgm and OUT/run.gif.
 
         Examples:
 
@@ -103,6 +103,7 @@ def register(app: typer.Typer) -> None:
         from rich.console import Console
 
         from coopmap.mapping import load_mapping_config
+        from coopmap.report import scenario_report
         from coopmap.scenario import (
             load_oracle_config,
             load_scenario,
@@ -141,6 +142,8 @@ def register(app: typer.Typer) -> None:
                 src = source if view is None else FoxgloveSource(source, world, view, mcfg)
                 result = run_scenario(world, src, run_out, mapping_config=mcfg, gif=gif)
                 runs.append(result.metrics)
+                page = scenario_report(result.metrics).to_html(run_out)  # report.md's twin
+                (run_out / "report.html").write_text(page)
                 console.print(
                     f"outputs in [bold]{run_out}[/]: " + ", ".join(sorted(result.files)),
                     highlight=False,

@@ -194,7 +194,7 @@ def draw_labels(
     draw = ImageDraw.Draw(pil)
     rc = static_map.world_to_cell(np.asarray(xy, np.float64).reshape(-1, 2))
     rows = static_map.shape[0]
-    f = font(max(13, 7 * scale))  # readable at half size on a report page
+    f = font(max(14, 9 * scale))  # readable at 3/4 size on a report page
     for (r, c), text in zip(rc, texts, strict=True):
         px, py = c * scale, (rows - r) * scale
         draw.text((px, py), text, fill=(255, 255, 255), anchor="mm", font=f,

@@ -26,7 +26,7 @@ from coopmap.report.document import (
 from coopmap.report.evaluation import table1_intro
 from coopmap.report.reference import PAPER_HEADLINE
 from coopmap.report.results import ScenarioMetrics
-from coopmap.report.scenario import MAP_FIGURES, table3_intro
+from coopmap.report.scenario import MAP_FIGURES, MAP_WIDTH, table3_intro
 from coopmap.report.tables import (
     fmt,
     instance_table,
@@ -38,9 +38,6 @@ from coopmap.report.tables import (
 )
 
 __all__ = ["build_report", "summary_figures"]
-
-MAP_WIDTH = 420
-"""Display width (CSS px) of each map picture."""
 
 
 def _card_value(v: Any) -> str:
@@ -128,7 +125,8 @@ def _frames(result: Any) -> Section:
         [
             Paragraph(
                 "What each robot's detector saw and answered at one tick, in the robot's "
-                "view: forward is up, its left is left, 10 x 10 m; ticks every metre."
+                "view: forward is up, its left is left, 10 x 10 m per panel (the robot at the "
+                "bottom centre); white: the visible ground truth."
             ),
             Figures(frames),
         ],

@@ -15,7 +15,11 @@ from coopmap.report.tables import (
     tracking_table,
 )
 
-__all__ = ["MAP_FIGURES", "scenario_report", "table3_intro", "write_scenario_report"]
+__all__ = ["MAP_FIGURES", "MAP_WIDTH", "scenario_report", "table3_intro", "write_scenario_report"]
+
+MAP_WIDTH = 640
+"""Display width (CSS px) of each map picture: two side by side on the page, text at
+about 0.75 of its pixel size."""
 
 MAP_FIGURES: tuple[tuple[str, str], ...] = (
     ("map_instance.png", "instance mode: instance colours, ids on the instances"),
@@ -66,13 +70,13 @@ def scenario_report(metrics: ScenarioMetrics | Mapping[str, Any], figures: bool 
         f"{', '.join(m.robots)}; map scored on {m.map.snapshots} snapshots.",
     )
     if figures:
-        maps = [Figure(f, caption, 420) for f, caption in MAP_FIGURES]
+        maps = [Figure(f, caption, MAP_WIDTH) for f, caption in MAP_FIGURES]
         report.sections.append(
             Section(
                 "Maps at the last tick",
                 [
                     Figures(maps),
-                    Figures([Figure("errors.png", "localisation errors over the run", 640)]),
+                    Figures([Figure("errors.png", "localisation errors over the run", 860)]),
                 ],
             )
         )
