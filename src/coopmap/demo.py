@@ -144,23 +144,22 @@ class _BagMapper:
 
     def __init__(self, bag: Any, world: Any, mapping_config: Any, every: int) -> None:
         from coopmap.mapping import MapBuilder
+        from coopmap.mapping.cycle import CyclePolicy
 
         self.bag, self.every = bag, every
         self.builder = MapBuilder(world.static_map, mapping_config)
-        self.n_robots = len(world.robot_names)
-        self.pending: dict[float, int] = {}
+        self.policy = CyclePolicy(world.robot_names, self.builder.config.cycle)
         self.cycles = 0
 
     def add(self, frame: Any) -> None:
-        """Submit one robot's frame; step and publish once every robot of its stamp is in."""
-        self.builder.submit(frame)
-        n = self.pending.get(frame.stamp, 0) + 1
-        self.pending[frame.stamp] = n
-        if n == self.n_robots:
-            del self.pending[frame.stamp]
-            self.builder.step(frame.stamp)
+        """Submit one robot's frame; step and publish as the node's cycle policy says
+        (once every robot of its stamp is in)."""
+        if self.builder.submit(frame):
+            self.policy.received(frame.robot, frame.stamp)
+        for t in self.policy.steps(frame.stamp, advance=False):
+            self.builder.step(t)
             if self.cycles % self.every == 0:
-                self._publish(frame.stamp)
+                self._publish(t)
             self.cycles += 1
 
     def _publish(self, stamp: float) -> None:

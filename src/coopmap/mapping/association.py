@@ -93,7 +93,8 @@ def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
         pts = np.stack(
             [b[:, :1] + c * du - s * dv, b[:, 1:2] + s * du + c * dv], axis=-1
         )  # (K, 4, 2)
-        return shapely.polygons(pts)
+        polygons: np.ndarray = shapely.polygons(pts)
+        return polygons
 
     pa, pb = polys(new), polys(old)
     area = shapely.area(pa)
@@ -116,7 +117,8 @@ class Detections:
 
     @property
     def ray(self) -> np.ndarray:
-        return (self.w + self.l) / 2
+        reach: np.ndarray = (self.w + self.l) / 2
+        return reach
 
     def box(self, rows: np.ndarray) -> np.ndarray:
         """(K, 5) (x, y, w, l, yaw)."""
@@ -187,12 +189,14 @@ def to_world(
 
 
 def _in_static(static_map: StaticMap, xy: np.ndarray) -> np.ndarray:
-    """(D,) bool: the point lies on an occupied cell of the static map."""
+    """(D,) bool: the point lies on an occupied or unknown (inside a wall) cell of the
+    static map (outside the map counts as free)."""
     rc = np.floor(static_map.world_to_cell(xy)).astype(np.int64)
     rows, cols = static_map.shape
     ok = (rc[:, 0] >= 0) & (rc[:, 0] < rows) & (rc[:, 1] >= 0) & (rc[:, 1] < cols)
     out = np.zeros(len(xy), bool)
-    out[ok] = static_map.occupancy[rc[ok, 0], rc[ok, 1]] >= 50
+    occ = static_map.occupancy[rc[ok, 0], rc[ok, 1]]
+    out[ok] = (occ >= 50) | (occ < 0)
     return out
 
 
@@ -214,7 +218,8 @@ def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np
     votes = store.cls_votes[slots]
     total = votes.sum(axis=1)
     p = votes[np.arange(len(slots)), cls] / np.maximum(total, 1e-12)
-    return np.where(total > 0, p, (store.cls[slots] == cls).astype(np.float64))
+    out: np.ndarray = np.where(total > 0, p, (store.cls[slots] == cls).astype(np.float64))
+    return out
 
 
 def match(

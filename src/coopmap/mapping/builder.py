@@ -191,7 +191,8 @@ class MapBuilder:
     def _confirmed(self) -> np.ndarray:
         st = self._store
         act = st.active()
-        return act[st.confirmed[act]]
+        confirmed: np.ndarray = act[st.confirmed[act]]
+        return confirmed
 
     @property
     def instances(self) -> list[Instance]:

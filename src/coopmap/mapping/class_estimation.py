@@ -62,7 +62,8 @@ class ClassEstimator:
         was_set = st.hits[uslots] > 0  # a new instance takes its first vote's class quietly
         st.cls[uslots] = new_cls
         stats["class_switches"] += int((changed & was_set).sum())
-        return uslots[changed]
+        switched: np.ndarray = uslots[changed]
+        return switched
 
     def posterior(self, slots: np.ndarray) -> np.ndarray:
         """(M, 14) class probabilities (one-hot for robots and instances without votes)."""
@@ -70,9 +71,11 @@ class ClassEstimator:
         votes = st.cls_votes[slots]
         total = votes.sum(axis=1, keepdims=True)
         onehot = np.eye(NUM_CLASSES)[st.cls[slots]]
-        return np.where(total > 0, votes / np.maximum(total, 1e-12), onehot)
+        posterior: np.ndarray = np.where(total > 0, votes / np.maximum(total, 1e-12), onehot)
+        return posterior
 
     def probability(self, slots: np.ndarray) -> np.ndarray:
         """(M,) the posterior probability of each instance's current class."""
         p = self.posterior(slots)
-        return p[np.arange(len(slots)), self.store.cls[slots]]
+        confidence: np.ndarray = p[np.arange(len(slots)), self.store.cls[slots]]
+        return confidence

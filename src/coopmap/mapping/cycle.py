@@ -193,7 +193,8 @@ class CyclePolicy:
         due = sorted(t for t in self._pending if t <= to)
         self._pending.difference_update(due)
         out = [t for t in due if t > self.last_step or not math.isfinite(self.last_step)]
-        if advance and math.isfinite(to) and to > max([self.last_step, *out]):
+        first = self.first_stamp if self.first_stamp is not None else math.inf
+        if advance and first <= to < math.inf and to > max([self.last_step, *out]):
             out.append(to)
         if out:
             self.last_step = max(self.last_step, out[-1])

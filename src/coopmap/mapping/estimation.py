@@ -52,7 +52,8 @@ def _horizon(
     st: InstanceStore, slots: np.ndarray, t: np.ndarray | float, coast: float
 ) -> np.ndarray:
     horizon = np.minimum(t, st.last_seen[slots] + coast)
-    return np.maximum(horizon - st.t_state[slots], 0.0)
+    dt: np.ndarray = np.maximum(horizon - st.t_state[slots], 0.0)
+    return dt
 
 
 def predicted_xy(
@@ -60,7 +61,8 @@ def predicted_xy(
 ) -> np.ndarray:
     """(M, 2) filter positions at ``t`` (held after ``coast_time`` unseen), m."""
     dt = _horizon(st, slots, t, coast_time)
-    return st.kx[slots, :, 0] + dt[:, None] * st.kx[slots, :, 1]
+    xy: np.ndarray = st.kx[slots, :, 0] + dt[:, None] * st.kx[slots, :, 1]
+    return xy
 
 
 def predicted_axis(
@@ -140,8 +142,8 @@ class StateEstimator:
         self,
         cls: np.ndarray,
         w: np.ndarray,
-        l: np.ndarray,
-        yaw: np.ndarray,  # noqa: E741
+        l: np.ndarray,  # noqa: E741
+        yaw: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Boxes turned by pi/2 (w / l order against their class's) turned back.
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -39,7 +40,7 @@ def map_scores(
     gt: np.ndarray,
     classes: Sequence[int] | None = None,
     exclude_classes: Sequence[int] = (ROBOT_CLASS,),
-) -> dict:
+) -> dict[str, Any]:
     """Per-pixel precision / recall / IoU per class.
 
     Args:
@@ -178,7 +179,7 @@ class LocalizationAccumulator:
         for k in np.unique(cls).tolist():
             self._err[k].append(err[cls == k])
 
-    def summary(self) -> dict:
+    def summary(self) -> dict[str, Any]:
         """``{"x_err", "y_err", "yaw_err"}`` pooled over all matched samples (the
         paper's Total), ``"class_mean"`` (the mean of the per-class means),
         ``"per_class": {name: {"x_err", "y_err", "yaw_err", "samples"}}``, ``"matched"``,
@@ -219,7 +220,7 @@ def localization_errors(
     exclude_classes: Sequence[int] = (ROBOT_CLASS,),
     max_dist: float = 1.0,
     include_lost: bool = False,
-) -> dict:
+) -> dict[str, Any]:
     """Localisation errors of one snapshot; see :class:`LocalizationAccumulator`."""
     acc = LocalizationAccumulator(symmetric, exclude_classes, max_dist, include_lost)
     acc.update(instances, gt_objects)
@@ -249,7 +250,7 @@ def tracking_frame(
     return gt.ids.copy(), gt.xy.copy(), pred.ids.copy(), pred.xy.copy()
 
 
-def tracking_metrics(frames: Iterable[TrackingFrame], max_dist: float = 1.0) -> dict:
+def tracking_metrics(frames: Iterable[TrackingFrame], max_dist: float = 1.0) -> dict[str, Any]:
     """CLEAR-MOT / identity metrics of a run (motmetrics' MOTAccumulator).
 
     Args:

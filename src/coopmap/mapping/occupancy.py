@@ -236,7 +236,10 @@ class Occupancy:
         px = lx[:, None, None] + c * u - s * v
         py = ly[:, None, None] + s * u + c * v
         occ = self._class_map_values(frames, fk, px, py) > 0
-        return occ.reshape(len(fk), -1).mean(axis=1) >= self.config.existence.support_fraction
+        support: np.ndarray = (
+            occ.reshape(len(fk), -1).mean(axis=1) >= self.config.existence.support_fraction
+        )
+        return support
 
     def _class_map_values(
         self, frames: list[RobotFrame], fk: np.ndarray, px: np.ndarray, py: np.ndarray
@@ -292,7 +295,8 @@ class Occupancy:
         rows, cols = smap.shape
         ok = (rc[:, 0] >= 0) & (rc[:, 0] < rows) & (rc[:, 1] >= 0) & (rc[:, 1] < cols)
         occ = np.zeros(len(rc), bool)
-        occ[ok] = smap.occupancy[rc[ok, 0], rc[ok, 1]] >= 50
+        cell = smap.occupancy[rc[ok, 0], rc[ok, 1]]
+        occ[ok] = (cell >= 50) | (cell < 0)  # walls, racks and what lies inside them
         blocked |= occ.reshape(blocked.shape) & valid
         # other instances (their inscribed circles)
         st = self.store
@@ -306,8 +310,10 @@ class Occupancy:
             )
             blocked_any = np.zeros(len(fk), bool)
             blocked_any[owner[a[hit]]] = True
-            return blocked.any(axis=1) | blocked_any
-        return blocked.any(axis=1)
+            either: np.ndarray = blocked.any(axis=1) | blocked_any
+            return either
+        any_blocked: np.ndarray = blocked.any(axis=1)
+        return any_blocked
 
     # painting ---------------------------------------------------------------------------
     def labels(self, slots: np.ndarray, now: float) -> np.ndarray:

@@ -158,7 +158,7 @@ class StaticMap:
     @property
     def shape(self) -> tuple[int, int]:
         """(rows, cols): rows along map y, columns along map x."""
-        return self.occupancy.shape  # type: ignore[return-value]
+        return (self.occupancy.shape[0], self.occupancy.shape[1])
 
     @property
     def size(self) -> tuple[float, float]:

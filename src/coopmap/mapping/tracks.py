@@ -212,9 +212,12 @@ class TrackManager:
         score_b = st.is_robot[b] * 4 + st.confirmed[b] * 2 + (st.ids[b] < st.ids[a])
         a_keeps = score_a >= score_b
         keep, drop = np.where(a_keeps, a, b), np.where(a_keeps, b, a)
-        box = lambda k: np.column_stack(  # noqa: E731
-            [st.kx[k, :, 0], st.w[k], st.l[k], predicted_axis(st, k, st.t_state[k], 0.0)]
-        )
+
+        def box(k: np.ndarray) -> np.ndarray:
+            return np.column_stack(
+                [st.kx[k, :, 0], st.w[k], st.l[k], predicted_axis(st, k, st.t_state[k], 0.0)]
+            )
+
         dbl = new_area_fraction(box(drop), box(keep)) <= cfg.double_new_fraction
         for k, d in zip(keep[dbl].tolist(), drop[dbl].tolist(), strict=True):
             if not (st.alive[k] and st.alive[d]) or st.is_robot[d]:
@@ -233,7 +236,8 @@ class TrackManager:
     def was_moving(self, slots: np.ndarray) -> np.ndarray:
         """(M,) bool: the filter's last velocity exceeds ``paint_lost_speed``."""
         v = self.store.kx[slots, :, 1]
-        return np.hypot(v[:, 0], v[:, 1]) > self.config.paint_lost_speed
+        moving: np.ndarray = np.hypot(v[:, 0], v[:, 1]) > self.config.paint_lost_speed
+        return moving
 
     def remove_old(self, now: float) -> None:
         """Delete tentative instances unseen ``tentative_timeout``, lost moving ones

@@ -17,6 +17,8 @@ one builder step per frame stamp, and publishes, stamped with the time it steppe
 ``/map_instance``   sensor_msgs/Image rgb8            instance colours over the static map
 ``/tracks``         visualization_msgs/MarkerArray    the instance table, ids as text
 ``/robot_status``   std_msgs/String                   JSON {robot: status} (stale robots)
+``/map_builder/     std_msgs/String                   JSON counts of what was dropped and
+diagnostics``                                         why, frames in, builder statistics
 ==================  ================================  ===================================
 
 Map images are rows along the map's y (row 0 = the smallest y), like the OccupancyGrid.
@@ -30,14 +32,19 @@ Parameters: ``robots`` (names), ``slop`` (0.05 s), ``rate`` (10 Hz), ``static_ma
 long the builder waits for a robot's frames before it steps without them),
 ``robot_class`` (9, rbkairos) and ``robot_dims`` ([w, l] m) of the detection robots.
 
-A malformed message (no robot pose, a bad class id, a class map of the wrong size or
-encoding) is logged once per kind and skipped.
+Scheduling (pairing, per-robot order, watermark, stale robots) is the core's
+:class:`coopmap.mapping.cycle.CyclePolicy`, the same object the scenario run and the demo
+use. No single message stops the node: every callback and the cycle catch what goes
+wrong, log it rate-limited (once per kind per ``limits.warn_period`` s, with the topic
+and the reason) and count it; a malformed message (no robot pose, a bad class id, a
+class map of the wrong size, 0 x 0 or larger than ``limits.max_image_side``, a wrong
+encoding) is skipped, absurd boxes (NaN, zero or kilometre sizes) are dropped by the
+builder. The counts are published on ``/map_builder/diagnostics``.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 from typing import Any
 
@@ -51,9 +58,11 @@ from visualization_msgs.msg import MarkerArray
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.classes import DETECTION_ROBOT_DIMS, DETECTION_ROBOT_ID
 from coopmap.errors import CoopmapError
+from coopmap.mapping.cycle import CyclePolicy
+from coopmap.mapping.guard import RateLimitedWarner
 from coopmap.ros import qos
 from coopmap.ros.convert import (
-    WarnOnce,
+    MessageError,
     image_to_class_map,
     occupancy_to_grid,
     pose_array_to_detections,
@@ -62,7 +71,6 @@ from coopmap.ros.convert import (
     stamp_to_sec,
     tracks_to_markers,
 )
-from coopmap.ros.sync import StampSync
 
 __all__ = ["MapperNode", "frame_from_messages"]
 
@@ -129,16 +137,21 @@ class MapperNode(Node):
         self.seg_shape = (seg_size[0], seg_size[1]) if min(seg_size) > 0 else None
         self.builder = builder or _build_map_builder(static_map, map_size, map_origin, mapping)
         self.stale_after = float(self.builder.config.stale_after)
-        self.problems = WarnOnce(self.get_logger().warning)
-        self.frames_in: dict[str, int] = dict.fromkeys(robots, 0)
-        self.last_stamp: dict[str, float] = {}
-        self.first_stamp: float | None = None
-        self._pending_stamps: set[float] = set()
+        limits = self.builder.config.limits
+        self.max_image_side = int(limits.max_image_side)
+        self.warner = RateLimitedWarner(limits.warn_period, self.get_logger().warning)
+        self.builder.warner = self.warner  # the builder's warnings go to the node's log
+        self.builder.tracks.warner = self.warner
+        self.dropped: dict[str, int] = {}
+        ccfg = self.builder.config.cycle.model_copy(
+            update={"slop": slop, "max_wait": self.max_wait}
+        )
+        self.policy = CyclePolicy(robots, ccfg)
+        self.frames_in = self.policy.frames_in
         self.cycles = 0
         self._cycle_time = 0.0
         self._status: dict[str, str] = {}
 
-        self.syncs = {r: StampSync(("detections", "segmentation"), slop=slop) for r in robots}
         for r in robots:
             self.create_subscription(
                 PoseArray, f"/{r}/detections", self._callback(r, "detections"), qos.RELIABLE
@@ -151,6 +164,7 @@ class MapperNode(Node):
         self.pub_instance = self.create_publisher(Image, "/map_instance", qos.RELIABLE)
         self.pub_tracks = self.create_publisher(MarkerArray, "/tracks", qos.RELIABLE)
         self.pub_status = self.create_publisher(String, "/robot_status", qos.RELIABLE)
+        self.pub_diag = self.create_publisher(String, "/map_builder/diagnostics", qos.RELIABLE)
         self.create_timer(1.0 / rate, self.cycle, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"map builder for {robots} at {rate:g} Hz, slop {slop:g} s")
 
@@ -158,11 +172,21 @@ class MapperNode(Node):
         return list(self.declare_parameter(name, default).value or [])
 
     # input ----------------------------------------------------------------------------
+    def _drop(self, kind: str, topic: str, reason: str) -> None:
+        """Count one dropped message (or cycle) and log it rate-limited."""
+        self.dropped[kind] = self.dropped.get(kind, 0) + 1
+        self.warner.warn(kind, f"map builder: dropped {topic}: {reason}")
+
     def _callback(self, robot: str, kind: str) -> Any:
+        topic = f"/{robot}/{kind}"
+
         def callback(msg: Any) -> None:
-            pair = self.syncs[robot].add(kind, stamp_to_sec(msg.header.stamp), msg)
-            if pair is not None:
-                self.submit(robot, pair[1]["detections"], pair[1]["segmentation"])
+            try:
+                pair = self.policy.pair(robot, kind, stamp_to_sec(msg.header.stamp), msg)
+                if pair is not None:
+                    self.submit(robot, pair["detections"], pair["segmentation"])
+            except Exception as err:  # one message never stops the node
+                self._drop(f"{topic} error", topic, f"{type(err).__name__}: {err}")
 
         return callback
 
@@ -175,6 +199,11 @@ class MapperNode(Node):
         try:
             stamp, pose, boxes = pose_array_to_detections(detections)
             step = steps[1]
+            rows, cols = int(segmentation.height), int(segmentation.width)
+            if not (0 < rows <= self.max_image_side and 0 < cols <= self.max_image_side):
+                raise MessageError(
+                    f"Image is {rows} x {cols} px; expected 1..{self.max_image_side} a side"
+                )
             class_map = image_to_class_map(segmentation, self.seg_shape)
             step = steps[2]
             geometry = self.region.scaled(*class_map.shape)
@@ -188,49 +217,38 @@ class MapperNode(Node):
                 self.robot_class,
                 self.robot_dims,
             )
-            self.builder.submit(frame)
+            if not self.builder.submit(frame):
+                self.dropped[f"/{robot} late"] = self.dropped.get(f"/{robot} late", 0) + 1
+                return
         except CoopmapError as err:
-            self.problems.warn(
-                f"{robot} {step}", f"skipping a frame of {robot} (bad {step}): {err}"
-            )
+            topic = f"/{robot}/{'detections' if step == 'detections' else 'segmentation'}"
+            self._drop(f"{robot} {step}", topic, f"bad {step}: {err}")
             return
-        self.frames_in[robot] += 1
-        self.last_stamp[robot] = max(stamp, self.last_stamp.get(robot, -math.inf))
-        self.first_stamp = stamp if self.first_stamp is None else min(self.first_stamp, stamp)
-        self._pending_stamps.add(stamp)
+        self.policy.received(robot, stamp)
 
     # output ---------------------------------------------------------------------------
     def watermark(self, now: float) -> float:
-        """The time the builder may step to: ``now``, held back to the oldest latest frame
-        of the robots still reporting, so that every frame of one stamp is fused in the same
-        step and in (stamp, robot) order whatever the order in which messages arrive.
-
-        A robot whose newest frame is more than ``max_wait`` s older than ``now`` does not
-        hold the others back; one that has not reported yet holds them at the first frame
-        of the run for ``max_wait`` s (so the first stamp is fused with every robot).
-        """
-        if self.first_stamp is None:
-            return -math.inf  # nothing to fuse yet
-        held = [t for t in self.last_stamp.values() if now - t <= self.max_wait]
-        if now - self.first_stamp <= self.max_wait and len(self.last_stamp) < len(self.frames_in):
-            held.append(self.first_stamp - 1e-9)
-        return min([now, *held])
+        """The time the builder may step to (:meth:`CyclePolicy.watermark`)."""
+        return self.policy.watermark(now)
 
     def cycle(self) -> None:
-        """One 10 Hz cycle: step the builder, publish map, images, tracks, status."""
+        """One 10 Hz cycle: step the builder, publish map, images, tracks, status (an
+        error is logged, counted and the node goes on)."""
+        try:
+            self._cycle()
+        except Exception as err:  # one bad cycle never stops the node
+            self._drop("cycle error", "a cycle", f"{type(err).__name__}: {err}")
+
+    def _cycle(self) -> None:
         from coopmap.mapping.instances import instances_to_boxes
 
         t0 = time.perf_counter()
         now = stamp_to_sec(self.get_clock().now().to_msg())
-        step_to = self.watermark(now)
         # one builder step per frame stamp, in order: the map does not depend on how many
         # stamps a (late) timer tick catches up on
-        due = sorted(t for t in self._pending_stamps if t <= step_to)
-        self._pending_stamps.difference_update(due)
-        for t in due:
-            self.builder.step(t)
-        if math.isfinite(step_to) and step_to > self.builder.now:
-            self.builder.step(step_to)
+        for t in self.policy.steps(now):
+            if t > self.builder.now:
+                self.builder.step(t)
         stamp = sec_to_stamp(max(self.builder.now, 0.0))
         t_step = time.perf_counter() - t0
         smap = self.builder.static_map
@@ -260,6 +278,16 @@ class MapperNode(Node):
             )
             self._cycle_time = 0.0
 
+    def diagnostics(self) -> dict[str, Any]:
+        """What the node dropped and why, frames in per robot, the builder's counts."""
+        return {
+            "dropped": dict(sorted(self.dropped.items())),
+            "frames_in": dict(self.frames_in),
+            "late": dict(self.policy.late),
+            "builder": {k: int(v) for k, v in sorted(self.builder.stats.items())},
+            "warnings": dict(sorted(self.warner.counts.items())),
+        }
+
     def _publish_status(self, now: float) -> None:
         status = {str(k): str(v) for k, v in self.builder.robot_status(now).items()}
         for robot, state in status.items():
@@ -273,6 +301,7 @@ class MapperNode(Node):
                 self.get_logger().info(f"robot {robot} is {state}")
         self._status = status
         self.pub_status.publish(String(data=json.dumps(status, sort_keys=True)))
+        self.pub_diag.publish(String(data=json.dumps(self.diagnostics(), sort_keys=True)))
 
 
 def _build_map_builder(

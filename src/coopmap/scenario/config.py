@@ -36,6 +36,7 @@ __all__ = [
     "EvaluationSpec",
     "HallSpec",
     "MotionSpec",
+    "PoseErrorSpec",
     "RobotSpec",
     "ScenarioConfig",
     "StaticMotion",
@@ -45,7 +46,7 @@ __all__ = [
     "load_scenario_config",
 ]
 
-SCENARIO_PRESETS: tuple[str, ...] = ("paper1", "paper2", "reid")
+SCENARIO_PRESETS: tuple[str, ...] = ("paper1", "paper2", "reid", "hall_groups", "hall_mix")
 """Scenarios shipped under ``configs/scenarios/``."""
 
 Pose3 = tuple[float, float, float]
@@ -201,6 +202,30 @@ class EvaluationSpec(StrictModel):
     """Largest instance-to-object distance that counts as a match (localisation, MOT), m."""
 
 
+class PoseErrorSpec(StrictModel):
+    """Error of the robots' own poses, as a localisation (AMCL-like) reports them.
+
+    Off by default. With ``enabled`` every robot reports its sensor pose plus white noise
+    (``sigma_xy`` m per axis, ``sigma_yaw_deg``) and a slow drift (a sum of three
+    sinusoids per axis with periods of ``drift_period`` s and 0.6 and 0.37 times it,
+    amplitude ``drift_xy`` m and ``drift_yaw_deg``), seeded by ``seed`` (None: the
+    scenario's) and the robot's index. The LiDAR scans are cast from the true pose.
+    """
+
+    enabled: bool = False
+    sigma_xy: float = Field(default=0.03, ge=0, le=1.0)
+    """White noise of x and y, m."""
+    sigma_yaw_deg: float = Field(default=1.0, ge=0, le=10.0)
+    """White noise of the yaw, degrees."""
+    drift_xy: float = Field(default=0.05, ge=0, le=2.0)
+    """Amplitude of the slow drift of x and y, m."""
+    drift_yaw_deg: float = Field(default=0.5, ge=0, le=10.0)
+    """Amplitude of the slow drift of the yaw, degrees."""
+    drift_period: float = Field(default=30.0, gt=0, le=1e4)
+    """Longest period of the drift, s."""
+    seed: int | None = None
+
+
 class ScenarioConfig(StrictModel):
     """One scenario (``configs/scenarios/<name>.yaml``)."""
 
@@ -216,6 +241,8 @@ class ScenarioConfig(StrictModel):
     robots: list[RobotSpec] = Field(min_length=1, max_length=32)
     actors: list[ActorSpec] = Field(default_factory=list, max_length=1000)
     evaluation: EvaluationSpec = Field(default_factory=lambda: EvaluationSpec())
+    pose_error: PoseErrorSpec = Field(default_factory=lambda: PoseErrorSpec())
+    """The robots' localisation error (off by default)."""
 
     @model_validator(mode="after")
     def _unique_names(self) -> ScenarioConfig:

@@ -10,6 +10,9 @@ any stamp in any order and two runs with the same scenario give the same poses.
   sin a / a]]`` — a straight line for wz = 0, an arc otherwise.
 * :class:`PathTrajectory`: constant speed along a polyline (loop, ping-pong or once),
   heading along the path plus an offset, or fixed.
+
+:class:`PoseError` is the localisation error of a robot's reported pose (AMCL-like
+noise plus slow drift), also a pure function of time.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 from coopmap.geometry import Pose2D, wrap_angle
 from coopmap.scenario.config import (
     MotionSpec,
+    PoseErrorSpec,
     StaticMotion,
     VelocityMotion,
     WaypointMotion,
@@ -29,6 +33,7 @@ from coopmap.scenario.config import (
 
 __all__ = [
     "PathTrajectory",
+    "PoseError",
     "StaticTrajectory",
     "Trajectory",
     "TwistTrajectory",
@@ -231,3 +236,47 @@ def make_trajectory(spec: MotionSpec) -> Trajectory:
             spec.start_delay,
         )
     raise TypeError(f"unknown motion spec {type(spec).__name__}")
+
+
+class PoseError:
+    """The error a robot's localisation adds to its pose (see
+    :class:`~coopmap.scenario.config.PoseErrorSpec`): white noise plus a slow drift.
+
+    Deterministic: the noise at ``t`` comes from a generator seeded by (seed, robot,
+    t in ms), the drift's phases from (seed, robot); so a tick's reported pose does not
+    depend on which ticks were asked before.
+
+    Args:
+        spec: the error model (``enabled`` False: no error).
+        seed: the scenario's seed (used when ``spec.seed`` is None).
+        robot: the robot's index.
+    """
+
+    _RATIOS = (1.0, 0.6, 0.37)
+
+    def __init__(self, spec: PoseErrorSpec, seed: int, robot: int) -> None:
+        self.spec = spec
+        self.seed = int(spec.seed if spec.seed is not None else seed)
+        self.robot = int(robot)
+        rng = np.random.default_rng([self.seed, 977, self.robot])
+        self._phase = rng.uniform(0, 2 * math.pi, (3, len(self._RATIOS)))  # x, y, yaw
+
+    def offset(self, t: float) -> tuple[float, float, float]:
+        """(dx m, dy m, dyaw rad) added to the true pose at ``t`` (map frame)."""
+        sp = self.spec
+        if not sp.enabled:
+            return (0.0, 0.0, 0.0)
+        rng = np.random.default_rng([self.seed, 978, self.robot, round(t * 1000)])
+        noise = rng.normal(0.0, 1.0, 3) * (sp.sigma_xy, sp.sigma_xy, math.radians(sp.sigma_yaw_deg))
+        w = 2 * math.pi / (sp.drift_period * np.array(self._RATIOS))
+        wave = np.sin(w[None, :] * t + self._phase).mean(axis=1)  # (3,) in [-1, 1]
+        amp = np.array([sp.drift_xy, sp.drift_xy, math.radians(sp.drift_yaw_deg)])
+        dx, dy, dyaw = noise + amp * wave
+        return (float(dx), float(dy), float(dyaw))
+
+    def apply(self, pose: Pose2D, t: float) -> Pose2D:
+        """The pose the robot reports at ``t`` when it truly is at ``pose``."""
+        dx, dy, dyaw = self.offset(t)
+        if dx == dy == dyaw == 0.0:
+            return pose
+        return Pose2D(pose.x + dx, pose.y + dy, float(wrap_angle(pose.yaw + dyaw)))

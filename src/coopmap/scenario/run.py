@@ -5,7 +5,9 @@ scenario player share. Per tick (10 Hz) it
 
 1. simulates the world: ground truth and every detection robot's LiDAR scan;
 2. asks the detection source for each robot's detections and segmentation;
-3. hands the robots' frames (pose, boxes, class map) to the map builder and steps it;
+3. hands the robots' frames (reported pose: with the scenario's ``pose_error`` when it
+   is enabled; boxes; class map) to the map builder and steps it as the live node does
+   (:class:`coopmap.mapping.cycle.CyclePolicy`: watermark, per-robot order, stale robots);
 4. scores the builder against the ground truth after ``evaluation.warmup``: the
    localisation errors of the instances (every tick), the tracks for the MOT metrics
    (every tick), and the fused semantic map against the ground-truth map (every
@@ -47,6 +49,8 @@ from coopmap.mapping import (
     tracking_frame,
     tracking_metrics,
 )
+from coopmap.mapping.cycle import CyclePolicy
+from coopmap.scenario.motion import PoseError
 from coopmap.scenario.sources import DetectionSource
 from coopmap.scenario.world import GroundTruth, World, WorldTick
 
@@ -204,21 +208,35 @@ class _Scorer:
 
 
 def _frames(
-    world: World, tick: WorldTick, source: DetectionSource, timer: _Timer
+    world: World,
+    tick: WorldTick,
+    source: DetectionSource,
+    timer: _Timer,
+    pose_errors: list[PoseError],
 ) -> list[RobotFrame]:
-    """Every robot's frame of this tick from the detection source."""
+    """Every robot's frame of this tick from the detection source (at its reported pose)."""
     frames = []
     for k, scan in enumerate(tick.scans):
         t0 = time.perf_counter()
         boxes, class_map = source.detect(scan)
         timer.add("detect_frame", time.perf_counter() - t0)
         w, length, _ = world.bodies[k].mesh(tick.stamp)[3]
+        pose = pose_errors[k].apply(scan.pose, scan.stamp)
         frames.append(
             RobotFrame(
-                scan.robot, scan.stamp, scan.pose, boxes, class_map, source.geometry, 9, (w, length)
+                scan.robot, scan.stamp, pose, boxes, class_map, source.geometry, 9, (w, length)
             )
         )
     return frames
+
+
+def _final_classes(builder: MapBuilder, world: World) -> dict[str, Any]:
+    """The classes of the final instance table and those absent from the scenario."""
+    present = {b.class_id for b in world.bodies if not b.is_detection_robot}
+    final = [i for i in builder.instances if not i.is_robot]
+    names = sorted({CLASS_NAMES[i.cls] for i in final})
+    phantom = sorted({CLASS_NAMES[i.cls] for i in final if i.cls not in present})
+    return {"instances": len(final), "classes": names, "phantom_classes": phantom}
 
 
 def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.ndarray:
@@ -285,6 +303,8 @@ def run_scenario(
     else:
         static_map = world.static_map
     builder = MapBuilder(static_map, mapping_config or load_mapping_config())
+    policy = CyclePolicy(world.robot_names, builder.config.cycle)
+    pose_errors = [PoseError(cfg.pose_error, world.seed, k) for k in range(len(world.robot_names))]
 
     timer = _Timer()
     scorer = _Scorer(world)
@@ -303,10 +323,12 @@ def run_scenario(
         timer.add("simulate_tick", time.perf_counter() - t0)
         truth = tick.truth
         scorer.visibility(tick)
-        for frame in _frames(world, tick, source, timer):  # 2. detect
-            builder.submit(frame)
+        for frame in _frames(world, tick, source, timer, pose_errors):  # 2. detect
+            if builder.submit(frame):
+                policy.received(frame.robot, frame.stamp)
         t0 = time.perf_counter()
-        builder.step(tick.stamp)  # 3. fuse
+        for t in policy.steps(tick.stamp):  # 3. fuse
+            builder.step(t)
         timer.add("builder_step", time.perf_counter() - t0)
         t0 = time.perf_counter()
         scorer.score(tick, builder)  # 4. score
@@ -331,7 +353,9 @@ def run_scenario(
             CLASS_NAMES[c]
             for c in sorted({b.class_id for b in world.bodies if not b.is_detection_robot})
         ],
+        "pose_error": cfg.pose_error.model_dump(),
         **scorer.metrics(builder, truth, n_ticks),
+        "final_table": _final_classes(builder, world),
         "builder": dict(builder.stats),
         "timings": {**timer.summary(), "wall_s": wall},
     }
@@ -359,6 +383,10 @@ def check_goals(m: dict[str, Any]) -> dict[str, dict[str, Any]]:
     }
     if trk:
         table["tracking.id_switches == 0"] = (trk["id_switches"], trk["id_switches"] == 0)
+        table["tracking.mota >= 0.85"] = (trk["mota"], trk["mota"] >= 0.85)
+    if "final_table" in m:
+        phantom = m["final_table"]["phantom_classes"]
+        table["final table: no class absent from the scenario"] = (len(phantom), not phantom)
     return {k: {"value": v, "met": bool(ok)} for k, (v, ok) in table.items()}
 
 

@@ -1,0 +1,94 @@
+"""The builder with a noisy detector: class flips, phantoms, free space, yaw flips, swaps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from mapping_helpers import POSES, box, feed, objects
+
+from coopmap.boxes import Boxes
+from coopmap.mapping import MapBuilder, StaticMap
+from coopmap.mapping.synthetic import synthetic_frame
+
+
+def test_class_flips_never_open_a_second_instance(builder: MapBuilder) -> None:
+    # a youBot the network calls a Pioneer 3-AT every third frame, 3 cm apart
+    def world(t: float) -> Boxes:
+        flip = round(t * 10) % 3 == 0
+        return box(12 if flip else 8, 5.0 + (0.03 if flip else 0.0), 3.0, w=0.38, l=0.58)
+
+    feed(builder, world, t1=3.0)
+    (youbot,) = objects(builder)
+    assert youbot.cls == 8 and builder.stats["new"] == 1
+    assert 0.55 < youbot.class_probability < 0.8  # the posterior knows it was doubted
+
+
+def test_intermittent_phantom_on_empty_segmentation_is_never_confirmed(
+    builder: MapBuilder,
+) -> None:
+    for k in range(30):  # a "cart" every other frame where the segmentation shows nothing
+        t = 0.1 * k
+        phantom = box(6, 5.0, 3.0) if k % 2 == 0 else Boxes.empty("map")
+        f = synthetic_frame("r1", t, POSES["r1"], phantom)
+        f.class_map[:] = 0
+        builder.submit(f)
+        builder.step(t + 0.05)
+        assert objects(builder) == []
+    assert builder.stats["free_space"] > 5
+
+
+def test_occluded_object_keeps_its_existence(hall: StaticMap) -> None:
+    b = MapBuilder(hall)
+    feed(b, lambda t: box(3, 6.0, 3.0, w=0.8, l=1.2), t1=1.0, robots=("r1",))
+    (pallet,) = objects(b)
+    for k in range(20):  # something stands between r1 and the pallet: segmented, no box
+        t = 1.0 + 0.1 * k
+        f = synthetic_frame("r1", t, POSES["r1"], box(1, 3.0, 3.0, w=0.6, l=0.6))
+        f.detections = Boxes.empty("sensor")
+        b.submit(f)
+        b.step(t + 0.05)
+    (kept,) = objects(b)
+    assert kept.id == pallet.id and b.stats["free_space"] == 0
+
+
+def test_walking_person_heading_follows_the_motion_despite_flips(builder: MapBuilder) -> None:
+    rng = np.random.default_rng(7)
+    flips = rng.random(200) < 0.35  # the network's direction is wrong a third of the time
+
+    def world(t: float) -> Boxes:
+        k = round(t * 100)
+        yaw = math.pi / 2 + (math.pi if flips[k // 10] else 0.0) + rng.normal(0, 0.3)
+        return box(0, 5.0, 0.0 + 0.8 * t, yaw=yaw, w=0.5, l=0.35)
+
+    feed(builder, world, t1=6.0, sigma_xy=0.03)
+    (person,) = objects(builder)
+    assert abs(math.remainder(person.yaw - math.pi / 2, 2 * math.pi)) < 0.15
+    assert builder.stats["motion_heading"] > 50
+
+
+def test_boxes_turned_by_a_quarter_keep_w_and_l(builder: MapBuilder) -> None:
+    def world(t: float) -> Boxes:
+        if round(t * 10) % 2:
+            return box(3, 5.0, 3.0, yaw=0.4 + math.pi / 2, w=1.2, l=0.8)  # the same box
+        return box(3, 5.0, 3.0, yaw=0.4, w=0.8, l=1.2)
+
+    feed(builder, world, t1=2.0)
+    (pallet,) = objects(builder)
+    assert pallet.w == pytest.approx(0.8, abs=0.02) and pallet.l == pytest.approx(1.2, abs=0.02)
+    assert abs(math.remainder(pallet.yaw - 0.4, math.pi)) < 0.05
+    assert builder.stats["swaps_fixed"] > 5
+
+
+def test_confident_detections_weigh_more(hall: StaticMap) -> None:
+    b = MapBuilder(hall)
+    for k in range(30):
+        t = 0.1 * k
+        good = synthetic_frame("r1", t, POSES["r1"], box(3, 5.0, 3.0, w=0.8, l=1.2), score=0.95)
+        bad = synthetic_frame("r2", t, POSES["r2"], box(3, 5.3, 3.0, w=0.8, l=1.2), score=0.35)
+        b.submit(good)
+        b.submit(bad)
+        b.step(t + 0.05)
+    (pallet,) = objects(b)
+    assert 5.0 < pallet.x < 5.0 + 0.3 * 0.35 / (0.35 + 0.95) + 0.02  # score-weighted mean
