@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 APT_STAMP := $(VENV)/.apt
 DEBS := libusb-1.0-0 libgomp1
 
-.PHONY: venv demo test lint format bench clean
+.PHONY: venv demo test lint format bench figures clean
 
 venv: $(STAMP)
 
@@ -44,6 +44,10 @@ format: venv
 
 bench: venv
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b; done
+
+# The README's "Where it stands" table from the commands it names (FIGURES_ARGS=--quick: a subset)
+figures: venv
+	$(BIN)/python scripts/readme_figures.py --out build/figures.md $(FIGURES_ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info

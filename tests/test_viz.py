@@ -13,6 +13,7 @@ from coopmap.bev import BEVGeometry, encode
 from coopmap.boxes import Boxes
 from coopmap.classes import CLASSES, seg_palette
 from coopmap.viz import (
+    LABEL_SIZE,
     bev_to_rgb,
     blend,
     draw_boxes,
@@ -104,7 +105,7 @@ def test_hstack_blend_and_save(tmp_path: Path) -> None:
         and stacked[0, 9].tolist() == [200] * 3
     )
     titled = hstack_images([a, b], titles=["a", "b"])
-    assert titled.shape[0] == 10 + 16
+    assert titled.shape[0] == 10 + LABEL_SIZE + 10  # a title bar for text of LABEL_SIZE
     with pytest.raises(ValueError, match="2 images"):
         hstack_images([a, b], titles=["a"])
     over = np.zeros_like(a)

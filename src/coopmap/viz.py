@@ -27,6 +27,7 @@ from coopmap.errors import InputError
 
 __all__ = [
     "HEIGHT_COLORMAP",
+    "LABEL_SIZE",
     "STATIC_LEGEND",
     "bev_to_rgb",
     "blend",

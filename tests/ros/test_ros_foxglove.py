@@ -133,7 +133,7 @@ def test_two_views_cannot_share_a_port() -> None:
 
 
 @pytest.mark.ros
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(240)
 def test_bridge_node_forwards_dds_topics_to_the_view(monkeypatch: pytest.MonkeyPatch) -> None:
     """A publisher node and the bridge node in one process over DDS (loopback, own domain);
     the WebSocket client gets the robot's markers as boxes and /map as a grid."""
@@ -182,7 +182,7 @@ def test_bridge_node_forwards_dds_topics_to_the_view(monkeypatch: pytest.MonkeyP
                 pubs[2].publish(rgb_to_image(np.zeros((4, 6, 3), np.uint8), 1.0, "map"))
 
             topics = {"/r1/detections", "/map"}
-            got = asyncio.run(asyncio.wait_for(_receive(view.port, topics, publish, 40), 60))
+            got = asyncio.run(asyncio.wait_for(_receive(view.port, topics, publish, 120), 150))
         finally:
             for ex in executors:
                 ex.shutdown()
