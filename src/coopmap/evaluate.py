@@ -145,11 +145,16 @@ class EvalResult:
         return evaluation_report(self).to_markdown()
 
     def write(self, out_dir: str | Path) -> None:
-        """Write ``metrics.json`` and ``report.md`` into ``out_dir``."""
+        """Write ``metrics.json``, ``report.md`` and ``report.html`` (the same document)
+        into ``out_dir``."""
+        from coopmap.report.evaluation import evaluation_report
+
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         self.write_json(out / "metrics.json")
-        (out / "report.md").write_text(self.report_markdown())
+        report = evaluation_report(self)
+        (out / "report.md").write_text(report.to_markdown())
+        (out / "report.html").write_text(report.to_html(out))
 
 
 def results_table(result: EvalResult) -> Any:

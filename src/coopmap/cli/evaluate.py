@@ -15,9 +15,9 @@ EPILOG = """Examples:
   coopmap evaluate --data data/test --weights runs/fast/best.pt --out runs/eval_best --max-samples 200
 
 Writes OUT/metrics.json (AP per class and mAPs by the paper's and the standard protocol,
-per-pixel precision / recall / IoU), OUT/report.md (the paper's Table 1 layout with the
-paper's figures beside ours) and OUT/detections/NNNNNN.txt (class_id x y z w l h yaw
-score per line, sensor frame).
+per-pixel precision / recall / IoU), OUT/report.md and OUT/report.html (the paper's
+Table 1 layout with the paper's figures beside ours, class ids as in the label files)
+and OUT/detections/NNNNNN.txt (class_id x y z w l h yaw score per line, sensor frame).
 """
 
 
@@ -104,7 +104,9 @@ def evaluate(
     ms = result.timings.get("total")
     if ms is not None:
         console.print(f"mean detector time {ms:.1f} ms per scan")
-    console.print(f"wrote {out / 'metrics.json'}, {out / 'report.md'}, {out / 'detections'}/")
+    console.print(
+        f"wrote {out / 'metrics.json'}, {out / 'report.md'} (+ .html), {out / 'detections'}/"
+    )
     skipped = result.info.get("skipped", [])
     if skipped:  # the batch went on; its exit code says that it was incomplete
         for s in skipped:
