@@ -1,6 +1,6 @@
 """Benchmark of the central map builder: one 10 Hz cycle vs robots and objects.
 
-Targets (issue 6): <= 1 ms per cycle for 3 robots and 15 objects (the paper's Table 4:
+Targets (issues 6 and 11): <= 1 ms per cycle for 3 robots and 15 objects (the paper's Table 4:
 1.5 ms), <= 20 ms for 32 robots and 500 objects. The tracking cycle
 (``MapBuilder.step``) and the rendering of the map (``render`` of the three modes) are
 timed separately. Frames are made beforehand from ground truth with noise (
@@ -8,6 +8,7 @@ timed separately. Frames are made beforehand from ground truth with noise (
 
     .venv/bin/python benchmarks/bench_mapping.py            # full table
     .venv/bin/python benchmarks/bench_mapping.py --quick    # fewer cycles
+    .venv/bin/python benchmarks/bench_mapping.py --goals    # the two goal cases only
 """
 
 from __future__ import annotations
@@ -105,6 +106,9 @@ def run_case(robots: int, objects: int, cycles: int) -> dict[str, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="20 cycles per case instead of 60")
+    ap.add_argument(
+        "--goals", action="store_true", help="only the two goal cases (3 x 15, 32 x 500)"
+    )
     args = ap.parse_args()
     cycles = 20 if args.quick else 60
     table = Table(
@@ -125,7 +129,7 @@ def main() -> None:
         table.add_column(col, justify="right")
     console = Console()
     targets = {(3, 15): 1.0, (32, 500): 20.0}
-    for robots, objects in CASES:
+    for robots, objects in ((3, 15), (32, 500)) if args.goals else CASES:
         r = run_case(robots, objects, cycles)
         target = targets.get((robots, objects))
         ok = (

@@ -159,7 +159,8 @@ class MapBuilder:
                 v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.score[u], stats
             )
             self.occupancy_model.crop(frames, det, pairs)  # update the id's occupancy
-            sightings = self.occupancy_model.observe(frames, max(f.stamp for f in frames))
+            seen = (det.frame[r], s)
+            sightings = self.occupancy_model.observe(frames, max(f.stamp for f in frames), seen)
             self.tracks.update_existence(det, pairs, sightings, frames)  # support, free space
             touched = np.unique(s)
         self._now = max(self._now, now)

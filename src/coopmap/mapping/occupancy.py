@@ -170,9 +170,12 @@ class Occupancy:
             st.has_patch[slots[k[hit.any(axis=(1, 2))]]] = True
 
     # free space -------------------------------------------------------------------------
-    def observe(self, frames: list[RobotFrame], now: float) -> Sightings:
+    def observe(
+        self, frames: list[RobotFrame], now: float, matched: tuple[np.ndarray, np.ndarray]
+    ) -> Sightings:
         """The (frame, instance) pairs in which the frame's robot should see the instance's
-        footprint, and whether its segmentation shows an object there.
+        footprint but none of its detections matched it (``matched``: (frame, slot) arrays
+        of this cycle's matches), and whether its segmentation shows an object there.
 
         Should see: the footprint (its circumscribed circle) lies inside the frame's
         BEV region with ``existence.border`` to spare, within ``existence.max_range`` of
@@ -212,6 +215,10 @@ class Occupancy:
             )
         inside &= np.hypot(lx, ly) <= ecfg.max_range
         fk, mk = np.nonzero(inside)
+        if len(fk) and len(matched[0]):  # a frame that matched the instance supports it
+            key = fk * st.capacity + act[mk]
+            unmatched = ~np.isin(key, matched[0] * st.capacity + matched[1])
+            fk, mk = fk[unmatched], mk[unmatched]
         if not len(fk):
             return Sightings.empty()
         slots = act[mk]
@@ -302,7 +309,7 @@ class Occupancy:
         st = self.store
         inner = np.minimum(st.w[all_slots], st.l[all_slots]) / 2
         pts = np.stack([wx[valid], wy[valid]], axis=1)
-        owner = np.broadcast_to(np.arange(len(fk))[:, None], valid.shape)[valid]
+        owner = np.nonzero(valid)[0]
         if len(pts) and len(all_slots):
             a, b = close_pairs(pts, all_xy, float(inner.max()))
             hit = (all_slots[b] != slots[owner[a]]) & (

@@ -161,21 +161,11 @@ class TrackManager:
         slots, rows = pairs.slots[obj], pairs.rows[obj]
         np.add.at(st.exist, slots, ecfg.hit * det.score[rows])
         np.add.at(st.hits, slots, 1)
-        if len(sightings):
-            # a frame that matched the instance supports it; the others may miss it
-            matched = set(zip(det.frame[rows].tolist(), slots.tolist(), strict=True))
-            miss = np.array(
-                [
-                    (f, s) not in matched
-                    for f, s in zip(sightings.frame.tolist(), sightings.slot.tolist(), strict=True)
-                ],
-                bool,
-            )
-            ms = sightings.slot[miss]
-            loss = ecfg.miss + ecfg.free * ~sightings.support[miss]
-            np.subtract.at(st.exist, ms, loss)
-            self.stats["misses"] += int(miss.sum())
-            self.stats["free_space"] += int((~sightings.support[miss]).sum())
+        if len(sightings):  # robots that should have seen them (and did not match them)
+            loss = ecfg.miss + ecfg.free * ~sightings.support
+            np.subtract.at(st.exist, sightings.slot, loss)
+            self.stats["misses"] += len(sightings)
+            self.stats["free_space"] += int((~sightings.support).sum())
         touched = np.unique(np.concatenate([slots, sightings.slot]))
         touched = touched[st.alive[touched] & ~st.is_robot[touched]]
         st.exist[touched] = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
@@ -203,7 +193,9 @@ class TrackManager:
         a, b = touched[a], act[b]
         cand = (a != b) & ~(st.is_robot[a] & st.is_robot[b])
         cand &= np.abs(st.last_seen[a] - st.last_seen[b]) <= cfg.double_detection_dt
-        cand &= np.hypot(*(st.kx[a, :, 0] - st.kx[b, :, 0]).T) <= np.maximum(ray[a], ray[b])
+        # half of a box inside another needs the centres within half the longer side
+        reach = np.maximum(np.maximum(st.l[a], st.w[a]), np.maximum(st.l[b], st.w[b])) / 2
+        cand &= np.hypot(*(st.kx[a, :, 0] - st.kx[b, :, 0]).T) <= reach + 0.05
         a, b = a[cand], b[cand]
         if not len(a):
             return

@@ -105,12 +105,14 @@ def frame_from_messages(
 class MapperNode(Node):
     """The map-builder node (see the module docstring for topics and parameters)."""
 
-    def __init__(self, builder: Any = None, **parameter_overrides: Any) -> None:
+    def __init__(
+        self, builder: Any = None, context: Any = None, **parameter_overrides: Any
+    ) -> None:
         from rclpy.clock import Clock, ClockType
         from rclpy.parameter import Parameter
 
         overrides = [Parameter(k, value=v) for k, v in parameter_overrides.items()]
-        super().__init__("map_builder", parameter_overrides=overrides)
+        super().__init__("map_builder", context=context, parameter_overrides=overrides)
         robots = [str(r) for r in self._list_param("robots", ["robot1"])]
         slop = float(self.declare_parameter("slop", 0.05).value)
         rate = float(self.declare_parameter("rate", 10.0).value)
