@@ -150,6 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="a small, fast subset: 40 test scans, 6 s scenarios")  # fmt: skip
     ap.add_argument("--weights", type=Path, default=None, help="default: the shipped model")
+    ap.add_argument("--reid-duration", type=float, default=None,
+                    help="seconds of the reid scenario (default: its 20 s, which the "
+                    "re-identification needs)")  # fmt: skip
     args = ap.parse_args(argv)
     n = args.samples or (40 if args.quick else 300)
     dur = 6.0 if args.quick and args.duration is None else args.duration
@@ -171,8 +174,9 @@ def main(argv: list[str] | None = None) -> int:
         _run(["map", "--scenario", "paper1,paper2", "--detector", det, "--out",
               str(work / f"map_{det}"), *extra, *(weights if det == "cnn" else [])], log, key)  # fmt: skip
         runs[key] = _load(work / f"map_{det}" / "metrics.json")
+    reid_dur = ["--duration", f"{args.reid_duration:g}"] if args.reid_duration else []
     _run(["map", "--scenario", "reid", "--detector", "oracle", "--out", str(work / "reid"),
-          "--no-gif"], log, "R")  # fmt: skip
+          "--no-gif", *reid_dur], log, "R")  # fmt: skip
     micro = micro_timings()
     step = _load(work / "map_oracle" / "paper1" / "metrics.json")["timings"].get("builder_step")
     rows = table(
