@@ -90,7 +90,8 @@ class TrainConfig(StrictModel):
     )
     amp_cpu: bool = False
     channels_last: bool = Field(
-        default=True, description="channels_last memory format on CUDA (on CPU too if channels_last_cpu)"
+        default=True,
+        description="channels_last memory format on CUDA (on CPU too if channels_last_cpu)",
     )
     channels_last_cpu: bool = Field(
         default=False,

@@ -104,7 +104,10 @@ class BEVTrainingSet(Dataset):
         indices: which samples of ``source`` to use (default all).
         max_objects: capacity of the box targets.
         ground_relative: BEV heights relative to the lowest point (real scans).
-        cache: keep decoded samples in memory (per worker process).
+        cache: keep in memory (per worker process) the decoded samples, and for an
+            unaugmented set (validation) the whole encoded items: from the second epoch on
+            a validation item costs no reading, levelling or BEV / target encoding
+            (about 1.7 MB per item of the fast preset).
         ignore_unlabelled_heat: raise the heatmap target to :data:`HEAT_IGNORE` where the
             augmented image shows space from outside the labelled region.
         encoder / target_encoder: override ``coopmap.bev.encode`` /
@@ -142,7 +145,8 @@ class BEVTrainingSet(Dataset):
         self.ground_relative = ground_relative
         self.cache = cache
         self.ignore_unlabelled_heat = ignore_unlabelled_heat
-        self._cache: dict[int, _Raw] = {}
+        self._cache: dict[int, tuple[str, _Raw]] = {}
+        self._items: dict[int, dict[str, Any]] = {}  # encoded unaugmented items (cache)
         self._encoder = encoder
         self._target_encoder = target_encoder
 
@@ -152,18 +156,21 @@ class BEVTrainingSet(Dataset):
     def _raw(self, i: int) -> tuple[str, _Raw]:
         j = self.indices[i]
         if j in self._cache:
-            return str(j), self._cache[j]
+            return self._cache[j]
         s = self.source[j]
         raw = _Raw(
             np.asarray(s.points, dtype=np.float32), s.boxes, s.seg, getattr(s, "floor", None)
         )
-        if self.cache:
-            self._cache[j] = raw
-        return getattr(s, "name", str(j)), raw
+        named = (getattr(s, "name", str(j)), raw)
+        if self.cache and self.augment is not None:  # unaugmented sets cache whole items
+            self._cache[j] = named
+        return named
 
     def __getitem__(self, key: int | tuple[int, int]) -> dict[str, Any]:
         """Item ``index`` (no augmentation) or ``(epoch, index)`` (augmented per epoch)."""
         epoch, i = key if isinstance(key, tuple) else (0, key)
+        if self.augment is None and self.indices[i] in self._items:
+            return dict(self._items[self.indices[i]])
         name, raw = self._raw(i)
         points, boxes, seg = raw.points, raw.boxes, raw.seg
         transform = SceneTransform()
@@ -202,11 +209,15 @@ class BEVTrainingSet(Dataset):
             targets["hm_cen"] = np.where(
                 outside[None] & (hm < HEAT_IGNORE), np.float32(HEAT_IGNORE), hm
             )
-        return {
+        item = {
             "bev": torch.from_numpy(np.ascontiguousarray(bev, dtype=np.float32)),
             "name": name,
             **targets,
         }
+        if self.cache and self.augment is None:
+            self._items[self.indices[i]] = item
+            return dict(item)
+        return item
 
 
 def collate_batch(items: list[dict[str, Any]]) -> dict[str, Any]:
