@@ -28,7 +28,7 @@ from scipy.optimize import linear_sum_assignment
 
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import predicted_xy
-from coopmap.mapping.guard import RateLimitedWarner, sane_detections
+from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
 from coopmap.mapping.instances import InstanceStore, RobotFrame
 from coopmap.mapping.static_map import StaticMap
 
@@ -80,26 +80,25 @@ def ranks(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
     return rank
 
 
+_UNIT = (np.arange(8) + 0.5) / 8 - 0.5  # 8 x 8 sample points of a unit box
+
+
 def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
     """(K,) fraction of each box ``new`` outside box ``old``; both (K, 5) rows
-    (x, y, w, l, yaw), map frame (shapely, vectorised)."""
-    import shapely
-
-    def polys(b: np.ndarray) -> np.ndarray:
-        hl, hw = b[:, 3:4] / 2, b[:, 2:3] / 2
-        du = np.hstack([hl, -hl, -hl, hl])
-        dv = np.hstack([hw, hw, -hw, -hw])
-        c, s = np.cos(b[:, 4:5]), np.sin(b[:, 4:5])
-        pts = np.stack(
-            [b[:, :1] + c * du - s * dv, b[:, 1:2] + s * du + c * dv], axis=-1
-        )  # (K, 4, 2)
-        polygons: np.ndarray = shapely.polygons(pts)
-        return polygons
-
-    pa, pb = polys(new), polys(old)
-    area = shapely.area(pa)
-    inter = shapely.area(shapely.intersection(pa, pb))
-    return np.where(area > 0, 1.0 - inter / np.maximum(area, 1e-12), 0.0)
+    (x, y, w, l, yaw), map frame. Estimated on 8 x 8 points spread over ``new``
+    (within about 1/16 of the exact area fraction), vectorised over the pairs."""
+    if not len(new):
+        return np.zeros(0)
+    u = _UNIT[None, :, None] * new[:, 3, None, None]  # (K, 8, 1) along new's heading
+    v = _UNIT[None, None, :] * new[:, 2, None, None]  # (K, 1, 8) to its left
+    c, s = np.cos(new[:, 4])[:, None, None], np.sin(new[:, 4])[:, None, None]
+    dx = new[:, 0, None, None] + c * u - s * v - old[:, 0, None, None]
+    dy = new[:, 1, None, None] + s * u + c * v - old[:, 1, None, None]
+    co, so = np.cos(old[:, 4])[:, None, None], np.sin(old[:, 4])[:, None, None]
+    inside = (np.abs(co * dx + so * dy) <= old[:, 3, None, None] / 2) & (
+        np.abs(-so * dx + co * dy) <= old[:, 2, None, None] / 2
+    )
+    return 1.0 - inside.reshape(len(new), -1).mean(axis=1)
 
 
 @dataclass(eq=False)
@@ -149,28 +148,27 @@ def to_world(
     warner: RateLimitedWarner,
 ) -> Detections:
     """All frames' usable detections above ``min_confidence``, in the map frame."""
-    params, score, cls, src = [], [], [], []
-    for k, f in enumerate(frames):
-        d = f.detections
-        keep, reasons = sane_detections(d, cfg.limits)
-        for reason, n in reasons.items():
-            stats[f"dropped_{reason}"] += n
-            warner.warn(
-                f"{f.robot}/{reason}",
-                f"map builder: dropped {n} detection(s) of {f.robot} at {f.stamp:.3f} s: "
-                f"{reason.replace('_', ' ')} (limits: box {cfg.limits.min_box_size:g}.."
-                f"{cfg.limits.max_box_size:g} m, distance {cfg.limits.max_distance:g} m)",
-            )
-        idx = np.flatnonzero(keep)
-        params.append(np.asarray(d.params, np.float64)[idx])
-        score.append(np.asarray(d.score, np.float64)[idx])
-        cls.append(np.asarray(d.cls, np.int64)[idx])
-        src.append(np.full(len(idx), k, np.int64))
-        stats["detections"] += len(d)
-    p = np.concatenate(params) if params else np.zeros((0, 7))
-    s = np.concatenate(score) if score else np.zeros(0)
-    c = np.concatenate(cls) if cls else EMPTY
-    fr = np.concatenate(src) if src else EMPTY
+    counts = [len(f.detections) for f in frames]
+    fr = np.repeat(np.arange(len(frames)), counts)
+    p = np.concatenate([np.asarray(f.detections.params, np.float64) for f in frames])
+    s = np.concatenate([np.asarray(f.detections.score, np.float64) for f in frames])
+    c = np.concatenate([np.asarray(f.detections.cls, np.int64) for f in frames])
+    stats["detections"] += len(s)
+    keep, reasons = sane_arrays(c, p, s, cfg.limits.model_copy(update={"max_detections": 1 << 62}))
+    keep &= ranks(fr, -np.nan_to_num(s)) < cfg.limits.max_detections  # per frame
+    if not keep.all():
+        for k in np.unique(fr[~keep]).tolist():
+            f = frames[k]
+            _, why = sane_detections(f.detections, cfg.limits)
+            for reason, n in why.items():
+                stats[f"dropped_{reason}"] += n
+                warner.warn(
+                    f"{f.robot}/{reason}",
+                    f"map builder: dropped {n} detection(s) of {f.robot} at {f.stamp:.3f} s: "
+                    f"{reason.replace('_', ' ')} (limits: box {cfg.limits.min_box_size:g}.."
+                    f"{cfg.limits.max_box_size:g} m, distance {cfg.limits.max_distance:g} m)",
+                )
+        p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
     keep = s >= cfg.min_confidence
     stats["low_confidence"] += int(len(s) - keep.sum())
     p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
@@ -331,10 +329,9 @@ def new_detection_groups(
             u = np.delete(u, drop)
     if not len(u):
         return EMPTY, EMPTY
+    if len(u) == 1:
+        return u, np.zeros(1, np.int64)
     # one cluster per new object: close in time, overlapping (any class)
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     a, b = close_pairs(det.xy[u], det.xy[u], float(det.ray[u].max()))
     link = (a < b) & (np.abs(det.stamp[u[a]] - det.stamp[u[b]]) <= cfg.double_detection_dt)
     link &= np.hypot(*(det.xy[u[a]] - det.xy[u[b]]).T) <= np.maximum(det.ray[u[a]], det.ray[u[b]])
@@ -345,6 +342,11 @@ def new_detection_groups(
             new_area_fraction(det.box(u[b]), det.box(u[a])),
         )
         a, b = a[frac <= cfg.double_new_fraction], b[frac <= cfg.double_new_fraction]
+    if not len(a):  # every detection its own new object
+        return u, np.arange(len(u), dtype=np.int64)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(u), len(u)))
     _, comp = connected_components(graph, directed=False)
     # one member per source and cluster (the best one)

@@ -218,7 +218,7 @@ class YawConfig(StrictModel):
         default=0.3, ge=0, description="speed from which the heading follows the motion, m/s"
     )
     motion_sigma: float = Field(
-        default=0.15, gt=0, description="std of the motion heading as a measurement, rad"
+        default=0.08, gt=0, description="std of the motion heading as a measurement, rad"
     )
     motion_vote: float = Field(
         default=2.0, ge=0, description="direction vote of the motion per update"

@@ -252,14 +252,19 @@ class StateEstimator:
         speed = np.hypot(v[:, 0], v[:, 1])
         vel_std = np.sqrt(np.maximum(st.kP[s, 1, 1], 0.0))
         moving = self.motion[st.cls[s]] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
-        if moving.any():
+        if moving.any():  # the axis becomes the heading (direction +), measured unfolded
+            turn = moving & (st.dir_vote[s] < 0)
+            ky[turn, 0, 0] = _wrap(ky[turn, 0, 0] + np.pi)
+            st.dir_vote[s[turn]] = -st.dir_vote[s[turn]]
             h = np.arctan2(v[:, 1], v[:, 0])
+            about = moving & (np.abs(_wrap(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
+            if about.any():  # restart the heading filter on the motion
+                ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
+                yp[about] = cv_init(int(about.sum()), ycfg.motion_sigma**2, 1.0)
             pred = ky[:, 0, 0]
-            yaw = np.where(moving, pred + _fold(h - pred), yaw)
+            yaw = np.where(moving, pred + _wrap(h - pred), yaw)
             r_yaw = np.where(moving, ycfg.motion_sigma**2, r_yaw)
-            vote = vote + np.where(
-                moving, ycfg.motion_vote * np.where(np.cos(h - pred) >= 0, 1.0, -1.0), 0.0
-            )
+            vote = np.where(moving, ycfg.motion_vote, vote)
             stats["motion_heading"] += int(moving.sum())
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
         forget = np.exp(-np.maximum(t - st.t_state[s], 0.0) / ycfg.direction_memory)

@@ -20,7 +20,7 @@ from coopmap.boxes import Boxes
 from coopmap.classes import NUM_CLASSES
 from coopmap.mapping.config import LimitsConfig
 
-__all__ = ["RateLimitedWarner", "sane_detections"]
+__all__ = ["RateLimitedWarner", "sane_arrays", "sane_detections"]
 
 _LOG = logging.getLogger("coopmap.mapping")
 
@@ -63,7 +63,15 @@ class RateLimitedWarner:
 
 
 def sane_detections(boxes: Boxes, limits: LimitsConfig) -> tuple[np.ndarray, dict[str, int]]:
-    """Which detections of one frame are usable (sensor frame).
+    """Which detections of one frame are usable (sensor frame); see :func:`sane_arrays`."""
+    return sane_arrays(boxes.cls, boxes.params, boxes.score, limits)
+
+
+def sane_arrays(
+    cls: np.ndarray, params: np.ndarray, score: np.ndarray, limits: LimitsConfig
+) -> tuple[np.ndarray, dict[str, int]]:
+    """Which detections of one frame are usable: (N,) class ids, (N, 7) box parameters
+    (sensor frame, m / rad) and (N,) scores.
 
     Returns:
         (N,) bool keep mask and ``{reason: count}`` of the dropped ones: "non_finite"
@@ -72,7 +80,7 @@ def sane_detections(boxes: Boxes, limits: LimitsConfig) -> tuple[np.ndarray, dic
         ``max_distance`` from the sensor), "too_many" (beyond ``max_detections``, the
         least confident go).
     """
-    n = len(boxes)
+    n = len(cls)
     keep = np.ones(n, bool)
     reasons: dict[str, int] = {}
     if not n:
@@ -84,10 +92,11 @@ def sane_detections(boxes: Boxes, limits: LimitsConfig) -> tuple[np.ndarray, dic
             reasons[reason] = int(new.sum())
             keep[new] = False
 
-    p = np.asarray(boxes.params, np.float64)
-    score = np.asarray(boxes.score, np.float64)
+    p = np.asarray(params, np.float64).reshape(n, 7)
+    score = np.asarray(score, np.float64)
+    cls = np.asarray(cls)
     drop(~(np.isfinite(p).all(axis=1) & np.isfinite(score)), "non_finite")
-    drop((boxes.cls < 0) | (boxes.cls >= NUM_CLASSES), "bad_class")
+    drop((cls < 0) | (cls >= NUM_CLASSES), "bad_class")
     with np.errstate(invalid="ignore"):
         w, length = p[:, 3], p[:, 4]
         bad = ~(

@@ -40,7 +40,7 @@ yaw:
   direction_memory: 3.0      # s, time constant of the direction votes (flips)
   motion_classes: [person, p3dx, p3at]  # they walk / drive forwards: heading from velocity
   motion_speed: 0.3          # m/s from which the heading follows the motion
-  motion_sigma: 0.15         # rad, std of the motion heading
+  motion_sigma: 0.08         # rad, std of the motion heading
   motion_vote: 2.0           # direction vote of the motion per update
   fix_swaps: true            # undo boxes turned by pi / 2 (w and l swapped)
 kalman:
