@@ -55,9 +55,14 @@ def record(
     ),
     duration: float = typer.Option(0.0, help="Stop after this many seconds (0: on Ctrl-C)."),
     storage: str = typer.Option("mcap", help="mcap or sqlite3."),
-    overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
+    overwrite: bool = typer.Option(
+        False, help="Replace OUT if it is a bag (anything else there is refused)."
+    ),
 ) -> None:
     """Record topics into a bag (receive-time stamps), like ros2 bag record.
+
+    The bag is written into a hidden sibling (.OUT.partial-*/OUT) and moved to OUT when
+    recording stops; an old bag at OUT is replaced only then.
 
     Example: coopmap bag record runs/r1 /r1/detections /r1/segmentation --duration 60
     """
@@ -80,9 +85,14 @@ def merge(
     inputs: list[Path] = typer.Argument(..., help="Bags to merge."),
     out: Path = typer.Option(..., "--out", "-o", help="The merged bag directory."),
     storage: str = typer.Option("mcap", help="mcap or sqlite3."),
-    overwrite: bool = typer.Option(False, help="Replace OUT if it exists."),
+    overwrite: bool = typer.Option(
+        False, help="Replace OUT if it is a bag (anything else there is refused)."
+    ),
 ) -> None:
     """Merge bags into one, every message in time order (the paper's per-robot workflow).
+
+    OUT may not be one of the inputs (or a folder above one); it is written into a hidden
+    sibling and moved into place at the end.
 
     Example: coopmap bag merge runs/r1 runs/r2 runs/r3 --out runs/all
     """
