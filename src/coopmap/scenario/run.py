@@ -240,8 +240,9 @@ def _final_classes(builder: MapBuilder, world: World) -> dict[str, Any]:
 
 
 def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.ndarray:
-    """The fused instance map in display orientation, ids written on the instances."""
-    from coopmap.viz import stamp_label
+    """The fused instance map in display orientation, ids written on the instances, with
+    axes in metres, a scale bar and the time."""
+    from coopmap.viz import map_picture, stamp_label
 
     img = for_display(builder.render("instance"))
     img = np.repeat(np.repeat(img, GIF_SCALE, axis=0), GIF_SCALE, axis=1)
@@ -250,7 +251,7 @@ def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.n
         xy = np.array([[i.x, i.y] for i in inst])
         texts = [i.robot if i.is_robot and i.robot else str(i.id) for i in inst]
         img = draw_labels(img, static_map, xy, texts, scale=GIF_SCALE)
-    return stamp_label(img, f"t = {stamp:5.1f} s")
+    return map_picture(stamp_label(img, f"t = {stamp:5.1f} s"), static_map, "instance")
 
 
 def run_scenario(
