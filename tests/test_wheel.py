@@ -43,7 +43,10 @@ def _clone_files() -> list[str]:
             check=True,
         ).stdout
         return [p for p in out.decode().split("\0") if p and (REPO / p).is_file()]
-    return [str(p.relative_to(REPO)) for p in REPO.rglob("*") if p.is_file()]
+    files = [REPO / "pyproject.toml", REPO / "README.md", *(REPO / "src").rglob("*")]
+    return [
+        str(p.relative_to(REPO)) for p in files if p.is_file() and "__pycache__" not in p.parts
+    ]
 
 
 def _copy_clone(dest: Path, prefixes: tuple[str, ...]) -> Path:
