@@ -7,8 +7,9 @@ its own process group, and stops them all: SIGINT first (rclpy shuts down cleanl
 SIGTERM, then SIGKILL for whatever is still alive after ``grace`` s.
 
 Children never outlive their launcher: on Linux each is started with
-``prctl(PR_SET_PDEATHSIG, SIGTERM)``, so the kernel signals it when the launcher dies,
-even by SIGKILL (a child whose launcher died before the call exits at once).
+``prctl(PR_SET_PDEATHSIG, SIGKILL)``, so the kernel kills it when the launcher dies, even
+by SIGKILL (a child whose launcher died before the call exits at once). A launcher that
+stops normally still stops its children gently first (SIGINT ...).
 """
 
 from __future__ import annotations
@@ -38,8 +39,10 @@ _NODE_MODULES = {
 
 PR_SET_PDEATHSIG = 1
 """prctl option: the signal a process gets when its parent dies (linux/prctl.h)."""
-DEATH_SIGNAL = signal.SIGTERM
-"""What a child gets when its launcher dies (rclpy shuts down on SIGTERM)."""
+DEATH_SIGNAL = signal.SIGKILL
+"""What a child gets when its launcher dies. SIGKILL, not SIGTERM: a node busy in C code
+(importing torch, on a loaded machine) was seen to outlive its launcher by more than 5 s
+with SIGTERM; and with the launcher gone nobody would escalate."""
 
 
 def _prctl() -> Any:
