@@ -200,11 +200,12 @@ class Boxes:
         u = c * dx + s * dy
         v = -s * dx + c * dy
         dz = pts[None, :, 2] - self.z[:, None]
-        return (
+        inside: np.ndarray = (
             (np.abs(u) <= self.l[:, None] / 2 + margin)
             & (np.abs(v) <= self.w[:, None] / 2 + margin)
             & (np.abs(dz) <= self.h[:, None] / 2 + margin)
         )
+        return inside
 
     def transform(self, pose: Pose2D, frame: str) -> Boxes:
         """Boxes expressed in the parent frame of ``pose`` (pose = child frame in parent).

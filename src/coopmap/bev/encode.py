@@ -98,7 +98,8 @@ def _floor_index(v: np.ndarray, lo: float, res: float, n: int) -> np.ndarray:
 def _z_inside_xy(columns: np.ndarray, g: BEVGeometry) -> np.ndarray:
     """z of the valid points (x, y, z, intensity finite) inside the x-y region."""
     x, y, z, inten = columns
-    return z[_in_xy(x, y, g) & np.isfinite(z) & np.isfinite(inten)]
+    inside: np.ndarray = z[_in_xy(x, y, g) & np.isfinite(z) & np.isfinite(inten)]
+    return inside
 
 
 def _with_ground(g: BEVGeometry, z_inside: np.ndarray) -> BEVGeometry:

@@ -134,7 +134,7 @@ def majority_vote(
     votes = np.bincount(
         cell * num_values + labels[valid].astype(np.int64), minlength=h * w * num_values
     ).reshape(h * w, num_values)
-    out = votes.argmax(axis=1)
+    out: np.ndarray = votes.argmax(axis=1)
     if ignore is not None:
         out[votes.sum(axis=1) == 0] = ignore
     return out.reshape(h, w)

@@ -98,7 +98,8 @@ def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
     inside = (np.abs(co * dx + so * dy) <= old[:, 3, None, None] / 2) & (
         np.abs(-so * dx + co * dy) <= old[:, 2, None, None] / 2
     )
-    return 1.0 - inside.reshape(len(new), -1).mean(axis=1)
+    fraction: np.ndarray = 1.0 - inside.reshape(len(new), -1).mean(axis=1)
+    return fraction
 
 
 @dataclass(eq=False)

@@ -11,37 +11,13 @@ from __future__ import annotations
 import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
-from coopmap.boxes import Boxes
+from coopmap.boxes import Boxes, rasterize_footprints
 from coopmap.geometry import Pose2D
 from coopmap.mapping.instances import RobotFrame
 
 __all__ = ["rasterize_footprints", "synthetic_frame"]
 
 _GEOMETRY = BEVGeometry().downsampled(4)
-
-
-def rasterize_footprints(boxes: Boxes, geometry: BEVGeometry) -> np.ndarray:
-    """(rows, cols) uint8 class map: cells whose centre lies in a box's footprint get
-    its class id + 1 (later boxes over earlier ones); ``boxes`` in the grid's frame."""
-    out = np.zeros(geometry.shape, np.uint8)
-    if not len(boxes):
-        return out
-    xs, ys = geometry.cell_centres()
-    for k in range(len(boxes)):
-        x, y, w, l, yaw = boxes.x[k], boxes.y[k], boxes.w[k], boxes.l[k], boxes.yaw[k]  # noqa: E741
-        reach = np.hypot(w, l) / 2
-        r = np.flatnonzero(np.abs(xs - x) <= reach)
-        c = np.flatnonzero(np.abs(ys - y) <= reach)
-        if not len(r) or not len(c):
-            continue
-        dx = xs[r][:, None] - x
-        dy = ys[c][None, :] - y
-        u = np.cos(yaw) * dx + np.sin(yaw) * dy
-        v = -np.sin(yaw) * dx + np.cos(yaw) * dy
-        inside = (np.abs(u) <= l / 2) & (np.abs(v) <= w / 2)
-        block = out[r[0] : r[-1] + 1, c[0] : c[-1] + 1]
-        block[inside] = boxes.cls[k] + 1
-    return out
 
 
 def synthetic_frame(

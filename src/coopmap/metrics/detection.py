@@ -115,7 +115,8 @@ def match_detections(
 
 def match_greedy(iou: np.ndarray, threshold: float) -> np.ndarray:
     """(N,) the paper's greedy matching at one threshold (see :func:`match_detections`)."""
-    return match_detections(iou, [threshold], "greedy")[0]
+    matched: np.ndarray = match_detections(iou, [threshold], "greedy")[0]
+    return matched
 
 
 # --------------------------------------------------------------------------- AP
@@ -220,7 +221,8 @@ class DetectionResult:
 
     def ap_at(self, threshold: float, protocol: Protocol) -> np.ndarray:
         """(14,) AP per class at one IoU threshold."""
-        return self.ap[protocol][self._rows([threshold])[0]]
+        ap: np.ndarray = self.ap[protocol][self._rows([threshold])[0]]
+        return ap
 
     def map(self, protocol: Protocol, thresholds: Sequence[float] = (0.5,)) -> float:
         """mAP of ``protocol`` averaged over ``thresholds`` (each one's class mean first)."""

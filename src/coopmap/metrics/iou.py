@@ -50,7 +50,8 @@ def footprints(boxes: BoxesLike) -> np.ndarray:
     params = _params(boxes)
     if len(params) == 0:
         return np.empty(0, dtype=object)
-    return shapely.polygons(_corners(params))
+    polygons: np.ndarray = shapely.polygons(_corners(params))
+    return polygons
 
 
 def rotated_iou(a: BoxesLike, b: BoxesLike) -> np.ndarray:

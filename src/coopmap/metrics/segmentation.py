@@ -118,7 +118,8 @@ def scores_from_confusion(
     present = (tp + fp + fn) > 0
 
     def ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
-        return np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+        out: np.ndarray = np.divide(num, den, out=np.zeros_like(num), where=den > 0)
+        return out
 
     return ratio(tp, tp + fp), ratio(tp, tp + fn), ratio(tp, tp + fp + fn), present
 

@@ -83,8 +83,10 @@ def softmax_fuse(maps: Sequence[torch.Tensor]) -> torch.Tensor:
     for m in maps[1:]:
         top = torch.maximum(top, m)
     weights = [torch.exp(m - top) for m in maps]
-    num = sum(w * m for w, m in zip(weights, maps, strict=True))
-    return num / sum(weights)  # type: ignore[operator,return-value]
+    num, den = weights[0] * maps[0], weights[0]
+    for w, m in zip(weights[1:], maps[1:], strict=True):
+        num, den = num + w * m, den + w
+    return num / den
 
 
 def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

@@ -130,6 +130,9 @@ class ClassBalance(nn.Module):
     never seen yet get ``w_max``. The estimate is a buffer, so it is saved with the loss.
     """
 
+    freq: torch.Tensor  # (C,) float64 running class shares (a buffer)
+    seen: torch.Tensor  # () int64 number of updates (a buffer)
+
     def __init__(
         self,
         num_classes: int,
@@ -220,5 +223,5 @@ class CoopLoss(nn.Module):
             )
         losses["seg"] = seg
         w = self.weights
-        losses["total"] = sum(getattr(w, name) * losses[name] for name in LOSS_NAMES)  # type: ignore[assignment]
+        losses["total"] = sum(getattr(w, name) * losses[name] for name in LOSS_NAMES)
         return losses

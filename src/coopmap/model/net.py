@@ -54,7 +54,7 @@ class CoopNet(nn.Module):
         _check_input(bev)
         size = (bev.shape[-2] // 4, bev.shape[-1] // 4)
         c1, c2, c3, c4 = self.backbone(bev)
-        out = self.det_head(self.neck((c1, c2, c3, c4)), size)
+        out: dict[str, torch.Tensor] = self.det_head(self.neck((c1, c2, c3, c4)), size)
         out["seg"] = self.seg_head(c2, c3, c4, size)
         return out
 
@@ -75,7 +75,8 @@ class CoopNet(nn.Module):
 
 
 def _check_input(bev: torch.Tensor) -> None:
-    if torch.jit.is_tracing() or torch.compiler.is_compiling():
+    tracing = torch.jit.is_tracing()  # type: ignore[attr-defined,no-untyped-call,unused-ignore]
+    if tracing or torch.compiler.is_compiling():
         return
     if bev.dim() != 4:
         raise ModelError(f"BEV input must be (B, 3, H, W), got shape {tuple(bev.shape)}")
