@@ -63,6 +63,8 @@ def test_output_may_not_be_an_input_or_above_one(tmp_path: Path) -> None:
         merge_bags([a, b], a, overwrite=True)
     with pytest.raises(BagError, match="a folder above the input"):
         merge_bags([a, b], tmp_path / "runs", overwrite=True)
+    with pytest.raises(BagError, match="inside the input"):
+        merge_bags([a, b], a / "merged")
     assert bag_info(a)["messages"] == 5 and bag_info(b)["messages"] == 4
 
 

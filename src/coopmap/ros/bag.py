@@ -117,14 +117,21 @@ def _check_replaceable(path: Path, overwrite: bool) -> None:
 
 
 def _check_not_an_input(output: Path, inputs: Sequence[str | Path]) -> None:
+    """Refuse an output that is an input, a folder above one, or inside one."""
     out = output.resolve()
     for src in inputs:
         s = Path(src).resolve()
-        if s == out or out in s.parents:
-            raise BagError(
-                f"the output {output} is {'one of the inputs' if s == out else 'a folder above the input ' + str(src)}; "
-                "choose another --out"
-            )
+        where = (
+            "one of the inputs"
+            if s == out
+            else f"a folder above the input {src}"
+            if out in s.parents
+            else f"inside the input {src}"
+            if s in out.parents
+            else None
+        )
+        if where is not None:
+            raise BagError(f"the output {output} is {where}; choose another --out")
 
 
 class _RawWriter:
