@@ -163,7 +163,7 @@ def estimate_floor(
     *,
     max_radius: float = 12.0,
     min_radius: float = 0.4,
-    min_height: float = 0.1,
+    min_height: float = 0.2,
     max_height: float = 3.0,
     max_tilt_deg: float = 10.0,
     threshold: float = 0.03,
@@ -171,7 +171,7 @@ def estimate_floor(
     sample_size: int = 768,
     min_inliers: int = 150,
     min_spread: float = 0.6,
-    max_below: float = 0.2,
+    max_below: float = 0.1,
     support: bool = True,
     seed: int = 0,
 ) -> FloorEstimate:
@@ -180,22 +180,24 @@ def estimate_floor(
     The method (vectorised NumPy, about 1-3 ms for a 64k-point scan on one core):
 
     1. *Candidates*: finite points with ``min_radius <= r_xy <= max_radius`` lying below
-       the sensor by at least ``min_height``, less what the largest tilt lifts a floor at
+       the sensor by at least ``min_height`` (0.2 m), less what the largest tilt lifts a floor at
        that range (``z < -min_height + r tan(max_tilt)``): walls, tall objects and the
        ceiling mostly drop out, the floor of a tilted sensor stays in.
     2. *RANSAC*: ``hypotheses`` planes through 3 of the lowest points of 1 m cells (from a
        ``sample_size`` subsample: mostly floor points), scored by the floor *area* their
        inliers (distance < 2 ``threshold``) cover, each inlier weighted by r^2 because a
-       rotating LiDAR's point density falls with 1/r^2; planes steeper than
-       ``max_tilt_deg`` or not ``min_height..max_height`` below the sensor are rejected.
-       Of the dominant planes (at least 40 % of the best score) the lowest is taken, so a
-       desk top or the robot's deck never wins over the floor and the few stray points
-       under the floor (multipath, noise) never form one.
-    3. *Refinement*: least squares ``z = a x + b y + c`` on the candidates within 4, 2
-       and 1 ``threshold`` of the plane, then the checks: at least ``min_inliers``
+       rotating LiDAR's point density falls with 1/r^2, *less* the area of the points
+       more than 3 ``threshold`` under the plane: the floor has almost nothing under it,
+       while a desk top, the robot's deck or a plane tilted across the floor has the floor
+       under it, and the few stray points under the floor (multipath, noise) never form a
+       plane. Planes steeper than ``max_tilt_deg`` or not ``min_height..max_height``
+       below the sensor are rejected.
+    3. *Refinement*: least squares ``z = a x + b y + c`` on the candidates (at most 8192,
+       an even stride through them) within 4, 2 and 1 ``threshold`` of the plane, then
+       the checks on all candidates: at least ``min_inliers``
        inliers, their x-y spread (smaller principal standard deviation) at least
        ``min_spread`` m so that the tilt is determined, and at most ``max_below`` x the
-       inliers of the candidates lying more than 0.15 m *under* the plane (else it is a
+       inliers of the candidates lying more than 3 ``threshold`` *under* the plane (else it is a
        table or a platform, not the floor).
     4. *Support* (``support=True``, only when 2-3 fail: a floor that returns nothing,
        e.g. a black carpet): the floor is the lowest level on which at least 6 of the
@@ -230,9 +232,7 @@ def estimate_floor(
     idx = np.flatnonzero(cand)
     if len(idx) < max(3, min_inliers):
         return _no_floor(f"only {len(idx)} candidate points below the sensor")
-    cx = x[idx].astype(np.float64)
-    cy = y[idx].astype(np.float64)
-    cz = z[idx].astype(np.float64)
+    cx, cy, cz = x[idx], y[idx], z[idx]
     plane = _fit_plane(
         cx, cy, cz, max_radius, min_height, max_height, max_tilt_deg, threshold,
         hypotheses, sample_size, min_inliers, min_spread, max_below, seed,
@@ -265,13 +265,14 @@ def _fit_plane(
     min_spread: float,
     max_below: float,
     seed: int,
+    fit_size: int = 8192,
 ) -> FloorEstimate:
-    """Steps 2 and 3 of :func:`estimate_floor` on the candidates (float64 arrays)."""
+    """Steps 2 and 3 of :func:`estimate_floor` on the candidates (float32 arrays)."""
     rng = np.random.default_rng(seed)
     n_cand = len(cx)
     m = min(sample_size, n_cand)
-    sub = rng.choice(n_cand, size=m, replace=False) if n_cand > m else np.arange(m)
-    sx, sy, sz = cx[sub], cy[sub], cz[sub]
+    sub = rng.integers(0, n_cand, size=m) if n_cand > m else np.arange(m)  # repeats: harmless
+    sx, sy, sz = (v[sub].astype(np.float64) for v in (cx, cy, cz))
     # hypotheses through the lowest sampled point of each 1 m cell: mostly floor points
     key = np.floor(sx).astype(np.int64) * 4096 + np.floor(sy).astype(np.int64)
     order = np.lexsort((sz, key))
@@ -301,22 +302,25 @@ def _fit_plane(
     # the floor area the inliers cover: each counts r^2 (clipped to 1..max_radius/2 m);
     # element-wise (no BLAS threads)
     weight = np.clip(sx * sx + sy * sy, 1.0, (max_radius / 2) ** 2)
-    score = np.where(np.abs(dist) < 2 * threshold, weight[:, None], 0.0).sum(axis=0)
-    dominant = score >= 0.4 * score.max()
-    order = np.lexsort((-score, -height))  # the lowest plane first, ties to the larger score
-    pick = order[dominant[order]][0]
+    on = np.where(np.abs(dist) < 2 * threshold, weight[:, None], 0.0).sum(axis=0)
+    # the floor has (almost) nothing under it: a table top, a platform or a plane tilted
+    # across the floor has the floor under it, and each point under cancels one on it
+    under = np.where(dist < -3 * threshold, weight[:, None], 0.0).sum(axis=0)
+    pick = int(np.argmax(on - under))
     nv = normal[pick]
     a, b, c = -nv[0] / nv[2], -nv[1] / nv[2], -height[pick] / nv[2]  # z = a x + b y + c
 
-    inl = np.zeros(n_cand, bool)
+    # least squares on at most fit_size candidates (an even stride through them)
+    step = -(-n_cand // fit_size)
+    fx, fy, fz = (v[::step].astype(np.float64) for v in (cx, cy, cz))
     sxx = sxy = syy = det = 0.0
     for k in (4.0, 2.0, 1.0):
-        resid = cz - (a * cx + b * cy + c)
+        resid = fz - (a * fx + b * fy + c)
         inl = np.abs(resid) < k * threshold * math.sqrt(1.0 + a * a + b * b)
         cnt = int(inl.sum())
         if cnt < 3:
             return _no_floor("the plane lost its inliers in the refinement", 0.0, cnt)
-        ix, iy, iz = cx[inl], cy[inl], cz[inl]
+        ix, iy, iz = fx[inl], fy[inl], fz[inl]
         mx, my, mz = ix.mean(), iy.mean(), iz.mean()
         dx, dy, dz = ix - mx, iy - my, iz - mz
         # element-wise sums, not BLAS dot products: no thread pool on a shared CPU
@@ -328,14 +332,16 @@ def _fit_plane(
         a = (sxz * syy - syz * sxy) / det
         b = (syz * sxx - sxz * sxy) / det
         c = mz - a * mx - b * my
-    cnt = int(inl.sum())
+    tr, dt = (sxx + syy) / cnt, det / (cnt * cnt)
+    spread = math.sqrt(max(0.0, tr / 2 - math.sqrt(max(0.0, tr * tr / 4 - dt))))
     nrm = math.sqrt(1.0 + a * a + b * b)
     normal_up = np.array([-a, -b, 1.0]) / nrm
     h, roll, pitch = _plane_to_pose(normal_up, -c / nrm)
     tilt = math.degrees(math.acos(min(1.0, float(normal_up[2]))))
-    tr, dt = (sxx + syy) / cnt, det / (cnt * cnt)
-    spread = math.sqrt(max(0.0, tr / 2 - math.sqrt(max(0.0, tr * tr / 4 - dt))))
-    below = int((cz - (a * cx + b * cy + c) < -0.15 * nrm).sum())
+    # the counts on every candidate (float32: one pass)
+    resid32 = cz - (np.float32(a) * cx + np.float32(b) * cy + np.float32(c))
+    cnt = int((np.abs(resid32) < np.float32(threshold * nrm)).sum())
+    below = int((resid32 < np.float32(-3 * threshold * nrm)).sum())
     reason = ""
     if cnt < min_inliers:
         reason = f"{cnt} floor inliers (< {min_inliers})"
