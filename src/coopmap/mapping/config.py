@@ -12,6 +12,7 @@ tuned per scenario.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -197,16 +198,25 @@ class ClassConfig(StrictModel):
 class YawConfig(StrictModel):
     """Orientation robust to the network's flips (step 5).
 
-    The heading filter tracks the box's axis modulo pi (every detection's yaw is folded
-    to within pi/2 of the prediction). For classes that are not yaw-symmetric, the
-    direction along that axis is a separate score-weighted vote with time constant
-    ``direction_memory``; an instance of a class in ``motion_classes`` (they drive or
+    The heading filter tracks the box's axis: a detection whose yaw is more than
+    ``flip_threshold`` from the heading (pi/2 for yaw-symmetric classes) is a flip and is
+    folded back by pi, smaller differences are real turns. For classes that are not
+    yaw-symmetric, the direction along the axis is a separate score-weighted vote with
+    time constant ``direction_memory`` (a flip votes against, the others for); an instance of a class in ``motion_classes`` (they drive or
     walk forwards) moving faster than ``motion_speed`` takes its heading from the
-    Kalman velocity instead (measurement std ``motion_sigma``) and its direction vote
-    gets ``motion_vote`` per update. With ``fix_swaps`` a detection whose w / l order
+    Kalman velocity as well (measurement std ``motion_sigma``, fused with the detections'
+    axis by precision) and its direction vote gets ``motion_vote`` per update. The
+    detections' axis noise is learnt per instance (running mean of the squared
+    innovations, weight ``noise_alpha``; at least ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order
     disagrees with its class's (a box turned by pi/2) is turned back and its w, l swapped.
     """
 
+    flip_threshold: float = Field(
+        default=3 * math.pi / 4,
+        gt=math.pi / 2,
+        le=math.pi,
+        description="a yaw jump beyond this from the heading is a 180-degree flip, rad",
+    )
     direction_memory: float = Field(
         default=3.0, gt=0, description="time constant of the direction votes, s"
     )
@@ -224,6 +234,12 @@ class YawConfig(StrictModel):
         default=2.0, ge=0, description="direction vote of the motion per update"
     )
     fix_swaps: bool = Field(default=True, description="undo w / l swaps (boxes turned by pi/2)")
+    noise_alpha: float = Field(
+        default=0.1,
+        gt=0,
+        le=1,
+        description="weight of a new squared axis innovation in the learnt detection yaw noise",
+    )
 
     @field_validator("motion_classes")
     @classmethod

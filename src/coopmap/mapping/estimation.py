@@ -12,7 +12,7 @@ the network's weakest output (180-degree flips), so it is kept apart:
 * an instance of a class that drives or walks forwards (``yaw.motion_classes``) and
   moves faster than ``yaw.motion_speed`` takes its heading from its Kalman velocity,
   which also votes for the direction;
-* a box whose w / l order disagrees with its class's (turned by pi/2) is turned back
+* a box whose w / l order disagrees with its clearly elongated class's (turned by pi/2) is turned back
   and its w and l swapped before it is used.
 
 The detections of one instance from several sources in one cycle are fused into one
@@ -115,6 +115,7 @@ class StateEstimator:
         st.ky[slots, 0, 0], st.ky[slots, 0, 1] = yaw, 0.0
         st.yP[slots] = cv_init(len(slots), k.yaw_sigma**2, 1.0)
         st.dir_vote[slots] = 0.0
+        st.yaw_r[slots] = k.yaw_sigma**2
         st.t_state[slots] = t
 
     def place_robot(self, slot: int, pose: tuple[float, float, float], restart: bool) -> None:
@@ -152,7 +153,7 @@ class StateEstimator:
         nom = _NOMINAL[cls]
         elong = nom[:, 1] - nom[:, 0]
         swapped = (
-            (np.abs(elong) > 0.1 * nom.max(axis=1))
+            (np.abs(elong) > 0.32 * nom.max(axis=1))  # clearly elongated classes only
             & (np.abs(l - w) > 0.05)
             & (np.sign(l - w) != np.sign(elong))
         )
@@ -185,10 +186,15 @@ class StateEstimator:
         w, l, yaw, swapped = self.unswap(cls, w, l, yaw)  # noqa: E741
         stats["swaps_fixed"] += int(swapped.sum())
         axis = predicted_axis(st, slots, t, cfg.coast_time)
-        d = _wrap(yaw - axis)
-        rel = _fold(d)  # the detection's axis relative to the prediction, |rel| <= pi/2
-        direction = np.where(np.abs(d) <= np.pi / 2, 1.0, -1.0)
-        stats["flips_fixed"] += int((direction < 0).sum())
+        sym = _SYMMETRIC[cls]
+        ahead = np.where(st.dir_vote[slots] < 0, -1.0, 1.0)  # heading = axis (+1) or + pi
+        d = _wrap(yaw - axis - np.pi * (ahead < 0) * ~sym)  # against the heading
+        # a jump beyond flip_threshold is the network's 180-degree flip (always modulo pi
+        # for symmetric classes); smaller ones are real turns, taken as they are
+        flip = np.abs(d) > np.where(sym, np.pi / 2, cfg.yaw.flip_threshold)
+        rel = np.where(flip, _fold(d), d)  # the detection's axis relative to the prediction
+        direction = np.where(flip, -ahead, ahead)  # its vote for the direction of the axis
+        stats["flips_fixed"] += int(flip.sum())
 
         uslots, inv = np.unique(slots, return_inverse=True)
         wsum = np.bincount(inv, weights=score)
@@ -199,7 +205,8 @@ class StateEstimator:
         tm = mean(t)
         mxy = np.column_stack([mean(xy[:, 0]), mean(xy[:, 1])])
         mrel = mean(rel)
-        vote = np.bincount(inv, weights=score * direction)
+        # a box turned back by pi/2 could have been turned either way: no direction vote
+        vote = np.bincount(inv, weights=score * direction * ~swapped)
         first = np.zeros(len(uslots), np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
         a0 = axis[first]  # the predicted axis per instance (same for all its rows)
@@ -245,13 +252,20 @@ class StateEstimator:
         nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
         st.nis[s] = (1 - k.nis_alpha) * st.nis[s] + k.nis_alpha * nis
         st.kx[s], st.kP[s] = cv_update(kx, kp, xy, r_pos)
-        # heading: from the motion for classes that move forwards, else the detections
-        r_yaw = k.yaw_sigma**2 / np.maximum(weight, 1e-3)
+        # heading: the detections' axis, its noise learnt from its innovations (a noisy
+        # network weighs less), fused with the motion for classes that move forwards
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, st.q_yaw[s])
+        res = _fold(yaw - ky[:, 0, 0])
+        small = np.abs(res) < 0.6  # larger innovations are turns, not noise
+        new_r = (1 - ycfg.noise_alpha) * st.yaw_r[s] + ycfg.noise_alpha * res**2
+        st.yaw_r[s] = np.where(small, new_r, st.yaw_r[s])
+        r_yaw = np.maximum(k.yaw_sigma**2 / np.maximum(weight, 1e-3), st.yaw_r[s])
         v = st.kx[s, :, 1]
         speed = np.hypot(v[:, 0], v[:, 1])
         vel_std = np.sqrt(np.maximum(st.kP[s, 1, 1], 0.0))
         moving = self.motion[st.cls[s]] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
+        # the motion heading is used where the detections' axis is the noisier of the two
+        moving &= st.yaw_r[s] > ycfg.motion_sigma**2
         if moving.any():  # the axis becomes the heading (direction +), measured unfolded
             turn = moving & (st.dir_vote[s] < 0)
             ky[turn, 0, 0] = _wrap(ky[turn, 0, 0] + np.pi)
@@ -262,8 +276,12 @@ class StateEstimator:
                 ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
                 yp[about] = cv_init(int(about.sum()), ycfg.motion_sigma**2, 1.0)
             pred = ky[:, 0, 0]
-            yaw = np.where(moving, pred + _wrap(h - pred), yaw)
-            r_yaw = np.where(moving, ycfg.motion_sigma**2, r_yaw)
+            # the detections' axis and the motion heading, fused by their precisions
+            w_det, w_mot = 1.0 / r_yaw, 1.0 / ycfg.motion_sigma**2
+            near = h + _fold(yaw - h)  # the detections' axis, the branch nearer the motion
+            both = (w_det * _wrap(near - pred) + w_mot * _wrap(h - pred)) / (w_det + w_mot)
+            yaw = np.where(moving, pred + both, yaw)
+            r_yaw = np.where(moving, 1.0 / (w_det + w_mot), r_yaw)
             vote = np.where(moving, ycfg.motion_vote, vote)
             stats["motion_heading"] += int(moving.sum())
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)

@@ -178,7 +178,7 @@ class InstanceStore:
     ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
     ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
     Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
-    ``exist``. Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+    ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections. Occupancy patch evidence ``patch_hits`` / ``patch_obs``
     (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
     u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
     """
@@ -205,6 +205,7 @@ class InstanceStore:
         "exist",
         "dir_vote",
         "t_votes",
+        "yaw_r",
     )
     _INT = ("ids", "cls", "hits")
     _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
@@ -250,6 +251,7 @@ class InstanceStore:
     exist: np.ndarray
     dir_vote: np.ndarray
     t_votes: np.ndarray
+    yaw_r: np.ndarray
     ids: np.ndarray
     cls: np.ndarray
     hits: np.ndarray

@@ -37,12 +37,14 @@ existence:                   # log-odds: birth, support, free space, deletion
 classes:
   memory: 4.0                # s, time constant of the score-weighted class votes
 yaw:
+  flip_threshold: 2.356194490192345  # 3 pi / 4: a larger jump from the heading is a flip
   direction_memory: 3.0      # s, time constant of the direction votes (flips)
   motion_classes: [person, p3dx, p3at]  # they walk / drive forwards: heading from velocity
   motion_speed: 0.3          # m/s from which the heading follows the motion
   motion_sigma: 0.08         # rad, std of the motion heading
   motion_vote: 2.0           # direction vote of the motion per update
   fix_swaps: true            # undo boxes turned by pi / 2 (w and l swapped)
+  noise_alpha: 0.1           # weight of a new squared innovation in the learnt yaw noise
 kalman:
   pos_sigma: 0.05            # m, detection x / y noise (divided by the score as a variance)
   robot_pos_sigma: 0.01      # m, a robot's own pose
