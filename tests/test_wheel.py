@@ -29,6 +29,13 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+PIP = (sys.executable, "-m", "pip")
+
+
+def _map_out(folder: Path) -> list[str]:
+    """``coopmap map`` output options: no GIF (cheap), into ``folder``."""
+    return ["--no-gif", "--out", str(folder)]
+
 
 pytestmark = pytest.mark.slow
 
@@ -44,9 +51,7 @@ def _clone_files() -> list[str]:
         ).stdout
         return [p for p in out.decode().split("\0") if p and (REPO / p).is_file()]
     files = [REPO / "pyproject.toml", REPO / "README.md", *(REPO / "src").rglob("*")]
-    return [
-        str(p.relative_to(REPO)) for p in files if p.is_file() and "__pycache__" not in p.parts
-    ]
+    return [str(p.relative_to(REPO)) for p in files if p.is_file() and "__pycache__" not in p.parts]
 
 
 def _copy_clone(dest: Path, prefixes: tuple[str, ...]) -> Path:
@@ -68,7 +73,9 @@ def _clean_env(**extra: str) -> dict[str, str]:
     return env
 
 
-def _run(args: list[str], cwd: Path, env: dict[str, str], timeout: float = 120) -> str:
+def _run(args: list[str], cwd: Path, env: dict[str, str], timeout: float = 280) -> str:
+    """Run ``args``; its output (stdout). The timeout only guards against a hang: a loaded
+    2-core machine takes minutes for what takes 10 s idle."""
     proc = subprocess.run(
         args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, check=False
     )
@@ -83,20 +90,18 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     clone = _copy_clone(root / "clone", ("src/",))
     dist = root / "dist"
     _run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation"]
-        + ["-w", str(dist), str(clone)],
+        [*PIP, "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(dist), str(clone)],
         cwd=root,
         env=_clean_env(),
-        timeout=180,
+        timeout=280,
     )
     (wheel,) = dist.glob("coopmap-*.whl")
     target = root / "site"
     _run(
-        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target)]
-        + [str(wheel)],
+        [*PIP, "install", "-q", "--no-deps", "--target", str(target), str(wheel)],
         cwd=root,
         env=_clean_env(),
-        timeout=180,
+        timeout=280,
     )
     return target
 
@@ -139,8 +144,17 @@ def test_installed_wheel_maps_and_detects_outside_the_repository(
 
     out = work / "map"
     _run(
-        [*py, "map", "--scenario", "paper1", "--duration", "2", "--detector", "oracle"]
-        + ["--no-gif", "--out", str(out)],
+        [
+            *py,
+            "map",
+            "--scenario",
+            "paper1",
+            "--duration",
+            "2",
+            "--detector",
+            "oracle",
+            *_map_out(out),
+        ],
         cwd=work,
         env=env,
     )
@@ -167,9 +181,9 @@ def test_fresh_clone_runs_a_command_with_nothing_beside_it(tmp_path: Path) -> No
     assert not (tmp_path / "shared").exists()
     deps = sysconfig.get_paths()["purelib"]
     env = _clean_env(PYTHONPATH=os.pathsep.join([str(clone / "src"), deps]))
+    scan = clone / "src/coopmap/data/real/vlp16_office.pcd"
     out = _run(
-        [sys.executable, "-m", "coopmap", "bev", "--out", str(tmp_path / "bev.png")]
-        + [str(clone / "src/coopmap/data/real/vlp16_office.pcd")],
+        [sys.executable, "-m", "coopmap", "bev", "--out", str(tmp_path / "bev.png"), str(scan)],
         cwd=tmp_path,
         env=env,
     )
