@@ -220,6 +220,11 @@ class YawConfig(StrictModel):
     direction_memory: float = Field(
         default=3.0, gt=0, description="time constant of the direction votes, s"
     )
+    direction_cap: float = Field(
+        default=4.0,
+        gt=0,
+        description="largest direction vote (a real turn-around outvotes it in a few detections)",
+    )
     motion_classes: list[str] = Field(
         default_factory=lambda: ["person", "p3dx", "p3at"],
         description="classes whose heading follows their motion",

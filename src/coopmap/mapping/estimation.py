@@ -286,7 +286,10 @@ class StateEstimator:
             stats["motion_heading"] += int(moving.sum())
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
         forget = np.exp(-np.maximum(t - st.t_state[s], 0.0) / ycfg.direction_memory)
-        st.dir_vote[s] = np.where(_SYMMETRIC[st.cls[s]], 0.0, st.dir_vote[s] * forget + vote)
+        cap = ycfg.direction_cap
+        st.dir_vote[s] = np.where(
+            _SYMMETRIC[st.cls[s]], 0.0, np.clip(st.dir_vote[s] * forget + vote, -cap, cap)
+        )
         a, b = cfg.dims_alpha, cfg.confidence_alpha
         st.w[s] = (1 - a) * st.w[s] + a * w
         st.l[s] = (1 - a) * st.l[s] + a * l

@@ -39,6 +39,7 @@ classes:
 yaw:
   flip_threshold: 2.356194490192345  # 3 pi / 4: a larger jump from the heading is a flip
   direction_memory: 3.0      # s, time constant of the direction votes (flips)
+  direction_cap: 4.0         # largest direction vote: a real turn-around wins in a few detections
   motion_classes: [person, p3dx, p3at]  # they walk / drive forwards: heading from velocity
   motion_speed: 0.3          # m/s from which the heading follows the motion
   motion_sigma: 0.08         # rad, std of the motion heading
