@@ -123,3 +123,5 @@ def test_evaluate_reports_raw_and_fused_segmentation() -> None:
     assert d["segmentation"]["per_class"]["person"]["iou"] == pytest.approx(0.0)
     assert d["segmentation_fused"]["per_class"]["person"]["iou"] == pytest.approx(1.0)
     assert d["segmentation_fused"]["miou_without_background"] == pytest.approx(1.0)
+    report = res.report_markdown()
+    assert "Fused class map" in report and "| person | 0.0 | 100.0 |" in report

@@ -54,6 +54,8 @@ def evaluation_report(ev: EvalResult) -> Report:
             )
         )
     report = Report("coopmap evaluation", sections=[Section("Table 1: per class", t1)])
+    if ev.segmentation_fused is not None:
+        report.sections.append(_fused_section(ev))
     report.sections.append(
         Section("mAP over IoU thresholds", [table1_maps(ev), Paragraph(PROTOCOLS)])
     )
@@ -63,3 +65,37 @@ def evaluation_report(ev: EvalResult) -> Report:
     if ev.info:
         report.sections.append(Section("Run", [Bullets([f"{k}: {v}" for k, v in ev.info.items()])]))
     return report
+
+
+def _fused_section(ev: EvalResult) -> Section:
+    """Per-class IoU of the head's raw class map beside the fused one (metrics.json
+    ``segmentation`` / ``segmentation_fused``)."""
+    from coopmap.classes import CLASS_NAMES
+    from coopmap.model.decode import FUSE_SCORE_THRESHOLD
+
+    raw, fused = ev.segmentation, ev.segmentation_fused
+    assert fused is not None
+    pct = "{:.1f}"
+    rows = [
+        [name, fmt(raw.iou[k], pct, 100), fmt(fused.iou[k], pct, 100)]
+        for k, name in enumerate(("background", *CLASS_NAMES))
+    ]
+    rows.append(
+        [
+            "mean w/o background",
+            fmt(raw.miou_without_background, pct, 100),
+            fmt(fused.miou_without_background, pct, 100),
+        ]
+    )
+    return Section(
+        "Fused class map",
+        [
+            Paragraph(
+                "The segmentation head's class map refined by the detected boxes "
+                f"(score >= {FUSE_SCORE_THRESHOLD}): inside a box the head's object cells take "
+                "the box's class, object cells outside every box become background "
+                "(`coopmap.model.decode.fuse_class_map`). IoU per class, %, paper protocol."
+            ),
+            Table(["class", "IoU raw head", "IoU fused"], rows),  # type: ignore[arg-type]
+        ],
+    )
