@@ -9,7 +9,8 @@ a generated split instead (``calib/NNNNNN.txt`` gives the true mount; none = 0.5
 
 Goals (issue 13): the estimate within 3 cm and 0.5 deg (tilt: the angle between the true
 and the estimated floor normal) on 95 % of scans; <= 5 ms per 64k-point scan on one
-core; ground="auto" loses <= 0.03 mAP@0.5 against the true floor (``--map N`` scans).
+core; ground="auto" loses <= 0.03 mAP@0.5 against the true floor (``--map N`` scans, with
+the floor returns kept, ``floor_clearance`` 0, and dropped, 0.02 m).
 
 Run: ``.venv/bin/python benchmarks/bench_ground.py [--num 200] [--map 60]``. Times depend
 on the load: the script prints ``os.getloadavg()`` beside them.
@@ -207,19 +208,25 @@ def _map_comparison(
     if not samples:
         console.print("mAP comparison skipped: the scans have no labels (--source lifted)")
         return
-    det = Detector(weights, backend="onnx", keep_bev=False)
-    accs = {"true floor": DetectionAccumulator(), "auto": DetectionAccumulator()}
-    for pts, true, boxes in samples:
-        assert isinstance(boxes, Boxes)
-        accs["true floor"].add(det(pts, floor=true).boxes, boxes)
-        accs["auto"].add(det(pts).boxes, boxes)
-    res = {k: a.result().map("paper", (0.5,)) for k, a in accs.items()}
     table = Table(title=f"mAP@0.5 (paper protocol) on {len(samples)} labelled scans")
-    for col in ("floor", "mAP@0.5", "loss"):
+    for col in ("floor", "floor_clearance", "mAP@0.5", "loss"):
         table.add_column(col, justify="left" if col == "floor" else "right")
-    for k, v in res.items():
-        loss = res["true floor"] - v
-        table.add_row(k, f"{v:.4f}", f"{loss:+.4f} (goal <= 0.03)" if k == "auto" else "")
+    for clearance in (0.0, 0.02):
+        det = Detector(weights, backend="onnx", keep_bev=False, floor_clearance=clearance)
+        accs = {"true floor": DetectionAccumulator(), "auto": DetectionAccumulator()}
+        for pts, true, boxes in samples:
+            assert isinstance(boxes, Boxes)
+            accs["true floor"].add(det(pts, floor=true).boxes, boxes)
+            accs["auto"].add(det(pts).boxes, boxes)
+        res = {k: a.result().map("paper", (0.5,)) for k, a in accs.items()}
+        for k, v in res.items():
+            loss = res["true floor"] - v
+            table.add_row(
+                k,
+                f"{clearance:g} m",
+                f"{v:.4f}",
+                f"{loss:+.4f} (goal <= 0.03)" if k == "auto" else "",
+            )
     console.print(table)
 
 

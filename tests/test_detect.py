@@ -195,3 +195,15 @@ def test_cli_detect_reports_the_floor(model, tmp_path: Path) -> None:
     res = CliRunner().invoke(app, [*args, "--ground", "floor"])
     assert isinstance(res.exception, ConfigError)
     assert "--ground must be auto, fixed or lowest" in str(res.exception)
+
+
+def test_floor_clearance_drops_the_floor_returns_only(model) -> None:
+    scan = level_scene(6)
+    keep = Detector.from_model(model, ground="fixed")(scan)
+    clear = Detector.from_model(model, ground="fixed", floor_clearance=0.05)(scan)
+    occupied = [int((_bev(d)[2] > 0).sum()) for d in (keep, clear)]
+    assert occupied[1] < 0.3 * occupied[0]  # the floor cells are empty now
+    boxes_cells = _bev(keep)[1] > 0.1  # cells with points well above the floor
+    np.testing.assert_array_equal(_bev(clear)[1][boxes_cells], _bev(keep)[1][boxes_cells])
+    with pytest.raises(ConfigError, match="floor_clearance"):
+        Detector.from_model(model, floor_clearance=-0.1)

@@ -84,6 +84,10 @@ class DetectorConfig(StrictModel):
     """``auto`` on a stream: weight of the past in the exponential smoothing of the floor
     (:class:`coopmap.ground.FloorSmoother`; 0 = every scan on its own). The ROS node
     uses 0.8."""
+    floor_clearance: float = Field(default=0.0, ge=0.0, le=0.5)
+    """Drop the points less than this above the floor (levelled z < min_z + clearance),
+    m, before the BEV: the floor returns' share in the BEV then no longer depends on
+    where within its noise the floor was put (0 = keep them, as the training data do)."""
     keep_bev: bool = True
     """Keep the BEV input in each :class:`Detection` (for pictures)."""
 
@@ -145,7 +149,8 @@ class Detector:
         weights: a coopmap checkpoint (``.pt``) or an exported ``.onnx`` file (which
             always runs on onnxruntime); None = :func:`~coopmap.model.default_weights_path`.
         device, score_threshold, ground, sensor_height, tilt, backend, threads,
-        keep_bev, floor_smoothing: see :class:`DetectorConfig`.
+        keep_bev, floor_smoothing, floor_clearance: see :class:`DetectorConfig` (None:
+            its default).
         config: a whole :class:`DetectorConfig` instead (the other options must then be
             left at their defaults).
         ground_relative: the former switch: True = ``ground="lowest"``, False =
@@ -168,6 +173,7 @@ class Detector:
         threads: int | None = None,
         keep_bev: bool = True,
         floor_smoothing: float = 0.0,
+        floor_clearance: float | None = None,
         *,
         config: DetectorConfig | None = None,
         ground_relative: bool | None = None,
@@ -194,6 +200,7 @@ class Detector:
                     threads=threads,
                     floor_smoothing=floor_smoothing,
                     keep_bev=keep_bev,
+                    **({} if floor_clearance is None else {"floor_clearance": floor_clearance}),
                 )
             except ValidationError as err:
                 first = err.errors(include_url=False)[0]
@@ -339,7 +346,7 @@ class Detector:
             & (pts[:, 0] < geo.max_x)
             & (pts[:, 1] >= geo.min_y)
             & (pts[:, 1] < geo.max_y)
-            & (pts[:, 2] >= geo.min_z)
+            & (pts[:, 2] >= geo.min_z + self.cfg.floor_clearance)
             & (pts[:, 2] <= geo.max_z)
         )
         pts = pts[keep]
