@@ -8,10 +8,17 @@ Typical use::
         builder.submit(frame)          # RobotFrame: pose, detections, class map
     builder.step(now)                  # one 10 Hz cycle (Algorithm A1)
     builder.instances, builder.render("semantic"), builder.render("occupancy")
+
+Modules by stage of Algorithm A1: association (gating, cost, assignment, doubles),
+tracks (robots, birth, existence, merging, deletion), estimation (Kalman filters, axis
+and direction of the heading, footprint), class_estimation (class posterior), occupancy
+(patches, free space, painting), cycle (when to step: the one policy of node, scenario
+run and demo), guard (sanity limits, rate-limited warnings).
 """
 
 from coopmap.mapping.builder import MapBuilder, RenderMode
 from coopmap.mapping.config import KalmanConfig, MappingConfig, PatchConfig, load_mapping_config
+from coopmap.mapping.cycle import CyclePolicy, StampSync
 from coopmap.mapping.instances import Instance, RobotFrame, instances_to_boxes
 from coopmap.mapping.metrics import (
     LocalizationAccumulator,
@@ -25,6 +32,7 @@ from coopmap.mapping.static_map import FREE, OCCUPIED, UNKNOWN, StaticMap
 
 __all__ = [
     "FREE",
+    "CyclePolicy",
     "OCCUPIED",
     "UNKNOWN",
     "Instance",
@@ -35,6 +43,7 @@ __all__ = [
     "PatchConfig",
     "RenderMode",
     "RobotFrame",
+    "StampSync",
     "StaticMap",
     "draw_labels",
     "for_display",
