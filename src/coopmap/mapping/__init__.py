@@ -32,9 +32,9 @@ from coopmap.mapping.static_map import FREE, OCCUPIED, UNKNOWN, StaticMap
 
 __all__ = [
     "FREE",
-    "CyclePolicy",
     "OCCUPIED",
     "UNKNOWN",
+    "CyclePolicy",
     "Instance",
     "KalmanConfig",
     "LocalizationAccumulator",
