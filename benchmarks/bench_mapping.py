@@ -53,7 +53,10 @@ def make_world(
     moving = rng.random(objects) < 1 / 3
     vel[moving] = rng.normal(0, 0.4, (int(moving.sum()), 2))
     world = Boxes(cls, params, ids=np.arange(1, objects + 1), frame="map")
-    poses = [Pose2D(*rng.uniform(0, side, 2), rng.uniform(-np.pi, np.pi)) for _ in range(robots)]
+    poses = []
+    for _ in range(robots):  # (the same draws, in the same order, as before)
+        x, y = rng.uniform(0, side, 2)
+        poses.append(Pose2D(float(x), float(y), float(rng.uniform(-np.pi, np.pi))))
     return side, world, vel, poses
 
 
