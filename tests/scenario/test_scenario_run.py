@@ -69,8 +69,8 @@ def test_outputs_are_what_they_claim(paper1_run) -> None:
     result, out = paper1_run
     smap = StaticMap.from_yaml(out / "static_map.yaml")
     assert smap.shape == result.builder.static_map.shape
-    with Image.open(out / "map_semantic.png") as im:
-        assert im.size == (smap.shape[1], smap.shape[0])
+    with Image.open(out / "map_semantic.png") as im:  # the map, framed by axes and a legend
+        assert im.size[0] >= smap.shape[1] and im.size[1] >= smap.shape[0]
     with Image.open(out / "run.gif") as im:
         assert im.n_frames == 4  # ticks 0, 5, 10, 15
     rows = list(csv.DictReader((out / "tracks.csv").open()))

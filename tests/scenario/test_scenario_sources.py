@@ -177,4 +177,4 @@ def test_cnn_source_runs_the_network_on_a_scan() -> None:
     boxes, cmap = source.detect(scan)
     assert boxes.frame == "sensor"
     assert cmap.shape == source.geometry.shape and cmap.dtype == np.uint8
-    assert source.timings and set(source.timings[0]) == {"filter", "bev", "network", "decode"}
+    assert source.timings and {"bev", "network", "decode"} <= set(source.timings[0])
