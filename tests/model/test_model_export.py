@@ -140,13 +140,13 @@ def test_detector_torch_and_onnx_agree(model) -> None:
 def test_detector_levels_a_lower_sensor(model, ground: str) -> None:
     scan = _scan(2)
     raised = scan.copy()
-    raised[:, 2] += 0.3  # the same scene seen by a sensor mounted 0.3 m lower
+    raised[:, 2] += 0.2  # the same scene seen by a sensor mounted 0.2 m lower
     a = Detector.from_model(model, score_threshold=0.0, ground=ground)(scan)
     b = Detector.from_model(model, score_threshold=0.0, ground=ground)(raised)
     np.testing.assert_allclose(a.bev, b.bev, atol=1e-6)
     # boxes are in the levelled frame (floor at -0.5 m): the same for both mounts
     np.testing.assert_allclose(b.boxes.z, a.boxes.z, atol=1e-5)
-    assert (a.floor.height, b.floor.height) == pytest.approx((0.5, 0.2), abs=0.01)
+    assert (a.floor.height, b.floor.height) == pytest.approx((0.5, 0.3), abs=0.01)
 
 
 def test_detector_errors(tmp_path: Path) -> None:
