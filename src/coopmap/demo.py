@@ -13,7 +13,7 @@
    message path (:class:`DemoSource`: PointCloud2 -> array -> BEV -> CNN -> PoseArray +
    Image -> map builder) and :func:`coopmap.scenario.run_scenario`, every topic
    recorded into an MCAP bag; tracking and localisation against the ground truth;
-5. the real Hesai XT-32 scan through the same detector, ground-relative;
+5. the real Hesai XT-32 scan through the same network, its floor and tilt estimated;
 6. pictures (per-robot BEV frames, maps, the GIF of the run) and the report
    (``report.md`` + ``report.html``, :mod:`coopmap.report.demo`).
 """
@@ -361,7 +361,7 @@ def _check(
 
 
 def _load_detectors(weights: Path, cfg: DemoConfig, tmp: Path) -> tuple[Any, Any, dict[str, Any]]:
-    """Step 2: the simulated scans' detector, the real scan's (ground-relative) one, the
+    """Step 2: the simulated scans' detector, the real scan's (floor estimated) one, the
     model card (from the checkpoint's meta)."""
     import torch
 
@@ -377,15 +377,15 @@ def _load_detectors(weights: Path, cfg: DemoConfig, tmp: Path) -> tuple[Any, Any
             model, meta = load_checkpoint(weights)
             card = _model_card(weights, model, meta)
             onnx = export_onnx(model, tmp / "model.onnx")  # once, for both detectors
-        sim, real = Detector(onnx, **kw), Detector(onnx, ground_relative=True, **kw)
+        sim, real = Detector(onnx, ground="fixed", **kw), Detector(onnx, ground="auto", **kw)
         if weights.suffix == ".onnx":
             card.update(preset="(onnx)", grid=f"{sim.geometry.rows} x {sim.geometry.cols}")
         return sim, real, card
     model, meta = load_checkpoint(weights)
     card = _model_card(weights, model, meta)
     return (
-        Detector.from_model(model, **kw),
-        Detector.from_model(model, ground_relative=True, **kw),
+        Detector.from_model(model, ground="fixed", **kw),
+        Detector.from_model(model, ground="auto", **kw),
         card,
     )
 
@@ -480,7 +480,7 @@ def _scenario(
 
 
 def _real_scan(detector: Any, path: Path) -> tuple[Any, dict[str, Any]]:
-    """Step 5: the real XT-32 scan through the ground-relative detector."""
+    """Step 5: the real XT-32 scan through the floor-estimating detector."""
     from coopmap.classes import CLASS_NAMES
     from coopmap.io import read_points
 

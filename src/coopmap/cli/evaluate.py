@@ -47,11 +47,19 @@ def evaluate(
         "--all-gt",
         help="Also score ground-truth boxes whose centre lies outside the BEV region.",
     ),
+    ground: str = typer.Option(
+        "true",
+        "--ground",
+        help="Floor handling: true (level calibrated scans with their true mount), auto "
+        "(the detector estimates floor and tilt), fixed (nominal 0.5 m, level) or lowest.",
+    ),
 ) -> None:
     """Run the detector on every sample of a split and score boxes and segmentation.
 
-    The BEV is encoded from each sample's points as they are (not ground-relative: the
-    simulator's floor is at z = -0.5 m in the sensor frame).
+    Scans of a randomised split (calib/NNNNNN.txt: a raised or tilted sensor) are levelled
+    with their true mount by default (--ground true); --ground auto hands the raw scans
+    to the detector's floor estimation instead (the real-scan mode). Scans without calib
+    files are the paper's mount (floor at z = -0.5 m in the sensor frame).
     """
     from coopmap.errors import DatasetError, ModelError
 
@@ -68,6 +76,9 @@ def evaluate(
     from coopmap.detect import Detector
     from coopmap.evaluate import evaluate_split, results_table
 
+    modes = ("true", "auto", "fixed", "lowest")
+    if ground not in modes:
+        raise DatasetError(f"--ground {ground!r} is not one of {', '.join(modes)}")
     split = DatasetSplit(data)
     if len(split) == 0:
         raise DatasetError(f"{data} holds no samples (no label/*.txt)")
@@ -75,7 +86,10 @@ def evaluate(
         last = split.names()[min(max_samples, len(split)) - 1]
         split.unlabelled = [s for s in split.unlabelled if s <= last]
     detector = Detector(
-        weights=weights, device=device, score_threshold=score_threshold, ground_relative=False
+        weights=weights,
+        device=device,
+        score_threshold=score_threshold,
+        ground="fixed" if ground == "true" else ground,  # type: ignore[arg-type]
     )
     result = evaluate_split(
         split,
@@ -83,7 +97,9 @@ def evaluate(
         max_samples=max_samples,
         detections_dir=out / "detections",
         gt_centre_in_region=not all_gt,
+        true_floor=ground == "true",
         info={
+            "ground": ground,
             "data": str(data),
             "weights": str(weights) if weights else "shipped model",
             "score_threshold": score_threshold,

@@ -201,6 +201,8 @@ class CnnSource:
 
         detector_kw.setdefault("keep_bev", False)
         detector_kw.setdefault("backend", "onnx")  # about 2x faster than torch on a CPU
+        # the simulated robots' mount is known (the paper's 0.5 m, level): no estimate
+        detector_kw.setdefault("ground", "fixed")
         self.detector = detector if detector is not None else Detector(weights, **detector_kw)
         self.timings: list[dict[str, float]] = []
 
