@@ -72,6 +72,33 @@ class Probe:
                 return
         raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
+    def spin_while_progressing(
+        self,
+        predicate: Callable[[], bool],
+        progress: Callable[[], object],
+        stall: float,
+        what: str,
+        cap: float = 600.0,
+    ) -> None:
+        """Spin until ``predicate``; fail only after ``stall`` s without ``progress`` changing.
+
+        On a loaded machine the system is slow but moving: the deadline follows the
+        progress (e.g. the stamp of the newest map), never a fixed wall time; ``cap`` bounds
+        the whole wait.
+        """
+        t0 = time.monotonic()
+        last, t_last = progress(), t0
+        while time.monotonic() - t0 < cap:
+            self.executor.spin_once(timeout_sec=0.05)
+            if predicate():
+                return
+            now = progress()
+            if now != last:
+                last, t_last = now, time.monotonic()
+            elif time.monotonic() - t_last > stall:
+                raise AssertionError(f"no progress for {stall} s waiting for {what} (at {last})")
+        raise AssertionError(f"gave up after {cap} s waiting for {what} (at {last})")
+
     def spin_for(self, seconds: float) -> None:
         t_end = time.monotonic() + seconds
         while time.monotonic() < t_end:
@@ -157,10 +184,12 @@ def test_end_to_end_player_detectors_mapper_gives_the_core_map(
                 )
                 assert playing.poll()["scenario_player"] == 0
             last = ticks[-1].stamp
-            # the map builder keeps publishing; wait for a map stepped to the last tick
-            probe.spin_until(
-                lambda: maps and stamp_to_sec(maps[-1].header.stamp) >= last - 1e-6,
-                40,  # generous: a loaded 2-core CI machine delays the watermark
+            # the map builder keeps publishing; wait for a map stepped to the last tick, for
+            # as long as the maps' stamps keep advancing (a loaded machine is slow, not stuck)
+            probe.spin_while_progressing(
+                lambda: bool(maps) and stamp_to_sec(maps[-1].header.stamp) >= last - 1e-6,
+                lambda: stamp_to_sec(maps[-1].header.stamp) if maps else None,
+                60.0,
                 "the last map",
             )
             probe.spin_for(0.5)
