@@ -50,6 +50,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "2 threads": {"threads": 2},
     "no worker": {"data.workers": 0},
     "2 threads, no worker": {"threads": 2, "data.workers": 0},
+    "cl, no worker": {"channels_last": True, "channels_last_cpu": True, "data.workers": 0},
+    "cl + batch 16": {"channels_last": True, "channels_last_cpu": True, "data.batch_size": 16},
     "batch 16": {"data.batch_size": 16},
     "compile": {"compile": True},
     "cl + compile": {"channels_last": True, "channels_last_cpu": True, "compile": True},
@@ -63,7 +65,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 """Name -> dotted TrainConfig overrides applied on top of the base YAML."""
 
-DEFAULT_VARIANTS = ("baseline", "fp32", "channels_last", "2 threads", "compile", "cl + compile")
+DEFAULT_VARIANTS = ("baseline", "channels_last", "cl + 2 threads", "cl, no worker", "cl + compile")
 
 
 def _override(cfg: TrainConfig, changes: dict[str, Any]) -> TrainConfig:
