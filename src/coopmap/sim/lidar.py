@@ -338,7 +338,8 @@ def _mix_edges(
     """(R,) ranges with mixed pixels at depth edges (ring-major ray order)."""
     r2 = np.array(r, dtype=np.float32).reshape(profile.channels, profile.azimuth_steps)
     nxt = np.roll(r2, -1, axis=1)
-    edge = np.isfinite(r2) & np.isfinite(nxt) & (np.abs(nxt - r2) > fx.edge_jump)
+    with np.errstate(invalid="ignore"):  # inf - inf at two misses: not an edge
+        edge = np.isfinite(r2) & np.isfinite(nxt) & (np.abs(nxt - r2) > fx.edge_jump)
     edge &= rng.random(r2.shape) < fx.edge_mix
     u = rng.uniform(0.15, 0.85, size=int(edge.sum())).astype(np.float32)
     r2[edge] = r2[edge] + u * (nxt[edge] - r2[edge])
