@@ -32,6 +32,7 @@ from coopmap.boxes import Boxes
 from coopmap.classes import CLASSES
 from coopmap.dataset import Sample
 from coopmap.errors import CoopmapError
+from coopmap.ground import level_points
 from coopmap.metrics.detection import (
     DetectionAccumulator,
     DetectionResult,
@@ -278,8 +279,6 @@ def evaluate_split(
         t0 = time.perf_counter()
         points = sample.points
         if true_floor and getattr(sample, "floor", None) is not None:
-            from coopmap.ground import level_points
-
             points = level_points(points, sample.floor)
         result = detector(points)
         total_s = time.perf_counter() - t0

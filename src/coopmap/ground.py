@@ -23,6 +23,7 @@ import numpy as np
 from coopmap.errors import ConfigError
 
 __all__ = [
+    "LEVELLED_FLOOR_Z",
     "NOMINAL_FLOOR",
     "FloorEstimate",
     "FloorPose",
@@ -62,6 +63,9 @@ class FloorPose:
 NOMINAL_FLOOR = FloorPose(0.5)
 """The paper's mount: 0.5 m above the floor, level."""
 
+LEVELLED_FLOOR_Z = -NOMINAL_FLOOR.height
+"""z of the floor in the levelled frame, m: where the paper's level 0.5 m mount sees it."""
+
 
 def rotation(roll: float, pitch: float) -> np.ndarray:
     """(3, 3) float64 ``Ry(pitch) @ Rx(roll)`` (radians)."""
@@ -72,7 +76,9 @@ def rotation(roll: float, pitch: float) -> np.ndarray:
     return ry @ rx
 
 
-def level_points(points: np.ndarray, floor: FloorPose, floor_z: float = -0.5) -> np.ndarray:
+def level_points(
+    points: np.ndarray, floor: FloorPose, floor_z: float = LEVELLED_FLOOR_Z
+) -> np.ndarray:
     """Move a sensor-frame scan into the levelled frame (floor at ``floor_z``).
 
     Args:

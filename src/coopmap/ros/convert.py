@@ -338,6 +338,11 @@ def _color(cls_id: int, alpha: float) -> ColorRGBA:
     return ColorRGBA(r=r / 255.0, g=g / 255.0, b=b / 255.0, a=float(alpha))
 
 
+def _duration(seconds: float) -> Duration:
+    """A ROS Duration of ``seconds`` (>= 0)."""
+    return Duration(sec=int(seconds), nanosec=int((seconds % 1) * 1e9))
+
+
 def _delete_all(header: Header) -> Marker:
     return Marker(header=header, action=Marker.DELETEALL)
 
@@ -355,7 +360,7 @@ def _cube(
         pose=pose2d_to_pose(Pose2D(x, y, yaw), z=z),
         scale=Vector3(x=max(l, 1e-3), y=max(w, 1e-3), z=max(h, 1e-3)),
         color=_color(cls_id, 0.6),
-        lifetime=Duration(sec=int(lifetime), nanosec=int((lifetime % 1) * 1e9)),
+        lifetime=_duration(lifetime),
     )
 
 
@@ -402,7 +407,7 @@ def _text(
         scale=Vector3(x=0.0, y=0.0, z=0.3),
         color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0),
         text=text,
-        lifetime=Duration(sec=int(lifetime), nanosec=int((lifetime % 1) * 1e9)),
+        lifetime=_duration(lifetime),
     )
 
 
@@ -436,7 +441,7 @@ def tracks_to_markers(
             scale=Vector3(x=0.0, y=0.0, z=0.3),
             color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0),
             text=labels[i] if labels is not None else f"{tid} {CLASSES[c].name}",
-            lifetime=Duration(sec=int(lifetime), nanosec=int((lifetime % 1) * 1e9)),
+            lifetime=_duration(lifetime),
         )
         markers.append(text)
     return MarkerArray(markers=markers)

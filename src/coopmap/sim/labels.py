@@ -26,7 +26,7 @@ import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.ground import level_points
+from coopmap.ground import LEVELLED_FLOOR_Z, level_points
 
 if TYPE_CHECKING:
     from coopmap.sim.scene import Scene
@@ -168,7 +168,7 @@ def make_labels(
     geometry = geometry or BEVGeometry()
     objects = scene.objects
     n_ids = len(objects) + 1
-    floor_z = -0.5  # the levelled frame's floor (coopmap.ground)
+    floor_z = LEVELLED_FLOOR_Z
     levelled = level_points(points[:, :3], scene.floor_pose(), floor_z)
     n_points, n_cells = occupied_cells(levelled, point_ids, geometry, n_ids)
     kept = [o for o in objects if n_cells[o.instance_id] >= min_cells]
