@@ -116,3 +116,41 @@ def test_config_rejects_bad_grid_and_unknown_preset() -> None:
         build_model("nope")
     with pytest.raises(ConfigError, match="backbone"):
         build_model("fast", backbone="vgg16")
+
+
+def test_fpn_segmentation_head_shapes_and_gradient_into_the_neck() -> None:
+    from coopmap.model.heads import FPNSegmentationHead
+
+    model = build_model("fast", seg_head="fpn", geometry=SMALL)
+    assert isinstance(model.seg_head, FPNSegmentationHead)
+    # 1x1 (64+128 -> 64) + 3x3 + 3x3 (64 -> 64), three BNs, classifier 64 -> 15
+    expected = 192 * 64 + 2 * 64 * 64 * 9 + 3 * 2 * 64 + 64 * 15 + 15
+    assert model.parameter_split()["segmentation"] == expected
+    out = model(torch.randn(2, 3, 64, 64))
+    assert out["seg"].shape == (2, 15, 16, 16)
+    out["seg"].sum().backward()
+    assert model.neck.fuse3.weight.grad is not None  # the head trains the shared pyramid
+    assert model.backbone.layer4[0].conv1.weight.grad is not None
+
+
+def test_fcn8_stays_the_default_and_the_paper_head() -> None:
+    from coopmap.model.heads import SegmentationHead
+
+    assert isinstance(build_model("fast", geometry=SMALL).seg_head, SegmentationHead)
+    assert load_model_config("paper").seg_head == "fcn8"
+
+
+def test_warm_start_keeps_the_body_and_starts_another_seg_head_fresh() -> None:
+    from coopmap.train.loop import warm_start
+
+    old = build_model("fast", geometry=SMALL)
+    new = build_model("fast", seg_head="fpn", geometry=SMALL)
+    fresh = warm_start(new, old.state_dict())
+    assert fresh == len([k for k in new.state_dict() if k.startswith("seg_head.")])
+    w = "backbone.layer1.0.conv1.weight"
+    assert torch.equal(new.state_dict()[w], old.state_dict()[w])
+    same = build_model("fast", geometry=SMALL)
+    assert warm_start(same, old.state_dict()) == 0
+    assert torch.equal(same.state_dict()["seg_head.up2.weight"], old.state_dict()["seg_head.up2.weight"])
+    other = build_model("fast", geometry=SMALL, head_channels=16)
+    assert warm_start(other, old.state_dict()) is None  # detection heads reshaped

@@ -27,7 +27,13 @@ class ModelConfig(StrictModel):
         geometry: the BEV input grid; rows and cols must be multiples of 32.
         down_ratio: input cells per output cell (the outputs are H/4 x W/4).
         head_channels: channels of the 3x3 conv of every detection head.
-        seg_dropout: dropout of the segmentation head's FCN branches.
+        seg_head: ``fcn8`` = the authors' FCN-8s head on layer4/3/2 (15-channel
+            branches); ``fpn`` = a small conv head on the keypoint FPN's stride-4
+            features (the detection heads' input), which learns the thin classes
+            faster on a CPU budget.
+        seg_channels: channels of the ``fpn`` head's 3x3 convs.
+        seg_dropout: dropout of the segmentation head (FCN branches / before the
+            ``fpn`` head's classifier).
         backbone_weights: optional local torchvision state dict of the ResNet
             (ImageNet weights cannot be downloaded here); None = random init.
         canonical_symmetric_yaw: targets of yaw-symmetric classes use yaw modulo pi,
@@ -38,6 +44,8 @@ class ModelConfig(StrictModel):
     geometry: BEVGeometry = Field(default_factory=BEVGeometry)
     down_ratio: Literal[4] = 4
     head_channels: int = Field(default=64, ge=1)
+    seg_head: Literal["fcn8", "fpn"] = "fcn8"
+    seg_channels: int = Field(default=64, ge=1)
     seg_dropout: float = Field(default=0.1, ge=0.0, lt=1.0)
     backbone_weights: str | None = None
     canonical_symmetric_yaw: bool = True

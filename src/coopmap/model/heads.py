@@ -10,7 +10,13 @@ from torch import nn
 
 from coopmap.classes import NUM_CLASSES, NUM_SEG_CLASSES
 
-__all__ = ["DETECTION_OUTPUTS", "DetectionHead", "SegmentationHead", "softmax_fuse"]
+__all__ = [
+    "DETECTION_OUTPUTS",
+    "DetectionHead",
+    "FPNSegmentationHead",
+    "SegmentationHead",
+    "softmax_fuse",
+]
 
 DETECTION_OUTPUTS: dict[str, int] = {
     "hm_cen": NUM_CLASSES,  # class-centre heatmap logits (sigmoid -> score)
@@ -150,3 +156,39 @@ class SegmentationHead(nn.Module):
         s3 = self.bn3(self.up4(s4) + s3)  # [B, 15, H/16, W/16]
         s2 = self.bn2(self.up3(s3) + s2)  # [B, 15, H/8, W/8]
         return _resize(self.up2(s2), size)  # [B, 15, H/4, W/4]
+
+
+class FPNSegmentationHead(nn.Module):
+    """Segmentation from the keypoint FPN's stride-4 features (the detection heads' input).
+
+    ``cat(f2, f3)`` (B, C2 + C1, H/4, W/4) -> 1x1 conv (reduce) -> 3x3 conv -> 3x3 conv
+    (dilation 2), each with BN + ReLU -> dropout -> 1x1 conv -> (B, 15, H/4, W/4) logits.
+    It shares the features the detection heads train, so the segmentation gradient
+    refines the same pyramid.
+    """
+
+    def __init__(
+        self,
+        in_channels: tuple[int, int],
+        channels: int = 64,
+        num_classes: int = NUM_SEG_CLASSES,
+        dropout: float = 0.1,
+    ) -> None:
+        super().__init__()
+
+        def block(cin: int, kernel: int, dilation: int = 1) -> list[nn.Module]:
+            pad = dilation * (kernel // 2)
+            conv = nn.Conv2d(cin, channels, kernel, padding=pad, dilation=dilation, bias=False)
+            return [conv, nn.BatchNorm2d(channels), nn.ReLU(inplace=True)]
+
+        self.body = nn.Sequential(
+            *block(sum(in_channels), 1),
+            *block(channels, 3),
+            *block(channels, 3, dilation=2),
+            nn.Dropout(dropout),
+            nn.Conv2d(channels, num_classes, kernel_size=1),
+        )
+
+    def forward(self, f2: torch.Tensor, f3: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+        """f2 (B,C2,H/4,W/4), f3 (B,C1,H/4,W/4) -> (B, 15, *size) logits."""
+        return _resize(self.body(torch.cat([f2, f3], dim=1)), size)

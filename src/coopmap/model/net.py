@@ -1,4 +1,5 @@
-"""CoopNet: backbone -> keypoint FPN -> detection head, plus an FCN segmentation head."""
+"""CoopNet: backbone -> keypoint FPN -> detection head, plus a segmentation head
+(the authors' FCN-8s on the backbone, or a small head on the FPN)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from torch import nn
 from coopmap.errors import ModelError
 from coopmap.model.backbone import ResNetBackbone
 from coopmap.model.config import ModelConfig, load_model_config
-from coopmap.model.heads import DetectionHead, SegmentationHead
+from coopmap.model.heads import DetectionHead, FPNSegmentationHead, SegmentationHead
 from coopmap.model.neck import KeypointFPN
 
 __all__ = ["OUTPUT_NAMES", "CoopNet", "build_model", "build_model_from_config"]
@@ -39,7 +40,7 @@ class CoopNet(nn.Module):
         backbone: ResNetBackbone,
         neck: KeypointFPN,
         det_head: DetectionHead,
-        seg_head: SegmentationHead,
+        seg_head: SegmentationHead | FPNSegmentationHead,
         config: ModelConfig | None = None,
     ) -> None:
         super().__init__()
@@ -54,8 +55,12 @@ class CoopNet(nn.Module):
         _check_input(bev)
         size = (bev.shape[-2] // 4, bev.shape[-1] // 4)
         c1, c2, c3, c4 = self.backbone(bev)
-        out: dict[str, torch.Tensor] = self.det_head(self.neck((c1, c2, c3, c4)), size)
-        out["seg"] = self.seg_head(c2, c3, c4, size)
+        feats = self.neck((c1, c2, c3, c4))
+        out: dict[str, torch.Tensor] = self.det_head(feats, size)
+        if isinstance(self.seg_head, FPNSegmentationHead):
+            out["seg"] = self.seg_head(feats[1], feats[2], size)
+        else:
+            out["seg"] = self.seg_head(c2, c3, c4, size)
         return out
 
     def parameter_split(self) -> dict[str, int]:
@@ -93,7 +98,12 @@ def build_model_from_config(config: ModelConfig) -> CoopNet:
     neck = KeypointFPN(backbone.channels)
     det_head = DetectionHead(neck.channels, head_channels=config.head_channels)
     _, c2, c3, c4 = backbone.channels
-    seg_head = SegmentationHead((c2, c3, c4), dropout=config.seg_dropout)
+    seg_head: SegmentationHead | FPNSegmentationHead
+    if config.seg_head == "fpn":
+        _, f2, f3 = neck.channels
+        seg_head = FPNSegmentationHead((f2, f3), config.seg_channels, dropout=config.seg_dropout)
+    else:
+        seg_head = SegmentationHead((c2, c3, c4), dropout=config.seg_dropout)
     return CoopNet(backbone, neck, det_head, seg_head, config)
 
 

@@ -25,6 +25,7 @@ torch's thread count; the trainer does not.
 from __future__ import annotations
 
 import contextlib
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -58,6 +59,8 @@ from coopmap.train.state import (
     set_rng_state,
     write_checkpoint,
 )
+
+log = logging.getLogger(__name__)
 
 __all__ = ["TrainSummary", "Trainer", "train_model"]
 
@@ -300,12 +303,14 @@ class Trainer:
 
             src = default_weights_path() if cfg.init_weights == "shipped" else cfg.init_weights
             init, _ = load_checkpoint(src)
-            try:
-                self.model.load_state_dict(init.state_dict())
-            except RuntimeError as err:
+            fresh = warm_start(self.model, init.state_dict())
+            if fresh is None:
                 raise ConfigError(
-                    f"init_weights {src} do not fit preset {cfg.preset!r}: {err}"
-                ) from err
+                    f"init_weights {src} do not fit preset {cfg.preset!r} "
+                    "(tensors outside the segmentation head are missing or reshaped)"
+                )
+            if fresh and info.is_main:
+                log.info("init_weights %s: the segmentation head starts fresh (%d tensors)", src, fresh)
             del init
         self.model_cfg = self.model.config
         self.loss_fn = CoopLoss(LossWeights(**(cfg.loss_weights or {})), seg_loss=cfg.seg_loss)
@@ -548,3 +553,24 @@ def train_model(
 ) -> TrainSummary:
     """Train ``cfg`` on ``data_root`` into ``out_dir`` (see :class:`Trainer`)."""
     return Trainer(cfg, data_root, out_dir, resume=resume, **sources).fit()
+
+
+def warm_start(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> int | None:
+    """Load ``state`` into ``model`` for a warm start; return how many of the model's
+    tensors kept their fresh initialisation, or None when the state does not fit.
+
+    Every tensor outside ``seg_head.`` must be present with its shape; the segmentation
+    head may differ (a switch from the ``fcn8`` to the ``fpn`` head starts it fresh).
+    """
+    own = model.state_dict()
+    body = [k for k in own if not k.startswith("seg_head.")]
+    if any(k not in state or state[k].shape != own[k].shape for k in body):
+        return None
+    head = [k for k in own if k.startswith("seg_head.")]
+    fits = [k for k in head if k in state and state[k].shape == own[k].shape]
+    keep_head = len(fits) == len(head) and not any(
+        k.startswith("seg_head.") and k not in own for k in state
+    )
+    load = {k: state[k] for k in body + (head if keep_head else [])}
+    model.load_state_dict(load, strict=False)
+    return 0 if keep_head else len(head)
