@@ -151,6 +151,8 @@ def test_warm_start_keeps_the_body_and_starts_another_seg_head_fresh() -> None:
     assert torch.equal(new.state_dict()[w], old.state_dict()[w])
     same = build_model("fast", geometry=SMALL)
     assert warm_start(same, old.state_dict()) == 0
-    assert torch.equal(same.state_dict()["seg_head.up2.weight"], old.state_dict()["seg_head.up2.weight"])
+    assert torch.equal(
+        same.state_dict()["seg_head.up2.weight"], old.state_dict()["seg_head.up2.weight"]
+    )
     other = build_model("fast", geometry=SMALL, head_channels=16)
     assert warm_start(other, old.state_dict()) is None  # detection heads reshaped

@@ -310,7 +310,9 @@ class Trainer:
                     "(tensors outside the segmentation head are missing or reshaped)"
                 )
             if fresh and info.is_main:
-                log.info("init_weights %s: the segmentation head starts fresh (%d tensors)", src, fresh)
+                log.info(
+                    "init_weights %s: the segmentation head starts fresh (%d tensors)", src, fresh
+                )
             del init
         self.model_cfg = self.model.config
         self.loss_fn = CoopLoss(LossWeights(**(cfg.loss_weights or {})), seg_loss=cfg.seg_loss)
