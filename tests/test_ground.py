@@ -3,6 +3,7 @@ support-level fallback, levelling, and the stream smoother."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -147,3 +148,255 @@ def test_smoother_blends_resets_on_jumps_and_holds_without_floor() -> None:
     assert s.pose is None
     with pytest.raises(ValueError, match="weight"):
         FloorSmoother(weight=1.0)
+
+
+# --- references recorded from the code before the issue-14 refactor -----------------------
+# `estimate_floor` must return exactly these estimates (every field, floats bit for bit):
+# the two packaged real scans (XT-32: support level; VLP-16: no floor) and synthetic rooms
+# covering the plane fit, its rejections and the support fallback. Rewrite them only for a
+# deliberate change of the method: `python tests/test_ground.py` prints the table.
+
+
+def _real(name: str) -> np.ndarray:
+    from coopmap.io import read_points
+    from coopmap.paths import real_scan
+
+    return read_points(real_scan(name))
+
+
+def _carpet_room() -> np.ndarray:
+    rng = np.random.default_rng(10)
+    pts = room(rng, floor=False)
+    legs = [
+        np.column_stack([np.full(20, cx), np.full(20, cy), np.linspace(0, 0.45, 20)])
+        for cx in np.arange(-6, 7, 1.5)
+        for cy in (-4.0, -1.5, 2.0, 4.5)
+    ]
+    return np.vstack([pts, np.column_stack([np.vstack(legs), np.zeros(20 * len(legs))])])
+
+
+def _reference_cases() -> dict[str, tuple[np.ndarray, dict[str, object]]]:
+    cases: dict[str, tuple[np.ndarray, dict[str, object]]] = {
+        "xt32_office": (_real("xt32_office.pcd"), {}),
+        "vlp16_office": (_real("vlp16_office.pcd"), {}),
+        "vlp16_office_no_support": (_real("vlp16_office.pcd"), {"support": False}),
+    }
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        pose = FloorPose(rng.uniform(0.3, 2.0), *np.radians(rng.uniform(-5, 5, 2)).tolist())
+        cases[f"room_{seed}"] = (to_sensor(room(rng), pose), {})
+    tilted = to_sensor(room(np.random.default_rng(20)), FloorPose(1.1, 0.05, -0.07))
+    cases["room_tilted_seed3_thr05"] = (tilted, {"seed": 3, "threshold": 0.05})
+    cases["room_tilted_max_tilt_2"] = (tilted, {"max_tilt_deg": 2.0})
+    cases["room_sparse"] = (
+        to_sensor(room(np.random.default_rng(21), n_floor=300), FloorPose(0.5)),
+        {},
+    )
+    cases["carpet"] = (to_sensor(_carpet_room(), FloorPose(0.76)), {})
+    cases["carpet_no_support"] = (to_sensor(_carpet_room(), FloorPose(0.76)), {"support": False})
+    line = np.column_stack([np.linspace(1, 8, 500), np.zeros(500), np.full(500, -0.5)])
+    cases["floor_on_a_line"] = (line, {})
+    cases["floor_on_a_line_no_support"] = (line, {"support": False})
+    rng = np.random.default_rng(22)  # a 0.2 m wide strip of floor: the tilt is undetermined
+    strip = np.column_stack([rng.uniform(1, 8, 3000), rng.uniform(-0.1, 0.1, 3000)])
+    strip = np.column_stack([strip, rng.normal(-0.6, 0.005, 3000)])
+    cases["floor_strip"] = (strip, {"support": False})
+    cases["floor_too_low"] = (strip, {"support": False, "max_height": 0.55})
+    cases["empty"] = (np.zeros((0, 4)), {})
+    return cases
+
+
+nan = math.nan  # the recorded reprs spell NaN as nan
+# Recorded on main 833776e.
+GROUND_REFERENCES: dict[str, FloorEstimate] = {
+    "xt32_office": FloorEstimate(
+        height=0.7571853697299957,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=0.010164815218180499,
+        ok=True,
+        inliers=140,
+        method="support",
+        reason="no floor plane (798 points lie under the plane 0.16 m below the sensor (946 on it)); 0 points under the support level",
+    ),
+    "vlp16_office": FloorEstimate(
+        height=0.2317984168312439,
+        roll=-0.09078250966055906,
+        pitch=0.10221870355353604,
+        inlier_ratio=0.02925413130861992,
+        ok=False,
+        inliers=131,
+        method="plane",
+        reason="131 floor inliers (< 150)",
+    ),
+    "vlp16_office_no_support": FloorEstimate(
+        height=0.2317984168312439,
+        roll=-0.09078250966055906,
+        pitch=0.10221870355353604,
+        inlier_ratio=0.02925413130861992,
+        ok=False,
+        inliers=131,
+        method="plane",
+        reason="131 floor inliers (< 150)",
+    ),
+    "room_0": FloorEstimate(
+        height=1.3830289830187636,
+        roll=-0.04015171399050462,
+        pitch=-0.08012358679260816,
+        inlier_ratio=0.6724898236092266,
+        ok=True,
+        inliers=19825,
+        method="plane",
+        reason="",
+    ),
+    "room_1": FloorEstimate(
+        height=1.1700697409936065,
+        roll=0.07865012744969647,
+        pitch=-0.062071318311220994,
+        inlier_ratio=0.6826539044208787,
+        ok=True,
+        inliers=19827,
+        method="plane",
+        reason="",
+    ),
+    "room_2": FloorEstimate(
+        height=0.7447750728459551,
+        roll=-0.03519598560532783,
+        pitch=0.054859285294829925,
+        inlier_ratio=0.7070343154740673,
+        ok=True,
+        inliers=19821,
+        method="plane",
+        reason="",
+    ),
+    "room_3": FloorEstimate(
+        height=0.44530773181485056,
+        roll=-0.045988447798927454,
+        pitch=0.05261764238785187,
+        inlier_ratio=0.7580534351145038,
+        ok=True,
+        inliers=19861,
+        method="plane",
+        reason="",
+    ),
+    "room_tilted_seed3_thr05": FloorEstimate(
+        height=1.0997127465862098,
+        roll=0.04999416501350377,
+        pitch=-0.07002137613968853,
+        inlier_ratio=0.6900916479335985,
+        ok=True,
+        inliers=19954,
+        method="plane",
+        reason="",
+    ),
+    "room_tilted_max_tilt_2": FloorEstimate(
+        height=2.101224184036255,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=0.0030937004524536913,
+        ok=True,
+        inliers=80,
+        method="support",
+        reason="no floor plane (3252 points lie under the plane 1.48 m below the sensor (671 on it)); 0 points under the support level",
+    ),
+    "room_sparse": FloorEstimate(
+        height=0.48826892855850207,
+        roll=0.00018147193517875063,
+        pitch=-0.00022420060429611564,
+        inlier_ratio=0.057619514930604236,
+        ok=True,
+        inliers=411,
+        method="plane",
+        reason="",
+    ),
+    "carpet": FloorEstimate(
+        height=0.7471808791160583,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=0.020985103838208112,
+        ok=True,
+        inliers=193,
+        method="support",
+        reason="no floor plane (103 points lie under the plane 0.65 m below the sensor (259 on it)); 0 points under the support level",
+    ),
+    "carpet_no_support": FloorEstimate(
+        height=0.6524277059301338,
+        roll=0.0032654252071502884,
+        pitch=-0.0003260422362541464,
+        inlier_ratio=0.028161356964227467,
+        ok=False,
+        inliers=259,
+        method="plane",
+        reason="103 points lie under the plane 0.65 m below the sensor (259 on it)",
+    ),
+    "floor_on_a_line": FloorEstimate(
+        height=0.5,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=1.0,
+        ok=True,
+        inliers=500,
+        method="support",
+        reason="no floor plane (no near-horizontal plane below the sensor); 0 points under the support level",
+    ),
+    "floor_on_a_line_no_support": FloorEstimate(
+        height=nan,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=0.0,
+        ok=False,
+        inliers=0,
+        method="none",
+        reason="no near-horizontal plane below the sensor",
+    ),
+    "floor_strip": FloorEstimate(
+        height=0.5998585841505386,
+        roll=0.0011538301569618671,
+        pitch=-1.8205528330838462e-05,
+        inlier_ratio=1.0,
+        ok=False,
+        inliers=3000,
+        method="plane",
+        reason="floor inliers spread 0.06 m (< 0.6 m)",
+    ),
+    "floor_too_low": FloorEstimate(
+        height=nan,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=0.0,
+        ok=False,
+        inliers=0,
+        method="none",
+        reason="no near-horizontal plane below the sensor",
+    ),
+    "empty": FloorEstimate(
+        height=nan,
+        roll=0.0,
+        pitch=0.0,
+        inlier_ratio=0.0,
+        ok=False,
+        inliers=0,
+        method="none",
+        reason="no points",
+    ),
+}
+
+
+def _record_ground() -> str:  # pragma: no cover - run by hand
+    rows = [f"    {k!r}: {estimate_floor(p, **kw)!r}," for k, (p, kw) in _reference_cases().items()]
+    return "GROUND_REFERENCES: dict[str, FloorEstimate] = {\n" + "\n".join(rows) + "\n}"
+
+
+def test_estimates_equal_the_recorded_references() -> None:
+    cases = _reference_cases()
+    assert sorted(cases) == sorted(GROUND_REFERENCES)
+    for name, (points, kwargs) in cases.items():
+        got, want = estimate_floor(points, **kwargs), GROUND_REFERENCES[name]
+        if math.isnan(want.height):  # NaN != NaN: compare the other fields
+            assert math.isnan(got.height), (name, got)
+            got = dataclasses.replace(got, height=want.height)
+        assert got == want, (name, got, want)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(_record_ground())
