@@ -8,13 +8,16 @@ frame (+x heading = length l, +y = width w, z up, standing on z = 0).
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from coopmap.sim.assets.base import Asset, MeshBuilder, rot_y, rot_z, sample_dims
 
 __all__ = [
+    "CLUTTER",
     "OBJECT_VARIANTS",
+    "TALL_CLUTTER",
     "make_cart",
     "make_chair",
     "make_clutter",
@@ -307,6 +310,102 @@ def _casters(b: MeshBuilder, l_: float, w: float, r: float) -> None:
             b.box((x, y, 2 * r + 0.02), (0.05, 0.05, 0.04), "metal")
 
 
+@dataclass(frozen=True, slots=True)
+class _CartFrame:
+    """The sizes every cart variant builds on: extents, deck height and frame material (m)."""
+
+    w: float  # across (y)
+    l_: float  # along the heading (x)
+    h: float  # overall height, to the top of the handle
+    deck_z: float  # the lowest deck, above the casters
+    frame: str  # material of posts and handle
+
+
+def _cart_shelf(b: MeshBuilder, rng: np.random.Generator, c: _CartFrame) -> None:
+    """2-3 shelves on four corner posts, a push handle at -x, sometimes a load."""
+    w, l_, h, deck_z, frame = c.w, c.l_, c.h, c.deck_z, c.frame
+    n = int(rng.integers(2, 4))
+    top = h - 0.06
+    for k in range(n):
+        z = deck_z + (top - deck_z) * k / max(n - 1, 1)
+        b.box(
+            (0, 0, z), (l_ - 0.06, w, 0.03), str(rng.choice(["plastic", "painted_metal", "wood"]))
+        )
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            b.box(
+                (sx * (l_ / 2 - 0.05), sy * (w / 2 - 0.02), (deck_z + top) / 2),
+                (0.03, 0.03, top - deck_z + 0.03),
+                frame,
+            )
+    # push handle at -x, protruding slightly
+    b.rod(
+        (-l_ / 2 + 0.01, -w / 2 + 0.05, h - 0.02),
+        (-l_ / 2 + 0.01, w / 2 - 0.05, h - 0.02),
+        0.015,
+        frame,
+    )
+    for sy in (-1, 1):
+        b.rod(
+            (-l_ / 2 + 0.05, sy * (w / 2 - 0.05), top),
+            (-l_ / 2 + 0.01, sy * (w / 2 - 0.05), h - 0.02),
+            0.012,
+            frame,
+        )
+    if rng.random() < 0.6:  # some load on a shelf
+        b.box((rng.uniform(-0.2, 0.2), 0, deck_z + 0.12), (0.35, w * 0.6, 0.2), "cardboard")
+
+
+def _cart_platform(b: MeshBuilder, rng: np.random.Generator, c: _CartFrame) -> None:
+    """A flat deck with a vertical U handle at -x, sometimes a load."""
+    w, l_, h, deck_z, frame = c.w, c.l_, c.h, c.deck_z, c.frame
+    b.box(
+        (0.02, 0, deck_z),
+        (l_ - 0.04, w, 0.04),
+        str(rng.choice(["painted_metal", "wood", "plastic"])),
+    )
+    x = -l_ / 2 + 0.02
+    for sy in (-1, 1):
+        b.rod((x, sy * (w / 2 - 0.03), deck_z), (x, sy * (w / 2 - 0.03), h - 0.015), 0.015, frame)
+    b.rod((x, -w / 2 + 0.03, h - 0.015), (x, w / 2 - 0.03, h - 0.015), 0.015, frame)
+    b.rod((x, -w / 2 + 0.03, h * 0.6), (x, w / 2 - 0.03, h * 0.6), 0.012, frame)
+    if rng.random() < 0.6:
+        bh = rng.uniform(0.15, 0.5)
+        b.box((0.1, 0, deck_z + 0.02 + bh / 2), (l_ * 0.6, w * 0.8, bh), "cardboard")
+
+
+def _mesh_bar(
+    b: MeshBuilder, p0: tuple[float, float, float], p1: tuple[float, float, float]
+) -> None:
+    """One 6 mm wire of a roll container's mesh."""
+    b.rod(p0, p1, 0.006, "metal", sections=4)
+
+
+def _cart_cage(b: MeshBuilder, rng: np.random.Generator, c: _CartFrame) -> None:
+    """A roll container: a deck and wire-mesh sides (6 uprights, 5 rails) and back."""
+    w, l_, top, deck_z = c.w, c.l_, c.h, c.deck_z
+    b.box((0, 0, deck_z), (l_ - 0.04, w, 0.04), c.frame)
+    for sy in (-1, 1):
+        y = sy * (w / 2 - 0.01)
+        for k in range(6):
+            x = -l_ / 2 + 0.03 + (l_ - 0.06) * k / 5
+            _mesh_bar(b, (x, y, deck_z), (x, y, top - 0.01))
+        for k in range(5):
+            z = deck_z + (top - deck_z) * (k + 1) / 5 - 0.01
+            _mesh_bar(b, (-l_ / 2 + 0.03, y, z), (l_ / 2 - 0.03, y, z))
+    for k in range(5):
+        y = -w / 2 + w * (k + 0.5) / 5
+        _mesh_bar(b, (-l_ / 2 + 0.03, y, deck_z), (-l_ / 2 + 0.03, y, top - 0.01))
+    b.box((-l_ / 2 + 0.03, 0, top - 0.01), (0.02, w, 0.02), "metal")
+
+
+_CART_VARIANTS: dict[str, Callable[[MeshBuilder, np.random.Generator, _CartFrame], None]] = {
+    "shelf": _cart_shelf,
+    "platform": _cart_platform,
+    "cage": _cart_cage,
+}
+
+
 def make_cart(rng: np.random.Generator, variant: str) -> Asset:
     """Shop-floor trolley on four casters with a push handle, 0.95-1.25 m high.
 
@@ -318,88 +417,8 @@ def make_cart(rng: np.random.Generator, variant: str) -> Asset:
     r = rng.uniform(0.05, 0.08)
     frame = str(rng.choice(["metal", "painted_metal"]))
     _casters(b, l_ - 0.02, w, r)
-    deck_z = 2 * r + 0.06
-    if variant == "shelf":
-        n = int(rng.integers(2, 4))
-        top = h - 0.06
-        for k in range(n):
-            z = deck_z + (top - deck_z) * k / max(n - 1, 1)
-            b.box(
-                (0, 0, z),
-                (l_ - 0.06, w, 0.03),
-                str(rng.choice(["plastic", "painted_metal", "wood"])),
-            )
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                b.box(
-                    (sx * (l_ / 2 - 0.05), sy * (w / 2 - 0.02), (deck_z + top) / 2),
-                    (0.03, 0.03, top - deck_z + 0.03),
-                    frame,
-                )
-        # push handle at -x, protruding slightly
-        b.rod(
-            (-l_ / 2 + 0.01, -w / 2 + 0.05, h - 0.02),
-            (-l_ / 2 + 0.01, w / 2 - 0.05, h - 0.02),
-            0.015,
-            frame,
-        )
-        for sy in (-1, 1):
-            b.rod(
-                (-l_ / 2 + 0.05, sy * (w / 2 - 0.05), top),
-                (-l_ / 2 + 0.01, sy * (w / 2 - 0.05), h - 0.02),
-                0.012,
-                frame,
-            )
-        if rng.random() < 0.6:  # some load on a shelf
-            b.box((rng.uniform(-0.2, 0.2), 0, deck_z + 0.12), (0.35, w * 0.6, 0.2), "cardboard")
-    elif variant == "platform":
-        b.box(
-            (0.02, 0, deck_z),
-            (l_ - 0.04, w, 0.04),
-            str(rng.choice(["painted_metal", "wood", "plastic"])),
-        )
-        x = -l_ / 2 + 0.02
-        for sy in (-1, 1):
-            b.rod(
-                (x, sy * (w / 2 - 0.03), deck_z), (x, sy * (w / 2 - 0.03), h - 0.015), 0.015, frame
-            )
-        b.rod((x, -w / 2 + 0.03, h - 0.015), (x, w / 2 - 0.03, h - 0.015), 0.015, frame)
-        b.rod((x, -w / 2 + 0.03, h * 0.6), (x, w / 2 - 0.03, h * 0.6), 0.012, frame)
-        if rng.random() < 0.6:
-            bh = rng.uniform(0.15, 0.5)
-            b.box((0.1, 0, deck_z + 0.02 + bh / 2), (l_ * 0.6, w * 0.8, bh), "cardboard")
-    else:  # cage: roll container with mesh sides
-        b.box((0, 0, deck_z), (l_ - 0.04, w, 0.04), frame)
-        top = h
-        for sy in (-1, 1):
-            for k in range(6):
-                x = -l_ / 2 + 0.03 + (l_ - 0.06) * k / 5
-                b.rod(
-                    (x, sy * (w / 2 - 0.01), deck_z),
-                    (x, sy * (w / 2 - 0.01), top - 0.01),
-                    0.006,
-                    "metal",
-                    sections=4,
-                )
-            for k in range(5):
-                z = deck_z + (top - deck_z) * (k + 1) / 5 - 0.01
-                b.rod(
-                    (-l_ / 2 + 0.03, sy * (w / 2 - 0.01), z),
-                    (l_ / 2 - 0.03, sy * (w / 2 - 0.01), z),
-                    0.006,
-                    "metal",
-                    sections=4,
-                )
-        for k in range(5):
-            y = -w / 2 + w * (k + 0.5) / 5
-            b.rod(
-                (-l_ / 2 + 0.03, y, deck_z),
-                (-l_ / 2 + 0.03, y, top - 0.01),
-                0.006,
-                "metal",
-                sections=4,
-            )
-        b.box((-l_ / 2 + 0.03, 0, top - 0.01), (0.02, w, 0.02), "metal")
+    build = _CART_VARIANTS.get(variant, _cart_cage)
+    build(b, rng, _CartFrame(w, l_, h, 2 * r + 0.06, frame))
     return b.build(6, f"cart/{variant}")
 
 
@@ -515,101 +534,130 @@ def _tall_clutter(rng: np.random.Generator) -> Asset:
     return b.build(-1, f"clutter/{kind}", clamp=False)
 
 
+def _carton(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """One carton, 0.2-0.9 x 0.2-0.7 x 0.15-0.8 m."""
+    s = rng.uniform([0.2, 0.2, 0.15], [0.9, 0.7, 0.8])
+    b.box((0, 0, s[2] / 2), s, "cardboard")
+
+
+def _carton_stack(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """2-4 cartons stacked a little askew."""
+    z = 0.0
+    for _ in range(int(rng.integers(2, 5))):
+        s = rng.uniform([0.3, 0.25, 0.15], [0.6, 0.5, 0.45])
+        b.box(
+            (rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), z + s[2] / 2),
+            s,
+            "cardboard",
+            rotation=rot_z(rng.uniform(-0.2, 0.2)),
+        )
+        z += s[2]
+
+
+def _barrel(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """A 0.85-0.95 m barrel with two rolling hoops."""
+    r, h = rng.uniform(0.25, 0.32), rng.uniform(0.85, 0.95)
+    mat = str(rng.choice(["painted_metal", "plastic", "metal"]))
+    b.cylinder((0, 0, h / 2), r, h, mat, sections=20)
+    for z in (h / 3, 2 * h / 3):
+        b.cylinder((0, 0, z), r + 0.01, 0.03, mat, sections=20)
+
+
+def _crate(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """1-3 stacked plastic crates."""
+    s = rng.uniform([0.4, 0.3, 0.25], [0.8, 0.6, 0.4])
+    n = int(rng.integers(1, 4))
+    for k in range(n):
+        b.box(
+            (0, 0, s[2] * (k + 0.5)), s * (1, 1, 0.95), str(rng.choice(["plastic", "dark_plastic"]))
+        )
+
+
+def _bucket(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """A tapered bucket, 0.25-0.4 m high."""
+    r, h = rng.uniform(0.13, 0.2), rng.uniform(0.25, 0.4)
+    b.cylinder((0, 0, h / 2), r, h, "plastic", sections=16, taper=1.2)
+
+
+def _cone(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """A traffic cone on its square rubber foot."""
+    h = rng.uniform(0.45, 0.75)
+    b.box((0, 0, 0.015), (h * 0.55, h * 0.55, 0.03), "rubber")
+    b.add("cone", (h * 0.2, h * 0.2, h), "plastic", (0, 0, h / 2 + 0.02), sections=16)
+
+
+def _ibc(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """A 1000 l intermediate bulk container: pallet base, tank and a cage of rods."""
+    tank_h = 1.0 + float(rng.uniform(-0.02, 0.02))
+    b.box((0, 0, 0.075), (1.2, 1.0, 0.15), "painted_metal")
+    b.box((0, 0, 0.15 + 0.5 * tank_h), (1.15, 0.95, tank_h), "plastic")
+    for x in np.linspace(-0.58, 0.58, 5):
+        b.rod((x, -0.5, 0.15), (x, -0.5, 0.15 + tank_h), 0.01, "metal", sections=4)
+        b.rod((x, 0.5, 0.15), (x, 0.5, 0.15 + tank_h), 0.01, "metal", sections=4)
+
+
+def _drum_pair(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """Two 200 l drums side by side."""
+    r, h = 0.29, rng.uniform(0.85, 0.93)
+    for x in (-r, r):
+        b.cylinder((x, 0, h / 2), r - 0.005, h, "painted_metal", sections=20)
+
+
+def _low_shelf(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """An open shelf, 0.6-1.6 m high, on four corner posts with 2-4 boards."""
+    s = rng.uniform([0.8, 0.4, 0.6], [1.6, 0.6, 1.6])
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            b.box(
+                (sx * (s[0] / 2 - 0.02), sy * (s[1] / 2 - 0.02), s[2] / 2),
+                (0.04, 0.04, s[2]),
+                "metal",
+            )
+    for k in range(int(rng.integers(2, 5))):
+        b.box((0, 0, 0.1 + (s[2] - 0.12) * k / 3), (s[0], s[1], 0.02), "painted_metal")
+
+
+def _coil(b: MeshBuilder, rng: np.random.Generator) -> None:
+    """A steel coil lying on a wooden skid (axis along y)."""
+    r = rng.uniform(0.3, 0.55)
+    b.box((0, 0, 0.05), (2 * r + 0.1, 0.6, 0.1), "wood")
+    b.cylinder(
+        (0, 0, 0.1 + r),
+        r,
+        rng.uniform(0.3, 0.8),
+        "metal",
+        sections=20,
+        rotation=np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
+    )
+
+
+CLUTTER: dict[str, Callable[[MeshBuilder, np.random.Generator], None]] = {
+    "carton": _carton,
+    "carton_stack": _carton_stack,
+    "barrel": _barrel,
+    "crate": _crate,
+    "bucket": _bucket,
+    "cone": _cone,
+    "ibc": _ibc,
+    "drum_pair": _drum_pair,
+    "low_shelf": _low_shelf,
+    "coil": _coil,
+}
+"""The low clutter kinds, in the order their names are drawn, and their part builders."""
+
+
 def make_clutter(rng: np.random.Generator, tall_p: float = 0.0) -> Asset:
     """An unlabelled thing on the floor (class_id -1): boxes, barrels, crates, bins, cones.
 
     Sizes span 0.2-2 m so that "something stands on the floor" is no shortcut for "a
     labelled object". With probability ``tall_p`` it is one of :data:`TALL_CLUTTER`
-    instead (no extra random draw when ``tall_p`` is 0).
+    instead (no extra random draw when ``tall_p`` is 0); else one of :data:`CLUTTER`.
     """
     if tall_p > 0 and rng.random() < tall_p:
         return _tall_clutter(rng)
-    kind = str(
-        rng.choice(
-            [
-                "carton",
-                "carton_stack",
-                "barrel",
-                "crate",
-                "bucket",
-                "cone",
-                "ibc",
-                "drum_pair",
-                "low_shelf",
-                "coil",
-            ]
-        )
-    )
+    kind = str(rng.choice(list(CLUTTER)))
     b = MeshBuilder(rng)
-    if kind == "carton":
-        s = rng.uniform([0.2, 0.2, 0.15], [0.9, 0.7, 0.8])
-        b.box((0, 0, s[2] / 2), s, "cardboard")
-    elif kind == "carton_stack":
-        z = 0.0
-        for _ in range(int(rng.integers(2, 5))):
-            s = rng.uniform([0.3, 0.25, 0.15], [0.6, 0.5, 0.45])
-            b.box(
-                (rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.05), z + s[2] / 2),
-                s,
-                "cardboard",
-                rotation=rot_z(rng.uniform(-0.2, 0.2)),
-            )
-            z += s[2]
-    elif kind == "barrel":
-        r, h = rng.uniform(0.25, 0.32), rng.uniform(0.85, 0.95)
-        mat = str(rng.choice(["painted_metal", "plastic", "metal"]))
-        b.cylinder((0, 0, h / 2), r, h, mat, sections=20)
-        for z in (h / 3, 2 * h / 3):
-            b.cylinder((0, 0, z), r + 0.01, 0.03, mat, sections=20)
-    elif kind == "crate":
-        s = rng.uniform([0.4, 0.3, 0.25], [0.8, 0.6, 0.4])
-        n = int(rng.integers(1, 4))
-        for k in range(n):
-            b.box(
-                (0, 0, s[2] * (k + 0.5)),
-                s * (1, 1, 0.95),
-                str(rng.choice(["plastic", "dark_plastic"])),
-            )
-    elif kind == "bucket":
-        r, h = rng.uniform(0.13, 0.2), rng.uniform(0.25, 0.4)
-        b.cylinder((0, 0, h / 2), r, h, "plastic", sections=16, taper=1.2)
-    elif kind == "cone":
-        h = rng.uniform(0.45, 0.75)
-        b.box((0, 0, 0.015), (h * 0.55, h * 0.55, 0.03), "rubber")
-        b.add("cone", (h * 0.2, h * 0.2, h), "plastic", (0, 0, h / 2 + 0.02), sections=16)
-    elif kind == "ibc":
-        tank_h = 1.0 + float(rng.uniform(-0.02, 0.02))  # 1000 l intermediate bulk container
-        b.box((0, 0, 0.075), (1.2, 1.0, 0.15), "painted_metal")
-        b.box((0, 0, 0.15 + 0.5 * tank_h), (1.15, 0.95, tank_h), "plastic")
-        for x in np.linspace(-0.58, 0.58, 5):
-            b.rod((x, -0.5, 0.15), (x, -0.5, 0.15 + tank_h), 0.01, "metal", sections=4)
-            b.rod((x, 0.5, 0.15), (x, 0.5, 0.15 + tank_h), 0.01, "metal", sections=4)
-    elif kind == "drum_pair":
-        r, h = 0.29, rng.uniform(0.85, 0.93)
-        for x in (-r, r):
-            b.cylinder((x, 0, h / 2), r - 0.005, h, "painted_metal", sections=20)
-    elif kind == "low_shelf":
-        s = rng.uniform([0.8, 0.4, 0.6], [1.6, 0.6, 1.6])
-        for sx in (-1, 1):
-            for sy in (-1, 1):
-                b.box(
-                    (sx * (s[0] / 2 - 0.02), sy * (s[1] / 2 - 0.02), s[2] / 2),
-                    (0.04, 0.04, s[2]),
-                    "metal",
-                )
-        for k in range(int(rng.integers(2, 5))):
-            b.box((0, 0, 0.1 + (s[2] - 0.12) * k / 3), (s[0], s[1], 0.02), "painted_metal")
-    else:  # coil on a skid
-        r = rng.uniform(0.3, 0.55)
-        b.box((0, 0, 0.05), (2 * r + 0.1, 0.6, 0.1), "wood")
-        b.cylinder(
-            (0, 0, 0.1 + r),
-            r,
-            rng.uniform(0.3, 0.8),
-            "metal",
-            sections=20,
-            rotation=np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]),
-        )
+    CLUTTER[kind](b, rng)
     return b.build(-1, f"clutter/{kind}", clamp=False)
 
 

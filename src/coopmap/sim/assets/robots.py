@@ -9,6 +9,7 @@ function returns an Asset in the object frame (+x = forward, z up, on z = 0).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
@@ -75,24 +76,53 @@ def _fits(
     )
 
 
+@dataclass(frozen=True, slots=True)
+class _ArmPose:
+    """The joint-pitch ranges of one arm pose (rad, one per link from the base).
+
+    Attributes:
+        pitch_lo, pitch_hi: each link's pitch from vertical is drawn uniformly between them.
+        fallback: the pitches used (at yaw pi) when 40 draws do not fit the base.
+        yaw_range: the arm's yaw about the base joint is drawn uniformly in it.
+    """
+
+    pitch_lo: tuple[float, ...]
+    pitch_hi: tuple[float, ...]
+    fallback: tuple[float, ...]
+    yaw_range: tuple[float, float] = (np.pi / 2, 3 * np.pi / 2)
+
+
+_YOUBOT_FOLDED = _ArmPose((-0.6, 1.6, 2.2, 2.0), (0.3, 2.4, 3.0, 3.1), (0.0, 2.0, 2.8, 3.0))
+_YOUBOT_UP = _ArmPose(
+    (-0.5, -0.9, -1.5, -2.0), (0.5, 0.9, 1.5, 2.0), (0.0, 0.6, 1.6, 2.4), (0.0, 2 * np.pi)
+)
+_UR_FOLDED = _ArmPose(
+    (-0.1, 1.4, -1.75, -3.1),
+    (0.1, 1.75, -1.35, -2.0),
+    (0.0, 1.57, -1.57, -2.8),
+    (np.pi - 0.35, np.pi + 0.35),
+)
+_UR_RAISED = _ArmPose(
+    (-0.1, -0.5, -0.2, -2.5), (0.1, 0.5, 2.6, 2.5), (0.0, 0.0, 2.6, 2.0), (0.0, 2 * np.pi)
+)
+
+
 def _sample_arm(
     rng: np.random.Generator,
     start: np.ndarray,
     lengths: Sequence[float],
-    pitch_lo: Sequence[float],
-    pitch_hi: Sequence[float],
-    fallback: Sequence[float],
+    pose: _ArmPose,
     bounds: tuple[float, float, float, float, float],
-    yaw_range: tuple[float, float] = (np.pi / 2, 3 * np.pi / 2),
 ) -> np.ndarray:
-    """Draw joint pitches until the arm fits ``bounds`` (half_l, half_w, z_lo, z_hi, pad)."""
+    """(K + 1, 3) joint points of an arm from ``start`` (m): joint pitches drawn from
+    ``pose`` until the arm fits ``bounds`` (half_l, half_w, z_lo, z_hi, pad)."""
     for _ in range(40):
-        yaw = rng.uniform(*yaw_range)
-        p = rng.uniform(pitch_lo, pitch_hi)
+        yaw = rng.uniform(*pose.yaw_range)
+        p = rng.uniform(pose.pitch_lo, pose.pitch_hi)
         pts = _chain(start, yaw, p, lengths)
         if _fits(pts, *bounds):
             return pts
-    return _chain(start, np.pi, fallback, lengths)
+    return _chain(start, np.pi, pose.fallback, lengths)
 
 
 def _draw_arm(b: MeshBuilder, pts: np.ndarray, radii: Sequence[float], material: str) -> None:
@@ -128,28 +158,9 @@ def make_youbot(rng: np.random.Generator, variant: str) -> Asset:
     b.cylinder(mount + np.array([0, 0, 0.09]), 0.06, 0.04, "dark_metal", sections=16)
     start = mount + np.array([0, 0, 0.11])
     lengths = (0.155, 0.135, 0.11, 0.10)
-    bounds = (l_ / 2, w / 2, 0.15, 0.69, 0.04)
-    if variant == "arm_folded":
-        pts = _sample_arm(
-            rng,
-            start,
-            lengths,
-            (-0.6, 1.6, 2.2, 2.0),
-            (0.3, 2.4, 3.0, 3.1),
-            (0.0, 2.0, 2.8, 3.0),
-            (l_ / 2, w / 2, 0.15, 0.56, 0.04),
-        )
-    else:
-        pts = _sample_arm(
-            rng,
-            start,
-            lengths,
-            (-0.5, -0.9, -1.5, -2.0),
-            (0.5, 0.9, 1.5, 2.0),
-            (0.0, 0.6, 1.6, 2.4),
-            bounds,
-            yaw_range=(0.0, 2 * np.pi),
-        )
+    folded = variant == "arm_folded"
+    bounds = (l_ / 2, w / 2, 0.15, 0.56 if folded else 0.69, 0.04)
+    pts = _sample_arm(rng, start, lengths, _YOUBOT_FOLDED if folded else _YOUBOT_UP, bounds)
     _draw_arm(b, pts, (0.045, 0.04, 0.035, 0.03), orange)
     tip = pts[-1]
     b.box(tip, (0.04, 0.07, 0.03), "dark_metal")  # gripper
@@ -192,29 +203,10 @@ def make_rbkairos(rng: np.random.Generator, variant: str) -> Asset:
     ur10 = variant == "arm_raised" and rng.random() < 0.3
     lengths = (0.09, 0.61, 0.57, 0.12) if ur10 else (0.09, 0.425, 0.39, 0.11)
     radii = (0.06, 0.055, 0.045, 0.04)
-    if variant == "arm_folded":
-        z_hi = rng.uniform(0.53, 0.62)
-        pts = _sample_arm(
-            rng,
-            start,
-            lengths,
-            (-0.1, 1.4, -1.75, -3.1),
-            (0.1, 1.75, -1.35, -2.0),
-            (0.0, 1.57, -1.57, -2.8),
-            (l_ / 2, w / 2, body_h + 0.02, z_hi, 0.06),
-            yaw_range=(np.pi - 0.35, np.pi + 0.35),
-        )
-    else:
-        pts = _sample_arm(
-            rng,
-            start,
-            lengths,
-            (-0.1, -0.5, -0.2, -2.5),
-            (0.1, 0.5, 2.6, 2.5),
-            (0.0, 0.0, 2.6, 2.0),
-            (l_ / 2, w / 2, body_h + 0.02, 1.29, 0.06),
-            yaw_range=(0.0, 2 * np.pi),
-        )
+    folded = variant == "arm_folded"
+    z_hi = rng.uniform(0.53, 0.62) if folded else 1.29
+    bounds = (l_ / 2, w / 2, body_h + 0.02, z_hi, 0.06)
+    pts = _sample_arm(rng, start, lengths, _UR_FOLDED if folded else _UR_RAISED, bounds)
     _draw_arm(b, pts, radii, "metal")
     b.cylinder(pts[-1], 0.045, 0.06, "dark_metal", sections=12)  # tool flange
     return b.build(9, f"rbkairos/{variant}")
