@@ -164,6 +164,24 @@ def _plane_to_pose(normal: np.ndarray, height: float) -> tuple[float, float, flo
     return float(height), math.atan2(ny, nz), -math.asin(max(-1.0, min(1.0, nx)))
 
 
+@dataclass(frozen=True)
+class _FitSettings:
+    """The settings of :func:`estimate_floor` (see its arguments) that the plane fit uses."""
+
+    max_radius: float
+    min_height: float
+    max_height: float
+    max_tilt_deg: float
+    threshold: float
+    hypotheses: int
+    sample_size: int
+    min_inliers: int
+    min_spread: float
+    max_below: float
+    seed: int
+    fit_size: int = 8192
+
+
 def estimate_floor(
     points: np.ndarray,
     *,
@@ -183,38 +201,30 @@ def estimate_floor(
 ) -> FloorEstimate:
     """Fit the floor under the sensor: its height and the sensor's roll and pitch.
 
-    The method (vectorised NumPy, about 1-3 ms for a 64k-point scan on one core):
+    The method (vectorised NumPy, about 1-3 ms for a 64k-point scan on one core), one
+    step a function:
 
-    1. *Candidates*: finite points with ``min_radius <= r_xy <= max_radius`` lying below
-       the sensor by at least ``min_height`` (0.2 m), less what the largest tilt lifts a floor at
-       that range (``z < -min_height + r tan(max_tilt)``): walls, tall objects and the
-       ceiling mostly drop out, the floor of a tilted sensor stays in.
-    2. *RANSAC*: ``hypotheses`` planes through 3 of the lowest points of 1 m cells (from a
-       ``sample_size`` subsample: mostly floor points), scored by the floor *area* their
-       inliers (distance < 2 ``threshold``) cover, each inlier weighted by r^2 because a
-       rotating LiDAR's point density falls with 1/r^2, *less* the area of the points
-       more than 3 ``threshold`` under the plane: the floor has almost nothing under it,
-       while a desk top, the robot's deck or a plane tilted across the floor has the floor
-       under it, and the few stray points under the floor (multipath, noise) never form a
-       plane. Planes steeper than ``max_tilt_deg`` or not ``min_height..max_height``
-       below the sensor are rejected.
-    3. *Refinement*: least squares ``z = a x + b y + c`` on the candidates (at most 8192,
-       an even stride through them) within 4, 2 and 1 ``threshold`` of the plane, then
-       the checks on all candidates: at least ``min_inliers``
-       inliers, their x-y spread (smaller principal standard deviation) at least
-       ``min_spread`` m so that the tilt is determined, and at most ``max_below`` x the
-       inliers of the candidates lying more than 3 ``threshold`` *under* the plane (else it is a
-       table or a platform, not the floor).
-    4. *Support* (``support=True``, only when 2-3 fail: a floor that returns nothing,
-       e.g. a black carpet): the floor is the lowest level on which at least 6 of the
-       0.5 m cells' lowest points agree (within 2 ``threshold``) -- the feet of chairs,
-       tables and walls stand on it -- provided at most a quarter as many cells (or 2)
-       bottom out under it; level (roll = pitch = 0), ``method="support"``.
+    1. :func:`_floor_candidates`: points below the sensor within ``min_radius..max_radius``.
+    2. :func:`_ransac_plane`: ``hypotheses`` planes through the lowest points of 1 m cells
+       (from a ``sample_size`` subsample), scored by the floor area on them less the
+       area under them.
+    3. :func:`_refine_plane` (least squares) and :func:`_check_plane`: at least
+       ``min_inliers`` inliers, spread at least ``min_spread`` m, at most ``max_below`` x
+       the inliers under the plane, tilt and height within bounds.
+    4. :func:`_support_estimate` (``support=True``, only when 2-3 fail: a floor that
+       returns nothing, e.g. a black carpet): the common level the objects' lowest
+       points stand on, level, ``method="support"``.
 
     Args:
         points: (N, >= 3) float array, sensor frame, m (columns past 3 are ignored).
+        max_radius, min_radius: horizontal range of the candidate points, m.
+        min_height, max_height: the floor lies this far below the sensor, m.
+        max_tilt_deg: the largest sensor tilt, degrees.
         threshold: the inlier distance of the final fit, m (about 3 sigma of the range
             noise).
+        hypotheses, sample_size: RANSAC planes, and the points they are drawn from.
+        min_inliers, min_spread, max_below: the checks of step 3.
+        support: fall back to the support level when no floor plane passes.
         seed: the sampler's seed; the result is a pure function of the points.
 
     Returns:
@@ -223,6 +233,29 @@ def estimate_floor(
     pts = np.asarray(points)
     if pts.ndim != 2 or pts.shape[1] < 3 or len(pts) == 0:
         return _no_floor("no points")
+    cand = _floor_candidates(pts, max_radius, min_radius, min_height, max_tilt_deg)
+    if len(cand[0]) < max(3, min_inliers):
+        return _no_floor(f"only {len(cand[0])} candidate points below the sensor")
+    settings = _FitSettings(
+        max_radius, min_height, max_height, max_tilt_deg, threshold, hypotheses,
+        sample_size, min_inliers, min_spread, max_below, seed,
+    )  # fmt: skip
+    plane = _fit_plane(*cand, settings)
+    if plane.ok or not support:
+        return plane
+    return _support_estimate(*cand, plane, min_height, max_height, threshold)
+
+
+def _floor_candidates(
+    pts: np.ndarray, max_radius: float, min_radius: float, min_height: float, max_tilt_deg: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 1: x, y, z (each (M,) float32, sensor frame, m) of the points that may be floor.
+
+    Finite points with ``min_radius <= r_xy <= max_radius`` lying below the sensor by at
+    least ``min_height``, less what the largest tilt lifts a floor at that range
+    (``z < -min_height + r tan(max_tilt)``): walls, tall objects and the ceiling mostly
+    drop out, the floor of a tilted sensor stays in.
+    """
     x = pts[:, 0].astype(np.float32, copy=False)
     y = pts[:, 1].astype(np.float32, copy=False)
     z = pts[:, 2].astype(np.float32, copy=False)
@@ -236,15 +269,20 @@ def estimate_floor(
         & ((lift < 0) | (lift * lift < r2 * np.float32(tan_tilt**2)))
     )
     idx = np.flatnonzero(cand)
-    if len(idx) < max(3, min_inliers):
-        return _no_floor(f"only {len(idx)} candidate points below the sensor")
-    cx, cy, cz = x[idx], y[idx], z[idx]
-    plane = _fit_plane(
-        cx, cy, cz, max_radius, min_height, max_height, max_tilt_deg, threshold,
-        hypotheses, sample_size, min_inliers, min_spread, max_below, seed,
-    )  # fmt: skip
-    if plane.ok or not support:
-        return plane
+    return x[idx], y[idx], z[idx]
+
+
+def _support_estimate(
+    cx: np.ndarray,
+    cy: np.ndarray,
+    cz: np.ndarray,
+    plane: FloorEstimate,
+    min_height: float,
+    max_height: float,
+    threshold: float,
+) -> FloorEstimate:
+    """Step 4: the support level (:func:`_support_floor`), level, when the plane failed;
+    else the failed ``plane`` itself."""
     found = _support_floor(cx, cy, cz, min_height, max_height, threshold)
     if found is None:
         return plane
@@ -256,36 +294,50 @@ def estimate_floor(
     )  # fmt: skip
 
 
-def _fit_plane(
-    cx: np.ndarray,
-    cy: np.ndarray,
-    cz: np.ndarray,
-    max_radius: float,
-    min_height: float,
-    max_height: float,
-    max_tilt_deg: float,
-    threshold: float,
-    hypotheses: int,
-    sample_size: int,
-    min_inliers: int,
-    min_spread: float,
-    max_below: float,
-    seed: int,
-    fit_size: int = 8192,
-) -> FloorEstimate:
-    """Steps 2 and 3 of :func:`estimate_floor` on the candidates (float32 arrays)."""
-    rng = np.random.default_rng(seed)
-    n_cand = len(cx)
-    m = min(sample_size, n_cand)
-    sub = rng.integers(0, n_cand, size=m) if n_cand > m else np.arange(m)  # repeats: harmless
-    sx, sy, sz = (v[sub].astype(np.float64) for v in (cx, cy, cz))
-    # hypotheses through the lowest sampled point of each 1 m cell: mostly floor points
+def _fit_plane(cx: np.ndarray, cy: np.ndarray, cz: np.ndarray, s: _FitSettings) -> FloorEstimate:
+    """Steps 2 and 3 of :func:`estimate_floor` on the candidates ((M,) float32 arrays, m)."""
+    guess = _ransac_plane(cx, cy, cz, s)
+    if guess is None:
+        return _no_floor("no near-horizontal plane below the sensor")
+    fit = _refine_plane(cx, cy, cz, guess, s)
+    if isinstance(fit, FloorEstimate):
+        return fit
+    return _check_plane(cx, cy, cz, fit, s)
+
+
+def _lowest_per_cell(sx: np.ndarray, sy: np.ndarray, sz: np.ndarray) -> np.ndarray:
+    """Indices of the lowest of the (M,) points in each 1 m x-y cell (all if < 3 cells)."""
+    m = len(sx)
     key = np.floor(sx).astype(np.int64) * 4096 + np.floor(sy).astype(np.int64)
     order = np.lexsort((sz, key))
     first = np.ones(m, bool)
     first[1:] = key[order[1:]] != key[order[:-1]]
-    low = order[first] if first.sum() >= 3 else np.arange(m)
-    tri = low[rng.integers(0, len(low), size=(hypotheses, 3))]
+    return order[first] if first.sum() >= 3 else np.arange(m)
+
+
+def _ransac_plane(
+    cx: np.ndarray, cy: np.ndarray, cz: np.ndarray, s: _FitSettings
+) -> tuple[float, float, float] | None:
+    """Step 2: the best RANSAC plane as ``z = a x + b y + c`` (a, b slopes, c m), or None.
+
+    ``s.hypotheses`` planes through 3 of the lowest points of 1 m cells (from a
+    ``s.sample_size`` subsample: mostly floor points), scored by the floor *area* their
+    inliers (distance < 2 ``threshold``) cover, each inlier weighted by r^2 because a
+    rotating LiDAR's point density falls with 1/r^2, *less* the area of the points more
+    than 3 ``threshold`` under the plane: the floor has almost nothing under it, while a
+    desk top, the robot's deck or a plane tilted across the floor has the floor under it,
+    and the few stray points under the floor (multipath, noise) never form a plane.
+    Planes steeper than ``max_tilt_deg`` or not ``min_height..max_height`` below the
+    sensor are rejected.
+    """
+    rng = np.random.default_rng(s.seed)
+    n_cand = len(cx)
+    m = min(s.sample_size, n_cand)
+    sub = rng.integers(0, n_cand, size=m) if n_cand > m else np.arange(m)  # repeats: harmless
+    sx, sy, sz = (v[sub].astype(np.float64) for v in (cx, cy, cz))
+    # hypotheses through the lowest sampled point of each 1 m cell: mostly floor points
+    low = _lowest_per_cell(sx, sy, sz)
+    tri = low[rng.integers(0, len(low), size=(s.hypotheses, 3))]
     p = np.stack([sx, sy, sz], axis=1)
     p0, p1, p2 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
     normal = np.cross(p1 - p0, p2 - p0)
@@ -294,10 +346,10 @@ def _fit_plane(
     normal[good] /= norm[good, None]
     normal[normal[:, 2] < 0] *= -1.0
     height = -(normal * p0).sum(axis=1)  # plane: n . p + height = 0
-    good &= normal[:, 2] >= math.cos(math.radians(max_tilt_deg))
-    good &= (height >= min_height) & (height <= max_height)
+    good &= normal[:, 2] >= math.cos(math.radians(s.max_tilt_deg))
+    good &= (height >= s.min_height) & (height <= s.max_height)
     if not good.any():
-        return _no_floor("no near-horizontal plane below the sensor")
+        return None
     normal, height = normal[good], height[good]
     dist = (
         sx[:, None] * normal[None, :, 0]
@@ -307,22 +359,53 @@ def _fit_plane(
     )
     # the floor area the inliers cover: each counts r^2 (clipped to 1..max_radius/2 m);
     # element-wise (no BLAS threads)
-    weight = np.clip(sx * sx + sy * sy, 1.0, (max_radius / 2) ** 2)
-    on = np.where(np.abs(dist) < 2 * threshold, weight[:, None], 0.0).sum(axis=0)
+    weight = np.clip(sx * sx + sy * sy, 1.0, (s.max_radius / 2) ** 2)
+    on = np.where(np.abs(dist) < 2 * s.threshold, weight[:, None], 0.0).sum(axis=0)
     # the floor has (almost) nothing under it: a table top, a platform or a plane tilted
     # across the floor has the floor under it, and each point under cancels one on it
-    under = np.where(dist < -3 * threshold, weight[:, None], 0.0).sum(axis=0)
+    under = np.where(dist < -3 * s.threshold, weight[:, None], 0.0).sum(axis=0)
     pick = int(np.argmax(on - under))
     nv = normal[pick]
-    a, b, c = -nv[0] / nv[2], -nv[1] / nv[2], -height[pick] / nv[2]  # z = a x + b y + c
+    return -nv[0] / nv[2], -nv[1] / nv[2], -height[pick] / nv[2]
 
-    # least squares on at most fit_size candidates (an even stride through them)
-    step = -(-n_cand // fit_size)
+
+@dataclass(frozen=True)
+class _PlaneFit:
+    """A least-squares floor plane ``z = a x + b y + c`` and its inliers' x-y moments.
+
+    ``sxx``, ``sxy``, ``syy``: centred second moments of the inliers' x, y (m^2);
+    ``det = sxx syy - sxy^2``; ``count``: the inliers of the last round.
+    """
+
+    a: float
+    b: float
+    c: float
+    sxx: float
+    sxy: float
+    syy: float
+    det: float
+    count: int
+
+
+def _refine_plane(
+    cx: np.ndarray,
+    cy: np.ndarray,
+    cz: np.ndarray,
+    guess: tuple[float, float, float],
+    s: _FitSettings,
+) -> _PlaneFit | FloorEstimate:
+    """Step 3a: least squares ``z = a x + b y + c`` on at most ``s.fit_size`` candidates
+    (an even stride through them) within 4, 2 and 1 ``threshold`` of the plane; a
+    "no floor" estimate when the inliers vanish or lie on a line."""
+    a, b, c = guess
+    n_cand = len(cx)
+    step = -(-n_cand // s.fit_size)
     fx, fy, fz = (v[::step].astype(np.float64) for v in (cx, cy, cz))
     sxx = sxy = syy = det = 0.0
+    cnt = 0
     for k in (4.0, 2.0, 1.0):
         resid = fz - (a * fx + b * fy + c)
-        inl = np.abs(resid) < k * threshold * math.sqrt(1.0 + a * a + b * b)
+        inl = np.abs(resid) < k * s.threshold * math.sqrt(1.0 + a * a + b * b)
         cnt = int(inl.sum())
         if cnt < 3:
             return _no_floor("the plane lost its inliers in the refinement", 0.0, cnt)
@@ -338,7 +421,22 @@ def _fit_plane(
         a = (sxz * syy - syz * sxy) / det
         b = (syz * sxx - sxz * sxy) / det
         c = mz - a * mx - b * my
-    tr, dt = (sxx + syy) / cnt, det / (cnt * cnt)
+    return _PlaneFit(a, b, c, sxx, sxy, syy, det, cnt)
+
+
+def _check_plane(
+    cx: np.ndarray, cy: np.ndarray, cz: np.ndarray, fit: _PlaneFit, s: _FitSettings
+) -> FloorEstimate:
+    """Step 3b: the fitted plane as a pose, checked on all candidates.
+
+    At least ``min_inliers`` inliers, their x-y spread (smaller principal standard
+    deviation) at least ``min_spread`` m so that the tilt is determined, at most
+    ``max_below`` x the inliers of the candidates lying more than 3 ``threshold`` *under*
+    the plane (else it is a table or a platform, not the floor), tilt and height within
+    their bounds; the first failed check is the ``reason``.
+    """
+    a, b, c = fit.a, fit.b, fit.c
+    tr, dt = (fit.sxx + fit.syy) / fit.count, fit.det / (fit.count * fit.count)
     spread = math.sqrt(max(0.0, tr / 2 - math.sqrt(max(0.0, tr * tr / 4 - dt))))
     nrm = math.sqrt(1.0 + a * a + b * b)
     normal_up = np.array([-a, -b, 1.0]) / nrm
@@ -346,20 +444,20 @@ def _fit_plane(
     tilt = math.degrees(math.acos(min(1.0, float(normal_up[2]))))
     # the counts on every candidate (float32: one pass)
     resid32 = cz - (np.float32(a) * cx + np.float32(b) * cy + np.float32(c))
-    cnt = int((np.abs(resid32) < np.float32(threshold * nrm)).sum())
-    below = int((resid32 < np.float32(-3 * threshold * nrm)).sum())
+    cnt = int((np.abs(resid32) < np.float32(s.threshold * nrm)).sum())
+    below = int((resid32 < np.float32(-3 * s.threshold * nrm)).sum())
     reason = ""
-    if cnt < min_inliers:
-        reason = f"{cnt} floor inliers (< {min_inliers})"
-    elif spread < min_spread:
-        reason = f"floor inliers spread {spread:.2f} m (< {min_spread:g} m)"
-    elif below > max_below * cnt:
+    if cnt < s.min_inliers:
+        reason = f"{cnt} floor inliers (< {s.min_inliers})"
+    elif spread < s.min_spread:
+        reason = f"floor inliers spread {spread:.2f} m (< {s.min_spread:g} m)"
+    elif below > s.max_below * cnt:
         reason = f"{below} points lie under the plane {h:.2f} m below the sensor ({cnt} on it)"
-    elif tilt > max_tilt_deg:
-        reason = f"floor tilt {tilt:.1f} deg (> {max_tilt_deg:g})"
-    elif not min_height <= h <= max_height:
-        reason = f"sensor height {h:.2f} m outside {min_height:g}..{max_height:g} m"
-    return FloorEstimate(h, roll, pitch, cnt / n_cand, not reason, cnt, "plane", reason)
+    elif tilt > s.max_tilt_deg:
+        reason = f"floor tilt {tilt:.1f} deg (> {s.max_tilt_deg:g})"
+    elif not s.min_height <= h <= s.max_height:
+        reason = f"sensor height {h:.2f} m outside {s.min_height:g}..{s.max_height:g} m"
+    return FloorEstimate(h, roll, pitch, cnt / len(cx), not reason, cnt, "plane", reason)
 
 
 def _support_floor(
@@ -372,7 +470,13 @@ def _support_floor(
     cell: float = 0.5,
     min_cells: int = 6,
 ) -> float | None:
-    """Sensor height of the lowest level the lowest points of >= ``min_cells`` cells share."""
+    """Sensor height (m) of the lowest level the lowest points of >= ``min_cells`` cells share.
+
+    The floor is the lowest level on which at least ``min_cells`` of the ``cell`` (0.5 m)
+    cells' lowest points agree (within 2 ``threshold``) -- the feet of chairs, tables and
+    walls stand on it -- provided at most a quarter as many cells (or 2) bottom out under
+    it; None when there is no such level.
+    """
     key = np.floor(cx / cell).astype(np.int64) * 65536 + np.floor(cy / cell).astype(np.int64)
     uniq, inv = np.unique(key, return_inverse=True)
     lowest = np.full(len(uniq), np.inf)
