@@ -9,10 +9,14 @@
 3. Table 1: a fresh synthetic test split generated in-process
    (:func:`coopmap.sim.generate.make_sample`), scored by
    :func:`coopmap.evaluate.evaluate_split`;
-4. Table 3: the scenario (paper1: three robots) with the ``cnn`` source through the ROS 2
-   message path (:class:`DemoSource`: PointCloud2 -> array -> BEV -> CNN -> PoseArray +
-   Image -> map builder) and :func:`coopmap.scenario.run_scenario`, every topic
-   recorded into an MCAP bag; tracking and localisation against the ground truth;
+4. Table 3: the scenario (paper1: three robots) composed from the shared parts: its
+   world, the ``cnn`` source through the ROS 2 message path (:class:`DemoSource` over
+   :func:`coopmap.messages.message_path`: PointCloud2 -> points -> BEV -> CNN ->
+   PoseArray + Image -> RobotFrame), :func:`coopmap.scenario.run_scenario` (the map
+   builder and its cycle policy, scored), and its observers: the GIF
+   (:class:`~coopmap.scenario.observers.GifSink`) and the MCAP bag of every topic
+   (:class:`~coopmap.ros.bag_sink.BagSink`); tracking and localisation against the
+   ground truth;
 5. the real Hesai XT-32 scan through the same network, its floor and tilt estimated;
 6. pictures (per-robot BEV frames, maps, the GIF of the run) and the report
    (``report.md`` + ``report.html``, :mod:`coopmap.report.demo`).
@@ -30,7 +34,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -38,7 +42,10 @@ from pydantic import Field
 from coopmap.boxes import Boxes
 from coopmap.config import StrictModel, load_config, preset_path
 from coopmap.errors import CoopmapError, DatasetError, ModelError
-from coopmap.geometry import Pose2D
+from coopmap.scenario.sources import CnnSource
+
+if TYPE_CHECKING:
+    from coopmap.ros.bag_sink import BagSink
 
 __all__ = [
     "BAG_NAME",
@@ -139,144 +146,57 @@ class DemoResult:
 
 
 # --------------------------------------------------------------------------- the source
-class _BagMapper:
-    """The map builder node's side of the bag: frames in, /map and friends out per cycle."""
+class DemoSource(CnnSource):
+    """The ``cnn`` detection source of the demo, through the ROS 2 nodes' message path.
 
-    def __init__(self, bag: Any, world: Any, mapping_config: Any, every: int) -> None:
-        from coopmap.mapping import MapBuilder
-        from coopmap.mapping.cycle import CyclePolicy
-
-        self.bag, self.every = bag, every
-        self.builder = MapBuilder(world.static_map, mapping_config)
-        self.policy = CyclePolicy(world.robot_names, self.builder.config.cycle)
-        self.cycles = 0
-
-    def add(self, frame: Any) -> None:
-        """Submit one robot's frame; step and publish as the node's cycle policy says
-        (once every robot of its stamp is in)."""
-        if self.builder.submit(frame):
-            self.policy.received(frame.robot, frame.stamp)
-        for t in self.policy.steps(frame.stamp, advance=False):
-            self.builder.step(t)
-            if self.cycles % self.every == 0:
-                self._publish(t)
-            self.cycles += 1
-
-    def _publish(self, stamp: float) -> None:
-        from coopmap.mapping import instances_to_boxes
-
-        b, smap = self.builder, self.builder.static_map
-        self.bag.write_map(
-            stamp,
-            occupancy=b.render("occupancy"),
-            resolution=smap.resolution,
-            origin=(smap.origin[0], smap.origin[1]),
-            semantic_rgb=b.render("semantic"),
-            instance_rgb=b.render("instance"),
-            tracks=instances_to_boxes(list(b.instances)),
-        )
-
-
-class DemoSource:
-    """The ``cnn`` detection source of the demo, behind the ROS 2 nodes' message path.
-
-    With ``ros`` each scan takes the path of the live system: the scenario player's
-    PointCloud2 -> the detector node's conversion to an array (timed: Table 4's first
-    column) -> :class:`~coopmap.detect.Detector` -> the detector node's PoseArray (the
-    paper's encoding) + mono8 Image -> decoded as the map builder node decodes them ->
-    returned to :func:`~coopmap.scenario.run_scenario`. With a ``bag`` every message is
-    written (and /tf, and the map builder node's /map, /map_semantic, /map_instance,
-    /tracks per cycle). Without ``ros`` the detector runs on the scan's array directly.
+    With ``ros`` each scan takes the path of the live system,
+    :func:`coopmap.messages.message_path`: the scenario player's PointCloud2 -> the
+    detector node's conversion to points (timed: Table 4's first column) ->
+    :class:`~coopmap.detect.Detector` -> the detector node's PoseArray (the paper's
+    encoding) + mono8 Image -> decoded as the map builder node decodes them -> returned to
+    :func:`~coopmap.scenario.run_scenario`; a ``recorder``
+    (:class:`coopmap.ros.bag_sink.BagSink`) gets every scan's messages. Without ``ros``
+    the detector runs on the scan's array directly.
 
     Args:
         detector: the detector (``keep_bev=True`` for :attr:`snapshots`).
-        world: the scenario's world (robot names, sensor heights, static map).
         ros: take the message path (needs the ROS 2 wheels).
-        bag: a :class:`coopmap.ros.bag.BagWriter`, or None.
+        recorder: writes each scan's messages (or None).
         snapshot_time: keep every robot's frame nearest to this stamp (s).
-        mapping_config: the map builder's thresholds (for the bag's map topics).
-        map_every: cycles between map messages in the bag.
-        points_every: ticks between the clouds written to the bag.
     """
-
-    name = "cnn"
-    needs_segmentation = False
 
     def __init__(
         self,
         detector: Any,
-        world: Any,
         ros: bool,
-        bag: Any = None,
+        recorder: BagSink | None = None,
         snapshot_time: float | None = None,
-        mapping_config: Any = None,
-        map_every: int = 1,
-        points_every: int = 1,
     ) -> None:
-        self.detector, self.world, self.ros, self.bag = detector, world, ros, bag
-        self.snapshot_time, self.points_every = snapshot_time, points_every
-        self._dt = world.dt
-        self.timings: list[dict[str, float]] = []
+        super().__init__(detector=detector)
+        self.ros, self.recorder, self.snapshot_time = ros, recorder, snapshot_time
         self.snapshots: dict[str, Snapshot] = {}
-        self._heights = {r.name: r.sensor_height for r in world.config.robots}
-        self._dims = {n: world.bodies[k] for k, n in enumerate(world.robot_names)}
-        self._mapper = _BagMapper(bag, world, mapping_config, map_every) if bag else None
-
-    @property
-    def geometry(self) -> Any:
-        return self.detector.output_geometry
 
     def detect(self, scan: Any) -> tuple[Boxes, np.ndarray]:
+        from coopmap.messages import message_path
+
         if self.ros:
-            det, boxes, class_map, t_convert = self._through_messages(scan)
-            timings = {"pointcloud2_to_array": t_convert, **det.timings}
+            p = message_path(
+                self.detector, scan.robot, scan.points, scan.pose, scan.stamp, region=self.geometry
+            )
+            det, boxes, class_map, timings = (
+                p.detection,
+                p.frame.detections,
+                p.frame.class_map,
+                p.timings,
+            )
+            if self.recorder is not None:
+                self.recorder.record(scan.robot, scan.pose, p)
         else:
             det = self.detector(scan.points)
             boxes, class_map, timings = det.boxes, det.class_map, dict(det.timings)
         self.timings.append(timings)
         self._keep_snapshot(scan, det)
-        if self._mapper is not None:
-            self._mapper.add(self._frame(scan, boxes, class_map))
         return boxes, class_map
-
-    def _through_messages(self, scan: Any) -> tuple[Any, Boxes, np.ndarray, float]:
-        from coopmap.io.pointcloud2 import array_to_pointcloud2, pointcloud2_to_array
-        from coopmap.ros.convert import (
-            boxes_to_markers,
-            class_map_to_image,
-            detections_to_pose_array,
-            image_to_class_map,
-            pose2d_to_pose_stamped,
-            pose_array_to_detections,
-        )
-
-        robot, stamp, frame_id = scan.robot, scan.stamp, f"{scan.robot}/sensor"
-        cloud = array_to_pointcloud2(scan.points, frame_id, stamp)  # the player publishes
-        t0 = time.perf_counter()
-        points = pointcloud2_to_array(cloud)  # the detector node receives
-        t_convert = time.perf_counter() - t0
-        det = self.detector(points)
-        det_msg = detections_to_pose_array(scan.pose, det.boxes, stamp, frame_id)
-        seg_msg = class_map_to_image(det.class_map, stamp, frame_id)
-        _, _, boxes = pose_array_to_detections(det_msg)  # the map builder node receives
-        class_map = image_to_class_map(seg_msg)
-        if self.bag is not None:
-            if round(stamp / self._dt) % self.points_every == 0:
-                self.bag.write(f"/{robot}/points", cloud, stamp)
-            self.bag.write(f"/{robot}/pose", pose2d_to_pose_stamped(scan.pose, stamp), stamp)
-            self.bag.write(f"/{robot}/detections", det_msg, stamp)
-            self.bag.write(f"/{robot}/segmentation", seg_msg, stamp)
-            self.bag.write(f"/{robot}/markers", boxes_to_markers(det.boxes, stamp, frame_id), stamp)
-            _write_tf(self.bag, stamp, frame_id, scan.pose, self._heights[robot])
-        return det, boxes.with_(frame="sensor"), class_map, t_convert
-
-    def _frame(self, scan: Any, boxes: Boxes, class_map: np.ndarray) -> Any:
-        from coopmap.mapping import RobotFrame
-
-        w, length, _ = self._dims[scan.robot].mesh(scan.stamp)[3]
-        return RobotFrame(
-            scan.robot, scan.stamp, scan.pose, boxes, class_map, self.geometry, 9, (w, length)
-        )
 
     def _keep_snapshot(self, scan: Any, det: Any) -> None:
         if self.snapshot_time is None or det.bev is None:
@@ -288,31 +208,6 @@ class DemoSource:
             self.snapshots[scan.robot] = Snapshot(
                 scan.robot, scan.stamp, det.bev, det.boxes, scan.visible, det.class_map
             )
-
-
-def _write_tf(bag: Any, stamp: float, child: str, pose: Pose2D, height: float) -> None:
-    """/tf map -> ``child`` (tf2_msgs/TFMessage, via the rosbags type store: the ROS 2
-    wheels have no tf2_msgs), so Foxglove places each robot's clouds in the map."""
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_KILTED)
-    t = ts.types
-    sec = math.floor(stamp)
-    header = t["std_msgs/msg/Header"](
-        stamp=t["builtin_interfaces/msg/Time"](sec=sec, nanosec=round((stamp - sec) * 1e9)),
-        frame_id="map",
-    )
-    transform = t["geometry_msgs/msg/Transform"](
-        translation=t["geometry_msgs/msg/Vector3"](x=pose.x, y=pose.y, z=height),
-        rotation=t["geometry_msgs/msg/Quaternion"](
-            x=0.0, y=0.0, z=math.sin(pose.yaw / 2), w=math.cos(pose.yaw / 2)
-        ),
-    )
-    msg = t["tf2_msgs/msg/TFMessage"](
-        transforms=[t["geometry_msgs/msg/TransformStamped"](header, child, transform)]
-    )
-    data = ts.serialize_cdr(msg, "tf2_msgs/msg/TFMessage")
-    bag.write_raw("/tf", "tf2_msgs/msg/TFMessage", round(stamp * 1e9), bytes(data))
 
 
 # --------------------------------------------------------------------------- the steps
@@ -363,12 +258,9 @@ def _check(
 def _load_detectors(weights: Path, cfg: DemoConfig, tmp: Path) -> tuple[Any, Any, dict[str, Any]]:
     """Step 2: the simulated scans' detector, the real scan's (floor estimated) one, the
     model card (from the checkpoint's meta)."""
-    import torch
-
     from coopmap.detect import Detector
     from coopmap.model import export_onnx, load_checkpoint
 
-    torch.set_num_threads(cfg.threads)
     kw: dict[str, Any] = {"score_threshold": cfg.score_threshold, "threads": cfg.threads}
     if weights.suffix == ".onnx" or cfg.backend == "onnx":
         onnx = weights
@@ -447,32 +339,29 @@ def _table1(detector: Any, cfg: DemoConfig, progress: bool) -> tuple[Any, float,
 def _scenario(
     detector: Any, cfg: DemoConfig, use_ros: bool, out: Path, progress: bool
 ) -> tuple[Any, DemoSource, Path | None]:
-    """Step 4: the scenario through the message path and the map builder, recorded."""
+    """Step 4: the scenario through the message path and the map builder, recorded: the
+    world, the source, the run (its builder and cycle policy), the observers (GIF, bag)."""
     from coopmap.mapping import load_mapping_config
-    from coopmap.scenario import load_scenario, run_scenario
+    from coopmap.scenario import GifSink, RunObserver, load_scenario, run_scenario
 
     world = load_scenario(cfg.scenario)
-    mapping = load_mapping_config()
     snap = cfg.snapshot_time if cfg.snapshot_time is not None else cfg.duration / 2
+    observers: list[RunObserver] = [GifSink()] if cfg.gif else []
     bag_path = out / BAG_NAME if use_ros else None
-    bag = None
+    bag, sink = None, None
     if bag_path is not None:
         from coopmap.ros.bag import BagWriter
+        from coopmap.ros.bag_sink import BagSink
 
         bag = BagWriter(bag_path, storage="mcap", overwrite=True)
-    source = DemoSource(
-        detector, world, use_ros, bag, snap, mapping, cfg.map_every, cfg.points_every
-    )
+        sink = BagSink(bag, world, cfg.map_every, cfg.points_every)
+        observers.append(sink)
+    source = DemoSource(detector, use_ros, sink, snap)
     try:
         result = run_scenario(
-            world,
-            source,
-            out / "scenario",
-            mapping_config=mapping,
-            duration=cfg.duration,
-            gif=cfg.gif,
-            progress=progress,
-        )
+            world, source, out / "scenario", mapping_config=load_mapping_config(),
+            duration=cfg.duration, progress=progress, observers=observers,
+        )  # fmt: skip
     finally:
         if bag is not None:
             bag.close()
@@ -655,41 +544,31 @@ def run_demo(
         DatasetError: the real scan is missing.
         CoopmapError: ``ros=True`` without the ROS 2 wheels.
     """
-    from coopmap.report.demo import build_report
-
     cfg = config or load_demo_config()
     say = say or (lambda _text: None)
     out = Path(out_dir)
-    steps: dict[str, float] = {}
-    t = time.perf_counter()
-
-    def lap(name: str) -> None:
-        nonlocal t
-        now = time.perf_counter()
-        steps[name] = now - t
-        t = now
-
     weights_path, real_path, use_ros, notes = _check(weights, ros, cfg)  # 1. check
     out.mkdir(parents=True, exist_ok=True)
     for n in notes:
         say(f"[yellow]note:[/] {n}")
+    laps = _Laps()
     with tempfile.TemporaryDirectory(prefix="coopmap_demo_") as tmp:
         say(f"1/5 loading the model {weights_path} ({cfg.backend})")
         sim_det, real_det, card = _load_detectors(weights_path, cfg, Path(tmp))  # 2. load
-        lap("load model")
+        laps.lap("load model")
         say(f"2/5 Table 1: {cfg.samples} fresh synthetic test scans")
         evaluation, t_gen, t_eval = _table1(sim_det, cfg, progress)  # 3. Table 1
         evaluation.write(out / "evaluation")
-        steps["generate test split"], steps["evaluate (Table 1)"] = t_gen, t_eval
-        t = time.perf_counter()
+        laps.add("generate test split", t_gen)
+        laps.add("evaluate (Table 1)", t_eval)
         path_name = "the ROS 2 message path" if use_ros else "the in-process core"
         say(f"3/5 Table 3: scenario {cfg.scenario}, {cfg.duration:g} s, cnn through {path_name}")
         sim_det.keep_bev = True
         scenario, source, bag = _scenario(sim_det, cfg, use_ros, out, progress)  # 4. Table 3
-        lap("scenario (Table 3)")
+        laps.lap("scenario (Table 3)")
         say("4/5 the real XT-32 scan")
         real, real_summary = _real_scan(real_det, real_path)  # 5. real scan
-        lap("real scan")
+        laps.lap("real scan")
     say("5/5 pictures and report")
     files = _pictures(out, source, real, real_det.geometry, out / "scenario")  # 6. report
     files["instances.csv"] = _write_instances(out / "instances.csv", scenario.builder)
@@ -697,15 +576,42 @@ def run_demo(
         files[BAG_NAME] = bag
     result = DemoResult(
         out, files, cfg, weights_path, use_ros, notes, evaluation, scenario,
-        _stages(source, scenario), steps, real_summary,
+        _stages(source, scenario), laps.steps, real_summary,
     )  # fmt: skip
-    lap("pictures and report")
+    laps.lap("pictures and report")
+    _write_report(result, card)
+    return result
+
+
+class _Laps:
+    """Wall seconds of the demo's steps, in order."""
+
+    def __init__(self) -> None:
+        self.steps: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        """The time since the last lap (or ``add``) is step ``name``."""
+        now = time.perf_counter()
+        self.steps[name] = now - self._t
+        self._t = now
+
+    def add(self, name: str, seconds: float) -> None:
+        """Step ``name`` took ``seconds`` (measured elsewhere); the next lap starts now."""
+        self.steps[name] = seconds
+        self._t = time.perf_counter()
+
+
+def _write_report(result: DemoResult, card: dict[str, Any]) -> None:
+    """``report.md`` and ``report.html`` (:mod:`coopmap.report.demo`) into the folder."""
+    from coopmap.report.demo import build_report
+
     report = build_report(result, card, _versions())
+    out, files = result.out_dir, result.files
     files["report.md"] = out / "report.md"
     files["report.md"].write_text(report.to_markdown())
     files["report.html"] = out / "report.html"
     files["report.html"].write_text(report.to_html(out))
-    return result
 
 
 def summary_rows(result: DemoResult) -> Sequence[tuple[str, str, str]]:

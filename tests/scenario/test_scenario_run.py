@@ -12,7 +12,14 @@ import pytest
 
 from coopmap.config import config_from_dict
 from coopmap.mapping import StaticMap
-from coopmap.scenario import OracleConfig, World, load_scenario_config, make_source, run_scenario
+from coopmap.scenario import (
+    GifSink,
+    OracleConfig,
+    World,
+    load_scenario_config,
+    make_source,
+    run_scenario,
+)
 from coopmap.scenario.config import ScenarioConfig
 from coopmap.scenario.run import OUTPUT_FILES
 
@@ -24,7 +31,10 @@ def paper1_run(tmp_path_factory: pytest.TempPathFactory, light_lidar: str):
         update={"robots": [r.model_copy(update={"lidar": light_lidar}) for r in cfg.robots]}
     )
     out = tmp_path_factory.mktemp("paper1")
-    result = run_scenario(World(cfg), make_source("oracle"), out, duration=2.0, progress=False)
+    source = make_source("oracle")
+    result = run_scenario(
+        World(cfg), source, out, duration=2.0, progress=False, observers=[GifSink()]
+    )
     return result, out
 
 
@@ -118,7 +128,7 @@ def test_reid_keeps_the_id(tmp_path: Path, light_lidar: str) -> None:
     data = {**REID, "robots": [{**REID["robots"][0], "lidar": light_lidar}]}
     world = World(config_from_dict(ScenarioConfig, data))
     source = make_source("oracle", config=OracleConfig(false_positive_rate=0.0))
-    result = run_scenario(world, source, tmp_path, gif=False, progress=False)
+    result = run_scenario(world, source, tmp_path, progress=False)
     m = result.metrics
     assert m["visibility"]["walker"]["longest_gap_s"] > 3.0  # out of every robot's view > 3 s
     assert m["tracking"]["id_switches"] == 0

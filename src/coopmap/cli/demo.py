@@ -72,6 +72,9 @@ def register(app: typer.Typer) -> None:
             if v is not None
         }
         cfg = cfg.model_validate({**cfg.model_dump(), **update})
+        import torch
+
+        torch.set_num_threads(cfg.threads)  # the entry point sets the process's threads
         console = Console()
         console.print(
             f"[bold]coopmap demo[/]: scenario {cfg.scenario}, {cfg.duration:g} s, "

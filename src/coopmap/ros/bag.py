@@ -400,7 +400,7 @@ def read_robot_frames(
     """
     from rclpy.serialization import deserialize_message
 
-    from coopmap.ros.mapper_node import frame_from_messages
+    from coopmap.messages import frame_from_messages
     from coopmap.ros.sync import StampSync
 
     det_type, seg_type = (

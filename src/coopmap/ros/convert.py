@@ -1,19 +1,16 @@
 """Conversions between ROS 2 messages (rclpy classes) and coopmap's core types.
 
 Every function here is pure: it builds or reads a message and touches no node. The
-message encodings are the paper's (DESIGN.md §2):
+paper's encodings of one robot's detections (``geometry_msgs/PoseArray``) and class map
+(``sensor_msgs/Image`` mono8), images, stamps and poses live in the core module
+:mod:`coopmap.messages` (importable without ROS; rclpy or rosbags message classes) and
+are re-exported here with their rclpy defaults; this module adds what only the ROS side
+needs:
 
-* ``geometry_msgs/PoseArray`` of one robot's detections: ``poses[0]`` is the robot's own
-  planar pose in the world (position x, y; orientation a yaw quaternion); every further
-  pose is one detection in the sensor frame, packed as ``position.x/y`` = box centre (m),
-  ``position.z`` = class id, ``orientation.x`` = confidence, ``orientation.y`` = width
-  (m), ``orientation.z`` = length (m), ``orientation.w`` = yaw (rad). The header carries
-  the stamp and the frame id of the point cloud the detections come from.
-* ``sensor_msgs/Image`` ``mono8`` of a class map: (h, w) uint8 segmentation values
-  (class id + 1, 0 background), row 0 = the BEV row nearest the sensor (+x grows with
-  the row index, +y with the column), i.e. the array exactly as the core holds it.
+* ``geometry_msgs/PoseStamped`` of a robot's pose;
 * ``nav_msgs/OccupancyGrid``: values -1 unknown, 0 free, 100 occupied; row index along
-  the map's y, column along its x, origin = the corner of cell (0, 0).
+  the map's y, column along its x, origin = the corner of cell (0, 0);
+* ``visualization_msgs/MarkerArray`` of detections and tracks (CUBE + TEXT).
 
 Readers validate what they get and raise :class:`MessageError` naming the bad value, so
 that a node can log it once and skip the message.
@@ -22,21 +19,32 @@ that a node can log it once and skip the message.
 from __future__ import annotations
 
 import array
-import math
 from typing import Any
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
+from geometry_msgs.msg import PoseStamped, Vector3
 from nav_msgs.msg import MapMetaData, OccupancyGrid
-from sensor_msgs.msg import Image
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASSES, NUM_CLASSES, NUM_SEG_CLASSES
-from coopmap.errors import CoopmapError
-from coopmap.geometry import Pose2D, wrap_angle
+from coopmap.classes import CLASSES
+from coopmap.geometry import Pose2D
+from coopmap.messages import (
+    MessageError,
+    class_map_to_image,
+    detections_to_pose_array,
+    image_to_class_map,
+    image_to_rgb,
+    make_header,
+    pose2d_to_pose,
+    pose_array_to_detections,
+    pose_to_pose2d,
+    rgb_to_image,
+    sec_to_stamp,
+    stamp_to_sec,
+)
 
 __all__ = [
     "MessageError",
@@ -62,10 +70,6 @@ __all__ = [
 ]
 
 
-class MessageError(CoopmapError, ValueError):
-    """A ROS message cannot be converted (wrong encoding, size, fields or values)."""
-
-
 class WarnOnce:
     """Log a problem the first time each kind of it occurs, count the rest.
 
@@ -84,55 +88,13 @@ class WarnOnce:
             self._log(f"{text} (logged once for '{kind}'; further ones are skipped quietly)")
 
 
-# stamps and headers -------------------------------------------------------------------
-def sec_to_stamp(t: float) -> Time:
-    """Float seconds -> ``builtin_interfaces/Time`` (nanosecond precision)."""
-    ns = round(float(t) * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def stamp_to_sec(stamp: Any) -> float:
-    """``builtin_interfaces/Time`` (rclpy or rosbags) -> float seconds."""
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
+# stamps -------------------------------------------------------------------------------
 def stamp_to_ns(stamp: Any) -> int:
     """``builtin_interfaces/Time`` -> integer nanoseconds (the bag timestamp unit)."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def make_header(stamp: float | Time, frame_id: str) -> Header:
-    """A ``std_msgs/Header`` from float seconds (or a Time) and a frame id."""
-    return Header(
-        stamp=stamp if isinstance(stamp, Time) else sec_to_stamp(stamp), frame_id=frame_id
-    )
-
-
 # poses --------------------------------------------------------------------------------
-def _yaw_quaternion(yaw: float) -> Quaternion:
-    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
-
-
-def _quaternion_yaw(q: Any) -> float:
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-
-
-def pose2d_to_pose(pose: Pose2D, z: float = 0.0) -> Pose:
-    """Planar pose (m, rad) -> ``geometry_msgs/Pose`` with a yaw quaternion."""
-    return Pose(
-        position=Point(x=float(pose.x), y=float(pose.y), z=float(z)),
-        orientation=_yaw_quaternion(pose.yaw),
-    )
-
-
-def pose_to_pose2d(pose: Any) -> Pose2D:
-    """``geometry_msgs/Pose`` -> planar pose (x, y, yaw about z); raises on NaN."""
-    x, y, yaw = pose.position.x, pose.position.y, _quaternion_yaw(pose.orientation)
-    if not all(math.isfinite(v) for v in (x, y, yaw)):
-        raise MessageError(f"pose is not finite: x={x}, y={y}, yaw={yaw}")
-    return Pose2D(float(x), float(y), float(yaw))
-
-
 def pose2d_to_pose_stamped(pose: Pose2D, stamp: float | Time, frame_id: str = "map") -> PoseStamped:
     """Planar pose in ``frame_id`` -> ``geometry_msgs/PoseStamped``."""
     return PoseStamped(header=make_header(stamp, frame_id), pose=pose2d_to_pose(pose))
@@ -141,154 +103,6 @@ def pose2d_to_pose_stamped(pose: Pose2D, stamp: float | Time, frame_id: str = "m
 def pose_stamped_to_pose2d(msg: Any) -> tuple[float, Pose2D]:
     """``geometry_msgs/PoseStamped`` -> (stamp s, planar pose)."""
     return stamp_to_sec(msg.header.stamp), pose_to_pose2d(msg.pose)
-
-
-# detections: the paper's PoseArray encoding -------------------------------------------
-def detections_to_pose_array(
-    robot_pose: Pose2D, boxes: Boxes, stamp: float | Time, frame_id: str
-) -> PoseArray:
-    """Encode a robot's pose (world) and its detections (sensor frame) as a PoseArray.
-
-    Args:
-        robot_pose: the sensor's planar pose in the world frame, m / rad.
-        boxes: N detections in the sensor frame (z and h are not carried).
-        stamp: the stamp of the point cloud, s or Time.
-        frame_id: the frame id of the point cloud.
-    """
-    poses = [pose2d_to_pose(robot_pose)]
-    for c, s, (x, y, _z, w, l, _h, yaw) in zip(boxes.cls, boxes.score, boxes.params, strict=True):  # noqa: E741
-        poses.append(
-            Pose(
-                position=Point(x=float(x), y=float(y), z=float(c)),
-                orientation=Quaternion(x=float(s), y=float(w), z=float(l), w=float(yaw)),
-            )
-        )
-    return PoseArray(header=make_header(stamp, frame_id), poses=poses)
-
-
-def pose_array_to_detections(msg: Any) -> tuple[float, Pose2D, Boxes]:
-    """Decode the paper's PoseArray -> (stamp s, robot pose in the world, Boxes).
-
-    The boxes are in the sensor frame (``frame`` = the header's frame id); z is 0 and h
-    the class's nominal height, since the encoding does not carry them.
-
-    Raises:
-        MessageError: no robot pose, a class id that is not an integer in 0..13, a
-            confidence outside [0, 1], a non-positive size or a non-finite value.
-    """
-    if len(msg.poses) == 0:
-        raise MessageError("PoseArray has no poses; poses[0] must be the robot's own pose")
-    stamp = stamp_to_sec(msg.header.stamp)
-    robot = pose_to_pose2d(msg.poses[0])
-    rows = np.array(
-        [
-            (
-                p.position.z,
-                p.position.x,
-                p.position.y,
-                p.orientation.y,
-                p.orientation.z,
-                p.orientation.w,
-                p.orientation.x,
-            )
-            for p in msg.poses[1:]
-        ],
-        dtype=np.float64,
-    ).reshape(-1, 7)
-    cls, x, y, w, l, yaw, conf = rows.T  # noqa: E741
-    if not np.isfinite(rows).all():
-        raise MessageError(
-            f"PoseArray detections contain non-finite values: {rows[~np.isfinite(rows).all(1)].tolist()}"
-        )
-    if ((cls != np.round(cls)) | (cls < 0) | (cls >= NUM_CLASSES)).any():
-        raise MessageError(
-            f"PoseArray class ids (position.z) must be integers in 0..{NUM_CLASSES - 1}, got {cls.tolist()}"
-        )
-    if ((conf < 0) | (conf > 1)).any():
-        raise MessageError(
-            f"PoseArray confidences (orientation.x) must lie in [0, 1], got {conf.tolist()}"
-        )
-    if ((w <= 0) | (l <= 0)).any():
-        raise MessageError(
-            f"PoseArray sizes (orientation.y/z) must be > 0, got w={w.tolist()}, l={l.tolist()}"
-        )
-    cls_i = cls.astype(np.int64)
-    h = np.array([CLASSES[c].dims[2] for c in cls_i], dtype=np.float64)
-    params = np.stack([x, y, np.zeros_like(x), w, l, h, wrap_angle(yaw)], axis=1)
-    return stamp, robot, Boxes(cls_i, params, conf.astype(np.float32), frame=msg.header.frame_id)
-
-
-# images -------------------------------------------------------------------------------
-def class_map_to_image(class_map: np.ndarray, stamp: float | Time, frame_id: str) -> Image:
-    """(h, w) uint8 class map (values 0..14) -> ``sensor_msgs/Image`` mono8."""
-    cm = np.ascontiguousarray(class_map, dtype=np.uint8)
-    if cm.ndim != 2:
-        raise MessageError(f"class map must be (h, w), got shape {cm.shape}")
-    h, w = cm.shape
-    return Image(
-        header=make_header(stamp, frame_id),
-        height=h,
-        width=w,
-        encoding="mono8",
-        is_bigendian=0,
-        step=w,
-        data=array.array("B", cm.tobytes()),
-    )
-
-
-def _image_array(msg: Any, channels: int) -> np.ndarray:
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    data = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-    if step < w * channels or data.size != h * step:
-        raise MessageError(
-            f"image size mismatch: {h} x {w} x {channels} with step {step} needs {h * step} bytes, got {data.size}"
-        )
-    return data.reshape(h, step)[:, : w * channels].reshape(h, w, channels)
-
-
-def image_to_class_map(msg: Any, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """``sensor_msgs/Image`` mono8 -> (h, w) uint8 class map (a copy).
-
-    Raises:
-        MessageError: encoding not mono8/8UC1, height/width not ``shape``, the data size
-            not height * step, or a value above 14.
-    """
-    if msg.encoding not in ("mono8", "8UC1"):
-        raise MessageError(f"class map image must be mono8, got encoding {msg.encoding!r}")
-    if shape is not None and (int(msg.height), int(msg.width)) != tuple(shape):
-        raise MessageError(
-            f"class map image must be {shape[0]} x {shape[1]}, got {msg.height} x {msg.width}"
-        )
-    cm = _image_array(msg, 1)[..., 0].copy()
-    if cm.size and int(cm.max()) >= NUM_SEG_CLASSES:
-        raise MessageError(
-            f"class map values must lie in 0..{NUM_SEG_CLASSES - 1}, got max {int(cm.max())}"
-        )
-    return cm
-
-
-def rgb_to_image(rgb: np.ndarray, stamp: float | Time, frame_id: str) -> Image:
-    """(h, w, 3) uint8 RGB picture -> ``sensor_msgs/Image`` rgb8."""
-    img = np.ascontiguousarray(rgb, dtype=np.uint8)
-    if img.ndim != 3 or img.shape[2] != 3:
-        raise MessageError(f"RGB image must be (h, w, 3), got shape {img.shape}")
-    h, w, _ = img.shape
-    return Image(
-        header=make_header(stamp, frame_id),
-        height=h,
-        width=w,
-        encoding="rgb8",
-        is_bigendian=0,
-        step=3 * w,
-        data=array.array("B", img.tobytes()),
-    )
-
-
-def image_to_rgb(msg: Any) -> np.ndarray:
-    """``sensor_msgs/Image`` rgb8 -> (h, w, 3) uint8."""
-    if msg.encoding != "rgb8":
-        raise MessageError(f"expected an rgb8 image, got encoding {msg.encoding!r}")
-    return _image_array(msg, 3).copy()
 
 
 # occupancy grid -----------------------------------------------------------------------

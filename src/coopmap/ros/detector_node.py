@@ -57,17 +57,15 @@ from visualization_msgs.msg import MarkerArray
 from coopmap.detect import SCORE_THRESHOLD
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D
-from coopmap.ros import qos
-from coopmap.ros.convert import (
-    WarnOnce,
-    boxes_to_markers,
-    class_map_to_image,
-    detections_to_pose_array,
+from coopmap.messages import (
+    MessageError,
+    cloud_to_points,
+    encode_detection,
     image_to_class_map,
     pose_array_to_detections,
-    pose_stamped_to_pose2d,
-    stamp_to_sec,
 )
+from coopmap.ros import qos
+from coopmap.ros.convert import WarnOnce, boxes_to_markers, pose_stamped_to_pose2d, stamp_to_sec
 from coopmap.ros.sync import StampSync
 
 if TYPE_CHECKING:
@@ -246,28 +244,19 @@ class DetectorNode(Node):
             self.process(pair[1]["cloud"], pair[1]["pose"])
 
     def process(self, cloud: PointCloud2, pose: Pose2D) -> None:
-        """Detect on one cloud and publish detections, segmentation and markers."""
-        from coopmap.io.pointcloud2 import pointcloud2_to_points
-
+        """Detect on one cloud and publish detections, segmentation and markers (the
+        detector node's station of :mod:`coopmap.messages`' path)."""
         t0 = time.perf_counter()
-        if cloud.width * cloud.height == 0:
-            self.problems.warn("empty cloud", "skipping an empty point cloud (no points)")
-            return
         try:
-            points = pointcloud2_to_points(cloud)  # any driver's layout, intensity in [0, 1]
-        except (CoopmapError, ValueError) as err:
-            self.problems.warn("bad cloud", f"skipping a point cloud: {err}")
+            points, nonfinite = cloud_to_points(cloud)  # any driver's layout, intensity [0, 1]
+        except MessageError as err:
+            empty = err.part == "empty cloud"
+            text = "an empty point cloud (no points)" if empty else f"a point cloud: {err}"
+            self.problems.warn(err.part or "bad cloud", f"skipping {text}")
             return
         t_convert = time.perf_counter() - t0
-        finite = np.isfinite(points[:, :3]).all(axis=1)
-        if not finite.all():
-            self.problems.warn(
-                "nan points", f"dropping {int((~finite).sum())} non-finite points of a cloud"
-            )
-            points = points[finite]
-        if len(points) == 0:
-            self.problems.warn("no finite points", "skipping a point cloud without finite points")
-            return
+        if nonfinite:
+            self.problems.warn("nan points", f"dropping {nonfinite} non-finite points of a cloud")
         try:
             det = self.detector(points)
         except CoopmapError as err:
@@ -324,10 +313,9 @@ class DetectorNode(Node):
         class_map: np.ndarray,
         det_msg: Any = None,
     ) -> None:
-        self.pub_detections.publish(
-            det_msg or detections_to_pose_array(pose, boxes, stamp, frame_id)
-        )
-        self.pub_segmentation.publish(class_map_to_image(class_map, stamp, frame_id))
+        det_out, seg_msg = encode_detection(pose, boxes, class_map, stamp, frame_id)
+        self.pub_detections.publish(det_msg or det_out)
+        self.pub_segmentation.publish(seg_msg)
         self.pub_markers.publish(boxes_to_markers(boxes, stamp, frame_id))
         self.frames_out += 1
         if self.log_every > 0 and self.frames_out % self.log_every == 0:

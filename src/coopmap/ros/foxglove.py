@@ -23,17 +23,18 @@ topic                       schema                  content
                                                     <class>" per instance, frame ``map``
 ==========================  ======================  =======================================
 
-The view is a sink: nothing it does feeds back into the system. :class:`FoxgloveSource`
-wraps a scenario detection source so that ``coopmap map --foxglove`` publishes every
-tick (it feeds a mirror of the map builder with the same frames, as the map builder node
-would); ``coopmap ros launch --foxglove`` bridges the DDS topics with
-:func:`run_bridge_node`.
+The view is a sink: nothing it does feeds back into the system. :class:`FoxgloveSink`
+is an observer of a scenario run (:mod:`coopmap.scenario.observers`), so
+``coopmap map --foxglove`` publishes every tick of the real run (its scans, the
+detections its builder gets, that builder's map and tracks); ``coopmap ros launch
+--foxglove`` bridges the DDS topics with :func:`bridge_node`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -43,7 +44,7 @@ from coopmap.classes import CLASSES
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D
 
-__all__ = ["DEFAULT_PORT", "FoxgloveSource", "FoxgloveView", "foxglove_available"]
+__all__ = ["DEFAULT_PORT", "FoxgloveSink", "FoxgloveView", "bridge_node", "foxglove_available"]
 
 DEFAULT_PORT = 8765
 """Foxglove's default WebSocket port."""
@@ -349,67 +350,76 @@ class FoxgloveView:
         self.publish_tracks(stamp, instances_to_boxes(inst), labels)
 
 
-class FoxgloveSource:
-    """A detection source that publishes each tick to a :class:`FoxgloveView`.
+class FoxgloveSink:
+    """A run observer that publishes every tick of the run to a :class:`FoxgloveView`.
 
-    Wraps ``source`` (``oracle`` or ``cnn``) for :func:`coopmap.scenario.run_scenario`:
-    every scan, its detections and -- once every robot of a stamp is in -- the map and
-    tracks of a mirror :class:`~coopmap.mapping.MapBuilder` fed with the same frames (the
-    frames the run's own builder gets; the map builder node does the same over DDS).
+    For :func:`coopmap.scenario.run_scenario` (``observers=[FoxgloveSink(view)]``): per
+    tick every robot's scan (``/tf`` + ``/<robot>/points``, every ``points_every`` ticks)
+    and the detections it sent the builder (``/<robot>/detections``), then -- when the
+    run's builder stepped -- the map and tracks of that very builder (``/map``,
+    ``/tracks``). Read-only: the run scores the same with or without it.
 
     Args:
-        source: the wrapped detection source.
-        world: the scenario's world (robots, dimensions, static map).
         view: the server.
-        mapping_config: the builder's thresholds (as the run's).
         points_every: ticks between published clouds (1: every scan, ~1 MB each).
     """
 
-    def __init__(
-        self,
-        source: Any,
-        world: Any,
-        view: FoxgloveView,
-        mapping_config: Any,
-        points_every: int = 1,
-    ) -> None:
-        from coopmap.mapping import MapBuilder
-
-        self.source, self.world, self.view = source, world, view
-        self.name, self.needs_segmentation = source.name, source.needs_segmentation
+    def __init__(self, view: FoxgloveView, points_every: int = 1) -> None:
+        self.view = view
         self.points_every = max(1, int(points_every))
-        self.builder = MapBuilder(world.static_map, mapping_config)
-        self._heights = {r.name: r.sensor_height for r in world.config.robots}
-        self._bodies = {n: world.bodies[k] for k, n in enumerate(world.robot_names)}
-        self._pending: dict[float, int] = {}
 
-    @property
-    def geometry(self) -> Any:
-        return self.source.geometry
+    def on_tick(self, event: Any) -> None:
+        """Publish the tick's scans, detections and (after a step) the builder's map."""
+        tick, view = event.tick, self.view
+        heights = {r.name: r.sensor_height for r in event.world.config.robots}
+        for scan, frame in zip(tick.scans, event.frames, strict=True):
+            if tick.index % self.points_every == 0:
+                view.publish_scan(
+                    scan.robot, scan.stamp, scan.points, scan.pose, heights[scan.robot]
+                )
+            view.publish_detections(scan.robot, scan.stamp, frame.detections)
+        if event.steps:
+            view.publish_builder(event.steps[-1], event.builder)
 
-    def detect(self, scan: Any) -> tuple[Boxes, np.ndarray]:
-        from coopmap.mapping import RobotFrame
+    def on_finish(self, result: Any) -> None:
+        """Nothing to add (the caller closes the view)."""
 
-        boxes, class_map = self.source.detect(scan)
-        tick = round(scan.stamp / self.world.dt)
-        if tick % self.points_every == 0:
-            self.view.publish_scan(
-                scan.robot, scan.stamp, scan.points, scan.pose, self._heights[scan.robot]
-            )
-        self.view.publish_detections(scan.robot, scan.stamp, boxes)
-        w, length, _ = self._bodies[scan.robot].mesh(scan.stamp)[3]
-        self.builder.submit(
-            RobotFrame(
-                scan.robot, scan.stamp, scan.pose, boxes, class_map, self.geometry, 9, (w, length)
-            )
-        )
-        n = self._pending.get(scan.stamp, 0) + 1
-        self._pending[scan.stamp] = n
-        if n == len(self._bodies):
-            del self._pending[scan.stamp]
-            self.builder.step(scan.stamp)
-            self.view.publish_builder(scan.stamp, self.builder)
-        return boxes, class_map
+
+class _Bridge:
+    """The bridge node's callbacks: DDS messages in, the view's topics out (no rclpy)."""
+
+    def __init__(self, view: FoxgloveView, heights: dict[str, float]) -> None:
+        self.view, self.heights = view, heights
+        self.poses: dict[str, Pose2D] = {}
+        self.grid: tuple[np.ndarray, float, tuple[float, float]] | None = None
+
+    def pose(self, robot: str, msg: Any) -> None:
+        from coopmap.ros.convert import pose_stamped_to_pose2d
+
+        self.poses[robot] = pose_stamped_to_pose2d(msg)[1]
+
+    def cloud(self, robot: str, msg: Any) -> None:
+        from coopmap.io.pointcloud2 import pointcloud2_to_array
+        from coopmap.messages import stamp_to_sec
+
+        pose = self.poses.get(robot)
+        if pose is not None:
+            points = pointcloud2_to_array(msg)
+            stamp = stamp_to_sec(msg.header.stamp)
+            self.view.publish_scan(robot, stamp, points, pose, self.heights.get(robot, 0.0))
+
+    def occupancy(self, msg: Any) -> None:
+        from coopmap.ros.convert import grid_to_occupancy
+
+        self.grid = grid_to_occupancy(msg)
+
+    def semantic(self, msg: Any) -> None:
+        from coopmap.messages import image_to_rgb, stamp_to_sec
+
+        rgb = image_to_rgb(msg)
+        if self.grid is not None and self.grid[0].shape == rgb.shape[:2]:
+            occ, res, origin = self.grid
+            self.view.publish_map(stamp_to_sec(msg.header.stamp), rgb, occ, res, origin)
 
 
 def bridge_node(
@@ -426,70 +436,23 @@ def bridge_node(
     for the transforms (0 where unknown); ``context``: the rclpy context (None: the
     global one). Call after ``rclpy.init()``; spin it.
     """
+    import rclpy
     from geometry_msgs.msg import PoseStamped
     from nav_msgs.msg import OccupancyGrid
-    from rclpy.node import Node
     from sensor_msgs.msg import Image, PointCloud2
     from visualization_msgs.msg import MarkerArray
 
-    from coopmap.io.pointcloud2 import pointcloud2_to_array
     from coopmap.ros import qos
-    from coopmap.ros.convert import (
-        grid_to_occupancy,
-        image_to_rgb,
-        pose_stamped_to_pose2d,
-        stamp_to_sec,
-    )
 
-    h = dict(heights or {})
-
-    class FoxgloveBridge(Node):  # type: ignore[misc]
-        def __init__(self) -> None:
-            super().__init__("coopmap_foxglove", context=context)
-            self.poses: dict[str, Pose2D] = {}
-            self.grid: tuple[np.ndarray, float, tuple[float, float]] | None = None
-            for r in robots:
-                self.create_subscription(
-                    PointCloud2, f"/{r}/points", self._cloud(r), qos.SENSOR_LATEST
-                )
-                self.create_subscription(PoseStamped, f"/{r}/pose", self._pose(r), qos.RELIABLE)
-                self.create_subscription(
-                    MarkerArray, f"/{r}/markers",
-                    lambda msg, r=r: view.publish_markers(f"/{r}/detections", msg), qos.RELIABLE,
-                )  # fmt: skip
-            self.create_subscription(OccupancyGrid, "/map", self._on_grid, qos.LATCHED)
-            self.create_subscription(Image, "/map_semantic", self._on_semantic, qos.RELIABLE)
-            self.create_subscription(
-                MarkerArray,
-                "/tracks",
-                lambda msg: view.publish_markers("/tracks", msg),
-                qos.RELIABLE,
-            )
-
-        def _pose(self, robot: str) -> Any:
-            def on_pose(msg: Any) -> None:
-                self.poses[robot] = pose_stamped_to_pose2d(msg)[1]
-
-            return on_pose
-
-        def _cloud(self, robot: str) -> Any:
-            def on_cloud(msg: Any) -> None:
-                pose = self.poses.get(robot)
-                if pose is not None:
-                    pts = pointcloud2_to_array(msg)
-                    view.publish_scan(
-                        robot, stamp_to_sec(msg.header.stamp), pts, pose, h.get(robot, 0.0)
-                    )
-
-            return on_cloud
-
-        def _on_grid(self, msg: Any) -> None:
-            self.grid = grid_to_occupancy(msg)
-
-        def _on_semantic(self, msg: Any) -> None:
-            rgb = image_to_rgb(msg)
-            if self.grid is not None and self.grid[0].shape == rgb.shape[:2]:
-                occ, res, origin = self.grid
-                view.publish_map(stamp_to_sec(msg.header.stamp), rgb, occ, res, origin)
-
-    return FoxgloveBridge()
+    bridge = _Bridge(view, dict(heights or {}))
+    node = rclpy.create_node("coopmap_foxglove", context=context)
+    subscribe = node.create_subscription
+    for r in robots:
+        subscribe(PointCloud2, f"/{r}/points", partial(bridge.cloud, r), qos.SENSOR_LATEST)
+        subscribe(PoseStamped, f"/{r}/pose", partial(bridge.pose, r), qos.RELIABLE)
+        markers = partial(view.publish_markers, f"/{r}/detections")
+        subscribe(MarkerArray, f"/{r}/markers", markers, qos.RELIABLE)
+    subscribe(OccupancyGrid, "/map", bridge.occupancy, qos.LATCHED)
+    subscribe(Image, "/map_semantic", bridge.semantic, qos.RELIABLE)
+    subscribe(MarkerArray, "/tracks", partial(view.publish_markers, "/tracks"), qos.RELIABLE)
+    return node

@@ -32,9 +32,10 @@ Parameters: ``robots`` (names), ``slop`` (0.05 s), ``rate`` (10 Hz), ``static_ma
 long the builder waits for a robot's frames before it steps without them),
 ``robot_class`` (9, rbkairos) and ``robot_dims`` ([w, l] m) of the detection robots.
 
-Scheduling (pairing, per-robot order, watermark, stale robots) is the core's
-:class:`coopmap.mapping.cycle.CyclePolicy`, the same object the scenario run and the demo
-use. No single message stops the node: every callback and the cycle catch what goes
+Decoding a pair is the core's :func:`coopmap.messages.frame_from_messages` (the demo's
+message path runs it too). Scheduling (pairing, per-robot order, watermark, stale robots)
+is the core's :class:`coopmap.mapping.cycle.CyclePolicy`, the same object the scenario
+run and the demo use. No single message stops the node: every callback and the cycle catch what goes
 wrong, log it rate-limited (once per kind per ``limits.warn_period`` s, with the topic
 and the reason) and count it; a malformed message (no robot pose, a bad class id, a
 class map of the wrong size, 0 x 0 or larger than ``limits.max_image_side``, a wrong
@@ -60,12 +61,10 @@ from coopmap.classes import DETECTION_ROBOT_DIMS, DETECTION_ROBOT_ID
 from coopmap.errors import CoopmapError
 from coopmap.mapping.cycle import CyclePolicy
 from coopmap.mapping.guard import RateLimitedWarner
+from coopmap.messages import frame_from_messages
 from coopmap.ros import qos
 from coopmap.ros.convert import (
-    MessageError,
-    image_to_class_map,
     occupancy_to_grid,
-    pose_array_to_detections,
     rgb_to_image,
     sec_to_stamp,
     stamp_to_sec,
@@ -73,33 +72,6 @@ from coopmap.ros.convert import (
 )
 
 __all__ = ["MapperNode", "frame_from_messages"]
-
-
-def frame_from_messages(
-    robot: str,
-    detections: Any,
-    segmentation: Any,
-    region: BEVGeometry | None = None,
-    shape: tuple[int, int] | None = None,
-) -> Any:
-    """Decode one robot's PoseArray + Image into a :class:`coopmap.mapping.RobotFrame`.
-
-    Args:
-        robot: the robot's name.
-        detections: geometry_msgs/PoseArray in the paper's encoding (rclpy message).
-        segmentation: sensor_msgs/Image mono8 class map.
-        region: the BEV region of the class map (default: the paper's 10 x 10 m).
-        shape: the expected (rows, cols) of the class map; None accepts any.
-
-    Raises:
-        MessageError: a malformed message (see :mod:`coopmap.ros.convert`).
-    """
-    from coopmap.mapping.instances import RobotFrame
-
-    stamp, pose, boxes = pose_array_to_detections(detections)
-    class_map = image_to_class_map(segmentation, shape)
-    geometry = (region or BEVGeometry()).scaled(*class_map.shape)
-    return RobotFrame(robot, stamp, pose, boxes.with_(frame="sensor"), class_map, geometry)
 
 
 class MapperNode(Node):
@@ -193,40 +165,23 @@ class MapperNode(Node):
         return callback
 
     def submit(self, robot: str, detections: Any, segmentation: Any) -> None:
-        """Decode a paired PoseArray + Image and hand it to the builder (or log why not)."""
-        from coopmap.mapping.instances import RobotFrame
-
-        steps = ("detections", "segmentation", "frame")
-        step = steps[0]
+        """Decode a paired PoseArray + Image (:func:`coopmap.messages.frame_from_messages`)
+        and hand it to the builder (or count and log why not)."""
+        step = "frame"
         try:
-            stamp, pose, boxes = pose_array_to_detections(detections)
-            step = steps[1]
-            rows, cols = int(segmentation.height), int(segmentation.width)
-            if not (0 < rows <= self.max_image_side and 0 < cols <= self.max_image_side):
-                raise MessageError(
-                    f"Image is {rows} x {cols} px; expected 1..{self.max_image_side} a side"
-                )
-            class_map = image_to_class_map(segmentation, self.seg_shape)
-            step = steps[2]
-            geometry = self.region.scaled(*class_map.shape)
-            frame = RobotFrame(
-                robot,
-                stamp,
-                pose,
-                boxes.with_(frame="sensor"),
-                class_map,
-                geometry,
-                self.robot_class,
-                self.robot_dims,
-            )
+            frame = frame_from_messages(
+                robot, detections, segmentation, self.region, self.seg_shape,
+                self.max_image_side, self.robot_class, self.robot_dims,
+            )  # fmt: skip
             if not self.builder.submit(frame):
                 self.dropped[f"/{robot} late"] = self.dropped.get(f"/{robot} late", 0) + 1
                 return
         except CoopmapError as err:
+            step = getattr(err, "part", "") or step
             topic = f"/{robot}/{'detections' if step == 'detections' else 'segmentation'}"
             self._drop(f"{robot} {step}", topic, f"bad {step}: {err}")
             return
-        self.policy.received(robot, stamp)
+        self.policy.received(robot, frame.stamp)
 
     # output ---------------------------------------------------------------------------
     def watermark(self, now: float) -> float:

@@ -6,12 +6,13 @@ Modules:
     world: the world (hall, robots, actors), its ground truth and LiDAR scans per tick.
     sources: detection sources behind one Protocol: ``oracle`` and ``cnn``.
     run: :func:`run_scenario`, the loop of ``coopmap map`` (simulate, detect, fuse, score).
+    observers: what watches a run tick by tick (``RunObserver``; ``GifSink`` for run.gif).
     report: the paper's Table 3 for a run (or merged over runs: paper1 + paper2).
 
 Typical use::
 
     world = load_scenario("paper1")
-    result = run_scenario(world, make_source("oracle"), "out/paper1")
+    result = run_scenario(world, make_source("oracle"), "out/paper1", observers=[GifSink()])
     result.metrics["map"]["mean_iou"]
 
     for tick in world.ticks():          # the frame iterator (ROS scenario player)
@@ -29,6 +30,7 @@ from coopmap.scenario.config import (
     load_scenario_config,
 )
 from coopmap.scenario.motion import Trajectory, make_trajectory
+from coopmap.scenario.observers import GifSink, RunObserver, TickEvent
 from coopmap.scenario.report import PAPER_TABLE3, merge_metrics, summary_table, write_report
 from coopmap.scenario.run import ScenarioResult, run_scenario
 from coopmap.scenario.sources import (
@@ -57,14 +59,17 @@ __all__ = [
     "ActorSpec",
     "CnnSource",
     "DetectionSource",
+    "GifSink",
     "GroundTruth",
     "HallSpec",
     "OracleConfig",
     "OracleSource",
     "RobotScan",
     "RobotSpec",
+    "RunObserver",
     "ScenarioConfig",
     "ScenarioResult",
+    "TickEvent",
     "Trajectory",
     "World",
     "WorldTick",

@@ -14,10 +14,11 @@ scenario player share. Per tick (10 Hz) it
    ``evaluation.map_every`` ticks);
    Beyond the paper: the instances' velocity errors, and the visibility of every body
    (how long it was out of every robot's view);
-5. keeps a GIF frame of the fused instance map every ``evaluation.gif_every`` ticks.
+5. tells its observers (:mod:`coopmap.scenario.observers`: the GIF, the demo's bag, the
+   live Foxglove view; none by default) what the tick did.
 
-At the end it writes the outputs (see :func:`run_scenario`) and returns a
-:class:`ScenarioResult`.
+At the end it writes the outputs (see :func:`run_scenario`), tells the observers, and
+returns a :class:`ScenarioResult`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ import csv
 import json
 import math
 import time
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,7 +44,6 @@ from coopmap.mapping import (
     MappingConfig,
     RobotFrame,
     StaticMap,
-    draw_labels,
     for_display,
     localization_errors,
     map_scores,
@@ -51,6 +53,7 @@ from coopmap.mapping import (
 )
 from coopmap.mapping.cycle import CyclePolicy
 from coopmap.scenario.motion import PoseError
+from coopmap.scenario.observers import GifSink, RunObserver, TickEvent, instance_picture
 from coopmap.scenario.sources import DetectionSource
 from coopmap.scenario.world import GroundTruth, World, WorldTick
 
@@ -69,9 +72,7 @@ OUTPUT_FILES: tuple[str, ...] = (
     "static_map.yaml",
     "static_map.pgm",
 )
-"""Files every run writes (``run.gif`` too, unless switched off)."""
-
-GIF_SCALE = 2  # display pixels per map cell in the GIF and the instance PNG
+"""Files every run with an output folder writes (observers may add more: ``run.gif``)."""
 
 
 @dataclass
@@ -239,19 +240,111 @@ def _final_classes(builder: MapBuilder, world: World) -> dict[str, Any]:
     return {"instances": len(final), "classes": names, "phantom_classes": phantom}
 
 
-def _gif_frame(builder: MapBuilder, static_map: StaticMap, stamp: float) -> np.ndarray:
-    """The fused instance map in display orientation, ids written on the instances, with
-    axes in metres, a scale bar and the time."""
-    from coopmap.viz import map_picture, stamp_label
+class _Run:
+    """The state of one run between its ticks: builder, cycle policy, scores, observers."""
 
-    img = for_display(builder.render("instance"))
-    img = np.repeat(np.repeat(img, GIF_SCALE, axis=0), GIF_SCALE, axis=1)
-    inst = builder.instances
-    if inst:
-        xy = np.array([[i.x, i.y] for i in inst])
-        texts = [i.robot if i.is_robot and i.robot else str(i.id) for i in inst]
-        img = draw_labels(img, static_map, xy, texts, scale=GIF_SCALE)
-    return map_picture(stamp_label(img, f"t = {stamp:5.1f} s"), static_map, "instance")
+    def __init__(
+        self,
+        world: World,
+        source: DetectionSource,
+        builder: MapBuilder,
+        observers: Sequence[RunObserver],
+    ) -> None:
+        self.world, self.source, self.builder = world, source, builder
+        self.observers = list(observers)
+        self.policy = CyclePolicy(world.robot_names, builder.config.cycle)
+        cfg = world.config
+        self.pose_errors = [
+            PoseError(cfg.pose_error, world.seed, k) for k in range(len(world.robot_names))
+        ]
+        self.timer = _Timer()
+        self.scorer = _Scorer(world)
+        self.track_rows: list[dict[str, Any]] = []
+        self.truth: GroundTruth | None = None
+
+    def run(self, duration: float, progress: bool) -> float:
+        """Every tick of ``duration`` s; returns the wall time, s."""
+        from tqdm import tqdm
+
+        n_ticks = round(duration / self.world.dt)
+        name = f"{self.world.config.name} [{self.source.name}]"
+        t_start = time.perf_counter()
+        ticks = self.world.ticks(duration, segmentation=self.source.needs_segmentation)
+        with tqdm(total=n_ticks, desc=name, unit="tick", disable=not progress) as bar:
+            while True:
+                t0 = time.perf_counter()
+                tick = next(ticks, None)  # 1. simulate
+                if tick is None:
+                    break
+                self.timer.add("simulate_tick", time.perf_counter() - t0)
+                self.tick(tick)
+                bar.update(1)
+        return time.perf_counter() - t_start
+
+    def tick(self, tick: WorldTick) -> None:
+        """Detect, fuse, score one tick; then tell the observers."""
+        builder, timer = self.builder, self.timer
+        self.truth = tick.truth
+        self.scorer.visibility(tick)
+        frames = _frames(self.world, tick, self.source, timer, self.pose_errors)  # 2. detect
+        for frame in frames:
+            if builder.submit(frame):
+                self.policy.received(frame.robot, frame.stamp)
+        t0 = time.perf_counter()
+        steps = self.policy.steps(tick.stamp)  # 3. fuse
+        for t in steps:
+            builder.step(t)
+        timer.add("builder_step", time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        self.scorer.score(tick, builder)  # 4. score
+        self.track_rows += [{"stamp": round(tick.stamp, 3), **row} for row in builder.table()]
+        timer.add("evaluate", time.perf_counter() - t0)
+        if self.observers:  # 5. observers (GIF, bag, live view)
+            t0 = time.perf_counter()
+            event = TickEvent(self.world, tick, frames, builder, steps)
+            for observer in self.observers:
+                observer.on_tick(event)
+            timer.add("observers", time.perf_counter() - t0)
+
+    def metrics(self, duration: float, wall: float) -> dict[str, Any]:
+        """The content of ``metrics.json``."""
+        world, builder, cfg = self.world, self.builder, self.world.config
+        if self.truth is None:
+            raise ScenarioError(f"duration {duration} s gives no tick at {cfg.rate_hz} Hz")
+        n_ticks = round(duration / world.dt)
+        metrics: dict[str, Any] = {
+            "scenario": cfg.name,
+            "source": self.source.name,
+            "seed": world.seed,
+            "duration_s": duration,
+            "ticks": n_ticks,
+            "robots": world.robot_names,
+            "classes": [
+                CLASS_NAMES[c]
+                for c in sorted({b.class_id for b in world.bodies if not b.is_detection_robot})
+            ],
+            "pose_error": cfg.pose_error.model_dump(),
+            **self.scorer.metrics(builder, self.truth, n_ticks),
+            "final_table": _final_classes(builder, world),
+            "builder": dict(builder.stats),
+            "timings": {**self.timer.summary(), "wall_s": wall},
+        }
+        metrics["goals"] = check_goals(metrics)
+        return metrics
+
+
+def _observers(observers: Sequence[RunObserver], gif: bool | None) -> list[RunObserver]:
+    """``observers`` plus a :class:`GifSink` for the deprecated ``gif=True``."""
+    out = list(observers)
+    if gif is not None:
+        warnings.warn(
+            "run_scenario(gif=...) is deprecated: pass observers=[GifSink()] for run.gif",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+        if gif and not any(isinstance(o, GifSink) for o in out):
+            out.append(GifSink())
+    return out
 
 
 def run_scenario(
@@ -260,8 +353,9 @@ def run_scenario(
     out_dir: str | Path | None = None,
     mapping_config: MappingConfig | None = None,
     duration: float | None = None,
-    gif: bool = True,
     progress: bool = True,
+    observers: Sequence[RunObserver] = (),
+    gif: bool | None = None,
 ) -> ScenarioResult:
     """Simulate ``world``, detect with ``source``, fuse with the map builder, score.
 
@@ -271,8 +365,11 @@ def run_scenario(
         out_dir: folder for the outputs (created); None writes nothing.
         mapping_config: the builder's thresholds (default ``configs/mapping/default``).
         duration: simulated seconds (default the scenario's).
-        gif: write ``run.gif``.
         progress: show a tqdm bar.
+        observers: watchers of the run (:mod:`coopmap.scenario.observers`): each one's
+            ``on_tick`` once per tick, ``on_finish`` once at the end; none by default.
+        gif: deprecated: True adds a :class:`~coopmap.scenario.observers.GifSink`
+            (``run.gif``); False or None adds nothing.
 
     Returns:
         The :class:`ScenarioResult`. With ``out_dir`` it holds ``metrics.json``,
@@ -280,95 +377,40 @@ def run_scenario(
         ``map_instance.png``, ``map_semantic.png``, ``map_semantic_gt.png``,
         ``map_occupancy.png``, ``tracks.csv`` (the instance table at every tick),
         ``errors.csv`` / ``errors.png`` (the localisation errors over time, the paper's
-        Figure 5),
-        ``static_map.yaml`` / ``.pgm`` (map_server) and ``run.gif``.
+        Figure 5), ``static_map.yaml`` / ``.pgm`` (map_server), and what the observers
+        write (``run.gif`` with a GifSink).
     """
-    from tqdm import tqdm
-
     from coopmap.mapping.config import load_mapping_config
-    from coopmap.report import write_scenario_report as write_report
 
-    cfg = world.config
-    ev = cfg.evaluation
-    duration = cfg.duration if duration is None else float(duration)
-    if duration <= 0:
+    observers = _observers(observers, gif)
+    duration = world.config.duration if duration is None else float(duration)
+    if not duration > 0:
         raise ScenarioError(f"duration must be > 0 s, got {duration!r}")
     out = Path(out_dir) if out_dir is not None else None
     files: dict[str, Path] = {}
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        files["static_map.yaml"] = out / "static_map.yaml"
-        files["static_map.pgm"] = out / "static_map.pgm"
-        world.static_map.save(files["static_map.yaml"])
-        static_map = StaticMap.from_yaml(files["static_map.yaml"])  # as a ROS node would
-    else:
-        static_map = world.static_map
+    static_map = _static_map(world, out, files)
     builder = MapBuilder(static_map, mapping_config or load_mapping_config())
-    policy = CyclePolicy(world.robot_names, builder.config.cycle)
-    pose_errors = [PoseError(cfg.pose_error, world.seed, k) for k in range(len(world.robot_names))]
-
-    timer = _Timer()
-    scorer = _Scorer(world)
-    gif_frames: list[np.ndarray] = []
-    track_rows: list[dict[str, Any]] = []
-    n_ticks = round(duration / world.dt)
-    truth: GroundTruth | None = None
-    t_start = time.perf_counter()
-    ticks = world.ticks(duration, segmentation=source.needs_segmentation)
-    bar = tqdm(total=n_ticks, desc=f"{cfg.name} [{source.name}]", unit="tick", disable=not progress)
-    while True:
-        t0 = time.perf_counter()
-        tick = next(ticks, None)  # 1. simulate
-        if tick is None:
-            break
-        timer.add("simulate_tick", time.perf_counter() - t0)
-        truth = tick.truth
-        scorer.visibility(tick)
-        for frame in _frames(world, tick, source, timer, pose_errors):  # 2. detect
-            if builder.submit(frame):
-                policy.received(frame.robot, frame.stamp)
-        t0 = time.perf_counter()
-        for t in policy.steps(tick.stamp):  # 3. fuse
-            builder.step(t)
-        timer.add("builder_step", time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        scorer.score(tick, builder)  # 4. score
-        track_rows += [{"stamp": round(tick.stamp, 3), **row} for row in builder.table()]
-        if gif and out is not None and tick.index % ev.gif_every == 0:  # 5. draw
-            gif_frames.append(_gif_frame(builder, static_map, tick.stamp))
-        timer.add("evaluate", time.perf_counter() - t0)
-        bar.update(1)
-    bar.close()
-    if truth is None:
-        raise ScenarioError(f"duration {duration} s gives no tick at {cfg.rate_hz} Hz")
-    wall = time.perf_counter() - t_start
-
-    metrics: dict[str, Any] = {
-        "scenario": cfg.name,
-        "source": source.name,
-        "seed": world.seed,
-        "duration_s": duration,
-        "ticks": n_ticks,
-        "robots": world.robot_names,
-        "classes": [
-            CLASS_NAMES[c]
-            for c in sorted({b.class_id for b in world.bodies if not b.is_detection_robot})
-        ],
-        "pose_error": cfg.pose_error.model_dump(),
-        **scorer.metrics(builder, truth, n_ticks),
-        "final_table": _final_classes(builder, world),
-        "builder": dict(builder.stats),
-        "timings": {**timer.summary(), "wall_s": wall},
-    }
-    metrics["goals"] = check_goals(metrics)
-    result = ScenarioResult(metrics, out, files, builder, truth)
+    run = _Run(world, source, builder, observers)
+    wall = run.run(duration, progress)
+    metrics = run.metrics(duration, wall)
+    result = ScenarioResult(metrics, out, files, builder, run.truth)
     if out is not None:
-        _write_outputs(result, world, static_map, gif_frames, track_rows, scorer.errors, truth)
-        files["report.md"] = out / "report.md"
-        files["report.md"].write_text(write_report(metrics))
-        files["metrics.json"] = out / "metrics.json"
-        files["metrics.json"].write_text(json.dumps(jsonable(metrics), indent=2))
+        _write_outputs(result, world, static_map, run.track_rows, run.scorer.errors)
+    for observer in observers:
+        observer.on_finish(result)
     return result
+
+
+def _static_map(world: World, out: Path | None, files: dict[str, Path]) -> StaticMap:
+    """The hall's static map; with ``out`` saved there (map_server files) and read back,
+    as a ROS node would get it."""
+    if out is None:
+        return world.static_map
+    out.mkdir(parents=True, exist_ok=True)
+    files["static_map.yaml"] = out / "static_map.yaml"
+    files["static_map.pgm"] = out / "static_map.pgm"
+    world.static_map.save(files["static_map.yaml"])
+    return StaticMap.from_yaml(files["static_map.yaml"])
 
 
 def check_goals(m: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -408,32 +450,52 @@ def _write_outputs(
     result: ScenarioResult,
     world: World,
     static_map: StaticMap,
-    gif_frames: list[np.ndarray],
     track_rows: list[dict[str, Any]],
     errors: list[dict[str, float]],
-    truth: GroundTruth,
 ) -> None:
-    """The map PNGs, the GIF, tracks.csv and errors.csv / errors.png of a finished run."""
-    from coopmap.classes import seg_palette
-    from coopmap.viz import error_plot, map_picture, save_png
+    """The report, metrics.json, the map PNGs, tracks.csv and errors.csv / errors.png."""
+    from coopmap.report import write_scenario_report
+    from coopmap.viz import error_plot, save_png
 
+    out, files = result.out_dir, result.files
+    assert out is not None
+    for name, img in _map_pictures(result, world, static_map).items():
+        files[name] = save_png(out / name, img)
+    files["tracks.csv"] = _write_csv(out / "tracks.csv", track_rows)
+    fields = ["stamp", "x_err", "y_err", "yaw_err", "matched"]
+    files["errors.csv"] = _write_csv(out / "errors.csv", errors, fields)
+    if errors:
+        files["errors.png"] = save_png(out / "errors.png", error_plot(errors))
+    files["report.md"] = out / "report.md"
+    files["report.md"].write_text(write_scenario_report(result.metrics))
+    files["metrics.json"] = out / "metrics.json"
+    files["metrics.json"].write_text(json.dumps(jsonable(result.metrics), indent=2))
+
+
+def _write_csv(path: Path, rows: Sequence[dict[str, Any]], fields: list[str] | None = None) -> Path:
+    """``rows`` as CSV (header: ``fields`` or the first row's keys; no header when empty)."""
+    with path.open("w", newline="") as fh:
+        names = fields or (list(rows[0]) if rows else None)
+        if names is not None:
+            writer = csv.DictWriter(fh, fieldnames=names)
+            writer.writeheader()
+            writer.writerows(rows)
+    return path
+
+
+def _map_pictures(
+    result: ScenarioResult, world: World, static_map: StaticMap
+) -> dict[str, np.ndarray]:
+    """The final maps as framed pictures: instance, semantic, ground truth, occupancy."""
+    from coopmap.classes import seg_palette
+    from coopmap.viz import map_picture
+
+    builder, truth = result.builder, result.final_truth
+    assert builder is not None and truth is not None
     classes = sorted({b.class_id for b in world.bodies})
-    out, files, builder = result.out_dir, result.files, result.builder
-    assert out is not None and builder is not None
-    inst = for_display(builder.render("instance"))
-    inst = np.repeat(np.repeat(inst, GIF_SCALE, axis=0), GIF_SCALE, axis=1)
-    instances = builder.instances
-    if instances:
-        xy = np.array([[i.x, i.y] for i in instances])
-        texts = [i.robot if i.is_robot and i.robot else f"{i.id}" for i in instances]
-        inst = draw_labels(inst, static_map, xy, texts, scale=GIF_SCALE)
-    files["map_instance.png"] = save_png(
-        out / "map_instance.png", map_picture(inst, static_map, "instance", stamp=truth.stamp)
-    )
+    stamp = truth.stamp
+    inst = instance_picture(builder, static_map)
     sem = for_display(builder.render("semantic"))
-    files["map_semantic.png"] = save_png(
-        out / "map_semantic.png", map_picture(sem, static_map, "semantic", classes, truth.stamp)
-    )
     # the ground-truth semantic map drawn like the fused one: class colours over the static map
     gt = world.gt_semantic(truth)
     grey = for_display(occupancy_to_grey(static_map.occupancy))
@@ -442,29 +504,10 @@ def _write_outputs(
     )
     gt_disp = for_display(gt)
     gt_rgb[gt_disp > 0] = seg_palette()[gt_disp[gt_disp > 0]]
-    files["map_semantic_gt.png"] = save_png(
-        out / "map_semantic_gt.png", map_picture(gt_rgb, static_map, "truth", classes, truth.stamp)
-    )
     occ = occupancy_to_grey(for_display(builder.render("occupancy")))
-    files["map_occupancy.png"] = save_png(
-        out / "map_occupancy.png", map_picture(occ, static_map, "occupancy", stamp=truth.stamp)
-    )
-    files["tracks.csv"] = out / "tracks.csv"
-    with files["tracks.csv"].open("w", newline="") as fh:
-        if track_rows:
-            writer = csv.DictWriter(fh, fieldnames=list(track_rows[0]))
-            writer.writeheader()
-            writer.writerows(track_rows)
-    files["errors.csv"] = out / "errors.csv"
-    with files["errors.csv"].open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=["stamp", "x_err", "y_err", "yaw_err", "matched"])
-        writer.writeheader()
-        writer.writerows(errors)
-    if errors:
-        files["errors.png"] = save_png(out / "errors.png", error_plot(errors))
-    if gif_frames:
-        import imageio.v3 as iio
-
-        files["run.gif"] = out / "run.gif"
-        period = world.dt * world.config.evaluation.gif_every
-        iio.imwrite(files["run.gif"], np.stack(gif_frames), duration=int(1000 * period / 2), loop=0)
+    return {
+        "map_instance.png": map_picture(inst, static_map, "instance", stamp=stamp),
+        "map_semantic.png": map_picture(sem, static_map, "semantic", classes, stamp),
+        "map_semantic_gt.png": map_picture(gt_rgb, static_map, "truth", classes, stamp),
+        "map_occupancy.png": map_picture(occ, static_map, "occupancy", stamp=stamp),
+    }
