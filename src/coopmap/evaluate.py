@@ -254,61 +254,91 @@ def evaluate_split(
     """
     from tqdm import tqdm
 
-    from coopmap.model.decode import fuse_class_map
-    from coopmap.model.targets import reduce_seg_majority
-
     n = len(split) if max_samples is None else min(len(split), max(0, int(max_samples)))
-    label_geometry: BEVGeometry | None = getattr(split, "geometry", None)
-    det_acc = DetectionAccumulator()
-    seg_acc = SegmentationAccumulator()
-    fused_acc = SegmentationAccumulator()
-    n_outside = 0
-    n_seg = 0
-    timing_sums: dict[str, float] = {}
+    scores = _Scores(getattr(split, "geometry", None), gt_centre_in_region)
     # scans without a label file and samples that cannot be read: counted, reported, skipped
     skipped = [{"sample": s, "reason": "no label file"} for s in getattr(split, "unlabelled", [])]
     names = split.names() if hasattr(split, "names") else None
-    n_done = 0
     for i in tqdm(range(n), desc="evaluate", unit="scan", disable=not progress):
         try:
             sample = split[i]
         except CoopmapError as err:
             skipped.append({"sample": names[i] if names else str(i), "reason": str(err)})
             continue
-        n_done += 1
-        t0 = time.perf_counter()
-        points = sample.points
-        if true_floor and getattr(sample, "floor", None) is not None:
-            points = level_points(points, sample.floor)
-        result = detector(points)
-        total_s = time.perf_counter() - t0
-        for key, seconds in {**result.timings, "total": total_s}.items():
-            timing_sums[key] = timing_sums.get(key, 0.0) + 1000.0 * float(seconds)
-        geometry = result.output_geometry
-        gt = sample.boxes
-        if gt_centre_in_region:
-            keep = _inside(gt, geometry)
-            n_outside += int((~keep).sum())
-            gt = gt[keep]
-        pred = result.boxes.with_(frame=gt.frame)
-        det_acc.add(pred, gt)
-        if sample.seg is not None:
-            seg_gt = reduce_seg_majority(
-                sample.seg, label_geometry or geometry.scaled(*sample.seg.shape), geometry
-            )
-            seg_acc.add(np.asarray(result.class_map), seg_gt)
-            fused_acc.add(fuse_class_map(result.class_map, result.boxes, geometry), seg_gt)
-            n_seg += 1
+        result, seconds = _detect(sample, detector, true_floor)
+        scores.add(sample, result, seconds)
         if detections_dir is not None:
             write_detections(Path(detections_dir) / f"{sample.name}.txt", result.boxes)
-    timings = {k: v / max(n_done, 1) for k, v in timing_sums.items()}
-    run_info = {"segmentation_samples": n_seg, "skipped": skipped, **(info or {})}
-    return EvalResult(
-        det_acc.result(),
-        seg_acc.result(),
-        n_done,
-        n_outside,
-        timings,
-        run_info,
-        segmentation_fused=fused_acc.result() if n_seg else None,
-    )
+    return scores.result({"skipped": skipped, **(info or {})})
+
+
+def _detect(
+    sample: Sample, detector: DetectorLike, true_floor: bool
+) -> tuple[DetectionLike, float]:
+    """Run ``detector`` on the sample's scan (levelled with its calib file's true mount
+    when ``true_floor``); the detection and the wall time of the whole step, s."""
+    t0 = time.perf_counter()
+    points, floor = sample.points, getattr(sample, "floor", None)
+    if true_floor and floor is not None:
+        points = level_points(points, floor)
+    result = detector(points)
+    return result, time.perf_counter() - t0
+
+
+@dataclass
+class _Scores:
+    """The running scores of :func:`evaluate_split`: detection, raw and fused segmentation,
+    the ground truth left out, and the summed step times (ms)."""
+
+    label_geometry: BEVGeometry | None
+    """The BEV grid of the label maps (None: the output grid scaled to the map's shape)."""
+    gt_centre_in_region: bool
+    detection: DetectionAccumulator = field(default_factory=DetectionAccumulator)
+    segmentation: SegmentationAccumulator = field(default_factory=SegmentationAccumulator)
+    fused: SegmentationAccumulator = field(default_factory=SegmentationAccumulator)
+    n_samples: int = 0
+    n_outside: int = 0
+    n_seg: int = 0
+    timing_ms: dict[str, float] = field(default_factory=dict)
+
+    def add(self, sample: Sample, result: DetectionLike, seconds: float) -> None:
+        """Score one sample's detection (``seconds``: the whole step's wall time)."""
+        self.n_samples += 1
+        for key, s in {**result.timings, "total": seconds}.items():
+            self.timing_ms[key] = self.timing_ms.get(key, 0.0) + 1000.0 * float(s)
+        geometry = result.output_geometry
+        gt = sample.boxes
+        if self.gt_centre_in_region:
+            keep = _inside(gt, geometry)
+            self.n_outside += int((~keep).sum())
+            gt = gt[keep]
+        self.detection.add(result.boxes.with_(frame=gt.frame), gt)
+        if sample.seg is not None:
+            self._add_segmentation(sample.seg, result)
+
+    def _add_segmentation(self, seg: np.ndarray, result: DetectionLike) -> None:
+        """Score the (h, w) class map against the (H, W) label map ``seg`` reduced to the
+        output grid by majority vote, raw and fused with the boxes."""
+        from coopmap.model.decode import fuse_class_map
+        from coopmap.model.targets import reduce_seg_majority
+
+        geometry = result.output_geometry
+        seg_gt = reduce_seg_majority(
+            seg, self.label_geometry or geometry.scaled(*seg.shape), geometry
+        )
+        self.segmentation.add(np.asarray(result.class_map), seg_gt)
+        self.fused.add(fuse_class_map(result.class_map, result.boxes, geometry), seg_gt)
+        self.n_seg += 1
+
+    def result(self, info: dict[str, Any]) -> EvalResult:
+        """The :class:`EvalResult`: mean step times per scored sample, ``info`` kept."""
+        timings = {k: v / max(self.n_samples, 1) for k, v in self.timing_ms.items()}
+        return EvalResult(
+            self.detection.result(),
+            self.segmentation.result(),
+            self.n_samples,
+            self.n_outside,
+            timings,
+            {"segmentation_samples": self.n_seg, **info},
+            segmentation_fused=self.fused.result() if self.n_seg else None,
+        )

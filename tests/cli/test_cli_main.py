@@ -18,7 +18,8 @@ CLI_DIR = Path(cli.__file__).parent
 
 
 def test_registry_names_every_command_module_and_each_registers() -> None:
-    modules = {p.stem for p in CLI_DIR.glob("*.py")} - {"__init__", "__main__"}
+    helpers = {"__init__", "__main__", "options"}  # options: shared option declarations
+    modules = {p.stem for p in CLI_DIR.glob("*.py")} - helpers
     assert {m.rsplit(".", 1)[1] for m in cli.COMMANDS.values()} == modules
     result = CliRunner().invoke(cli.app, ["--help"], terminal_width=200)
     assert result.exit_code == 0, result.output

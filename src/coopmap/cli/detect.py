@@ -9,12 +9,13 @@ runs one :class:`coopmap.detect.Detector` over it and writes ``<name>.txt`` and
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import typer
 
+from coopmap.cli.options import Device, ScoreThreshold, Weights, check_weights, reflow
 from coopmap.detect import SCORE_THRESHOLD
 from coopmap.errors import ModelError
 
@@ -22,6 +23,8 @@ if TYPE_CHECKING:
     import numpy as np
 
     from coopmap.detect import Detection, DetectorConfig
+
+T = TypeVar("T")
 
 __all__ = [
     "SCAN_SUFFIXES",
@@ -113,19 +116,29 @@ def file_scans(
     With a ``failures`` list, a file that cannot be read (:class:`CoopmapError`) is
     appended as ``(name, reason)`` and passed over; without one, the error is raised.
     """
-    from coopmap.errors import CoopmapError
     from coopmap.io import read_points
 
     paths = list(paths)
     for name, p in zip(scan_names(paths), paths, strict=True):
-        try:
-            points = read_points(p)
-        except CoopmapError as err:
-            if failures is None:
-                raise
-            failures.append((name, str(err)))
-            continue
-        yield name, points
+        points = _attempt(name, read_points, p, failures=failures)
+        if points is not None:
+            yield name, points
+
+
+def _attempt(
+    name: str, step: Callable[..., T], *args: Any, failures: list[tuple[str, str]] | None
+) -> T | None:
+    """``step(*args)``; with a ``failures`` list a :class:`CoopmapError` is appended as
+    ``(name, reason)`` and None returned (the batch goes on), without one it is raised."""
+    from coopmap.errors import CoopmapError
+
+    try:
+        return step(*args)
+    except CoopmapError as err:
+        if failures is None:
+            raise
+        failures.append((name, str(err)))
+        return None
 
 
 # --------------------------------------------------------------------------- output
@@ -200,19 +213,14 @@ def detect_scans(
     """
     from tqdm import tqdm
 
-    from coopmap.errors import CoopmapError
     from coopmap.evaluate import write_detections
     from coopmap.viz import save_png
 
     out.mkdir(parents=True, exist_ok=True)
     results: list[tuple[str, int, Detection]] = []
     for name, points in tqdm(scans, desc="detect", unit="scan", disable=not progress):
-        try:
-            det = detector(points)
-        except CoopmapError as err:
-            if failures is None:
-                raise
-            failures.append((name, str(err)))
+        det = _attempt(name, detector, points, failures=failures)
+        if det is None:
             continue
         write_detections(out / f"{name}.txt", det.boxes)
         if pictures:
@@ -320,86 +328,120 @@ def detector_config(
 
 
 # --------------------------------------------------------------------------- command
-def detect(
-    scan_or_dir: Path | None = typer.Argument(
-        None, help="A .bin, .pcd or .npy scan, or a folder of them (or use --bag)."
-    ),
-    out: Path = typer.Option(..., "--out", help="Output folder for <stem>.txt and <stem>.png."),
-    weights: Path | None = typer.Option(
-        None,
-        "--weights",
-        help="Model checkpoint (.pt) or exported .onnx; default: the shipped model.",
-    ),
-    ground: str = typer.Option(
-        "auto",
+# the options (declarations: flag, bounds, help)
+ScanOrDir = Annotated[
+    Path | None,
+    typer.Argument(help="A .bin, .pcd or .npy scan, or a folder of them (or use --bag)."),
+]
+Out = Annotated[Path, typer.Option("--out", help="Output folder for <stem>.txt and <stem>.png.")]
+Ground = Annotated[
+    str,
+    typer.Option(
         "--ground",
         help="Floor under the sensor: auto (fit the floor plane per scan, fall back to the "
         "fixed pose), fixed (--sensor-height / --tilt-deg) or lowest (the lowest point).",
     ),
-    sensor_height: float | None = typer.Option(
-        None,
+]
+SensorHeight = Annotated[
+    float | None,
+    typer.Option(
         "--sensor-height",
         min=0.01,
         max=20.0,
         help="Sensor height above the floor, m, for --ground fixed and the auto fallback "
         "(default 0.5, the simulator's).",
     ),
-    tilt_deg: tuple[float, float] | None = typer.Option(
-        None,
+]
+TiltDeg = Annotated[
+    tuple[float, float] | None,
+    typer.Option(
         "--tilt-deg",
         help="ROLL PITCH of the sensor over the floor, degrees, for --ground fixed and the "
         "auto fallback (default level).",
     ),
-    score_threshold: float = typer.Option(
-        SCORE_THRESHOLD,
-        "--score-threshold",
-        min=0.0,
-        max=1.0,
-        help="Drop boxes with a lower confidence (the paper's 0.3).",
-    ),
-    device: str = typer.Option("cpu", "--device", help="torch device, e.g. cpu or cuda."),
-    backend: str = typer.Option("torch", "--backend", help="torch or onnx (onnxruntime)."),
-    pictures: bool = typer.Option(True, "--png/--no-png", help="Write a PNG per scan."),
-    bag: Path | None = typer.Option(
-        None, "--bag", help="A rosbag2 bag (sqlite3 or MCAP): detect on its PointCloud2 topic."
-    ),
-    topic: str | None = typer.Option(
-        None, "--topic", help="The bag's PointCloud2 topic (default: its only one)."
-    ),
+]
+Backend = Annotated[str, typer.Option("--backend", help="torch or onnx (onnxruntime).")]
+Pictures = Annotated[bool, typer.Option("--png/--no-png", help="Write a PNG per scan.")]
+Bag = Annotated[
+    Path | None,
+    typer.Option("--bag", help="A rosbag2 bag (sqlite3 or MCAP): detect on its PointCloud2 topic."),
+]
+Topic = Annotated[
+    str | None,
+    typer.Option("--topic", help="The bag's PointCloud2 topic (default: its only one)."),
+]
+
+
+def detect(
+    out: Out,
+    scan_or_dir: ScanOrDir = None,
+    weights: Weights = None,
+    ground: Ground = "auto",
+    sensor_height: SensorHeight = None,
+    tilt_deg: TiltDeg = None,
+    score_threshold: ScoreThreshold = SCORE_THRESHOLD,
+    device: Device = "cpu",
+    backend: Backend = "torch",
+    pictures: Pictures = True,
+    bag: Bag = None,
+    topic: Topic = None,
 ) -> None:
     """Detect and segment movable objects in LiDAR scans with the trained network."""
-    from coopmap.errors import ModelError, PointCloudError
-
-    if (scan_or_dir is None) == (bag is None):
-        raise PointCloudError("give either SCAN_OR_DIR or --bag BAG (one of them)")
-    files = scan_files(scan_or_dir) if scan_or_dir is not None else []
-    from coopmap.errors import file_problem
-
-    if weights is not None and (problem := file_problem(weights)) is not None:
-        raise ModelError(f"--weights {weights} {problem}")
-    if backend not in ("torch", "onnx"):
-        raise ModelError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
-
-    from rich.console import Console
-
     from coopmap.detect import Detector
 
-    detector = Detector(
-        config=detector_config(
-            weights, device, score_threshold, backend, ground, sensor_height, tilt_deg,
-            floor_smoothing=0.8 if bag is not None else 0.0,  # a bag is a stream
-        )
+    files = _check_inputs(scan_or_dir, bag, weights, backend)
+    config = detector_config(
+        weights, device, score_threshold, backend, ground, sensor_height, tilt_deg,
+        floor_smoothing=0.8 if bag is not None else 0.0,  # a bag is a stream
     )  # fmt: skip
-    results: list[tuple[str, int, Detection]] = []
+    detector = Detector(config=config)
     failures: list[tuple[str, str]] = []  # the batch goes on past a bad scan
     if bag is not None:
         from coopmap.ros.bag import bag_scans
 
-        scans = bag_scans(bag, topic)
+        scans: Iterable[tuple[str, np.ndarray]] = bag_scans(bag, topic)
     else:
         scans = file_scans(files, failures)
     results = detect_scans(scans, detector, out, pictures=pictures, failures=failures)
     _write_floor_json(out / "detect.json", results)
+    _report(results, failures, out, pictures)
+
+
+def _check_inputs(
+    scan_or_dir: Path | None, bag: Path | None, weights: Path | None, backend: str
+) -> list[Path]:
+    """The scan files to read (none for ``--bag``), after checking the options.
+
+    Raises:
+        PointCloudError: neither or both of SCAN_OR_DIR and ``--bag``, or no scans there.
+        ModelError: ``--weights`` is no readable file, or ``--backend`` is unknown.
+    """
+    from coopmap.errors import PointCloudError
+
+    if (scan_or_dir is None) == (bag is None):
+        raise PointCloudError("give either SCAN_OR_DIR or --bag BAG (one of them)")
+    files = scan_files(scan_or_dir) if scan_or_dir is not None else []
+    check_weights(weights)
+    if backend not in ("torch", "onnx"):
+        raise ModelError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
+    return files
+
+
+def _report(
+    results: list[tuple[str, int, Detection]],
+    failures: list[tuple[str, str]],
+    out: Path,
+    pictures: bool,
+) -> None:
+    """Print the summary table and what was written; list the scans that failed.
+
+    Raises:
+        PointCloudError: some scans failed (the others were written).
+    """
+    from rich.console import Console
+
+    from coopmap.errors import PointCloudError
+
     console = Console()
     console.print(_summary_table(results))
     console.print(
@@ -416,4 +458,4 @@ def detect(
 
 def register(app: typer.Typer) -> None:
     """Add ``coopmap detect`` to ``app``."""
-    app.command("detect", epilog=EPILOG)(detect)
+    app.command("detect", help=reflow(detect.__doc__), epilog=reflow(EPILOG))(detect)

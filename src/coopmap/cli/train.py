@@ -4,19 +4,24 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
+
+from coopmap.cli.options import reflow
+
+if TYPE_CHECKING:
+    from coopmap.train import TrainConfig, TrainSummary
 
 __all__ = ["register"]
 
 EPILOG = """Examples:
 
-  coopmap train --data data --preset fast --epochs 40 --out runs/fast --config configs/train/cpu_small.yaml
+  coopmap train --data data --preset fast --epochs 40 --out runs/fast --config cpu_small
 
-  coopmap train --data data --out runs/fast --resume --epochs 60          # continue a run
+  coopmap train --data data --out runs/fast --resume --epochs 60    # continue a run
 
-  coopmap train --data data --out runs/fast --config configs/train/cpu_small.yaml --time-budget 90
+  coopmap train --data data --out runs/fast --config cpu_small --time-budget 90
 
   torchrun --nproc-per-node 4 -m coopmap train --data data --preset paper --epochs 300 --out runs/paper
 
@@ -26,58 +31,128 @@ validation losses), tb/ (TensorBoard), last.pt (for --resume) and best.pt (lowes
 validation loss; loadable by `coopmap evaluate --weights` and `coopmap detect`).
 """
 
-
-def train(
-    data: Path = typer.Option(..., "--data", help="Dataset root holding train/ and val/."),
-    out: Path = typer.Option(..., "--out", help="Run directory (created)."),
-    preset: str | None = typer.Option(
-        None, "--preset", help="Model preset: fast or paper (default: the config's)."
-    ),
-    epochs: int | None = typer.Option(
-        None, "--epochs", min=1, help="Epochs E of the cosine schedule."
-    ),
-    config: Path | None = typer.Option(
-        None,
+# --- the options (declarations: flag, bounds, help) ---------------------------------------
+Data = Annotated[Path, typer.Option("--data", help="Dataset root holding train/ and val/.")]
+Out = Annotated[Path, typer.Option("--out", help="Run directory (created).")]
+Preset = Annotated[
+    str | None,
+    typer.Option("--preset", help="Model preset: fast or paper (default: the config's)."),
+]
+Epochs = Annotated[
+    int | None, typer.Option("--epochs", min=1, help="Epochs E of the cosine schedule.")
+]
+ConfigFile = Annotated[
+    Path | None,
+    typer.Option(
         "--config",
-        help="Training YAML (default configs/train/default.yaml; on --resume RUN_DIR/config.yaml).",
+        help="Training YAML or preset name (default: the default preset; on --resume "
+        "RUN_DIR/config.yaml).",
     ),
-    resume: bool = typer.Option(False, "--resume", help="Continue from RUN_DIR/last.pt."),
-    max_samples: int | None = typer.Option(
-        None, "--max-samples", min=1, help="Use only the first M training samples."
-    ),
-    workers: int | None = typer.Option(
-        None, "--workers", min=0, help="DataLoader worker processes."
-    ),
-    device: str | None = typer.Option(None, "--device", help="auto, cpu or cuda."),
-    time_budget: float | None = typer.Option(
-        None,
+]
+Resume = Annotated[bool, typer.Option("--resume", help="Continue from RUN_DIR/last.pt.")]
+MaxSamples = Annotated[
+    int | None,
+    typer.Option("--max-samples", min=1, help="Use only the first M training samples."),
+]
+Workers = Annotated[
+    int | None, typer.Option("--workers", min=0, help="DataLoader worker processes.")
+]
+Device = Annotated[str | None, typer.Option("--device", help="auto, cpu or cuda.")]
+TimeBudget = Annotated[
+    float | None,
+    typer.Option(
         "--time-budget",
         min=0.01,
         help="Stop cleanly after this many minutes (saving last.pt and best.pt).",
     ),
-    max_iterations: int | None = typer.Option(
-        None, "--max-iterations", min=1, help="Stop after this many forward/backward passes."
+]
+MaxIterations = Annotated[
+    int | None,
+    typer.Option("--max-iterations", min=1, help="Stop after this many forward/backward passes."),
+]
+BatchSize = Annotated[
+    int | None,
+    typer.Option("--batch-size", min=1, help="Samples per forward pass (per GPU)."),
+]
+EffectiveBatch = Annotated[
+    int | None,
+    typer.Option(
+        "--effective-batch", min=1, help="Samples per optimizer step (by gradient accumulation)."
     ),
-    batch_size: int | None = typer.Option(
-        None, "--batch-size", min=1, help="Samples per forward pass (per GPU)."
-    ),
-    effective_batch: int | None = typer.Option(
-        None,
-        "--effective-batch",
-        min=1,
-        help="Samples per optimizer step (by gradient accumulation).",
-    ),
-    seed: int | None = typer.Option(
-        None, "--seed", help="Seed of the model init, shuffling and augmentation."
-    ),
-    val_every: int | None = typer.Option(
-        None, "--val-every", min=1, help="Validation loss (and best.pt) every K epochs."
-    ),
-    threads: int | None = typer.Option(
-        None, "--threads", min=1, help="torch CPU threads of the training process."
-    ),
+]
+Seed = Annotated[
+    int | None, typer.Option("--seed", help="Seed of the model init, shuffling and augmentation.")
+]
+ValEvery = Annotated[
+    int | None,
+    typer.Option("--val-every", min=1, help="Validation loss (and best.pt) every K epochs."),
+]
+Threads = Annotated[
+    int | None,
+    typer.Option("--threads", min=1, help="torch CPU threads of the training process."),
+]
+
+
+def train(
+    data: Data,
+    out: Out,
+    preset: Preset = None,
+    epochs: Epochs = None,
+    config: ConfigFile = None,
+    resume: Resume = False,
+    max_samples: MaxSamples = None,
+    workers: Workers = None,
+    device: Device = None,
+    time_budget: TimeBudget = None,
+    max_iterations: MaxIterations = None,
+    batch_size: BatchSize = None,
+    effective_batch: EffectiveBatch = None,
+    seed: Seed = None,
+    val_every: ValEvery = None,
+    threads: Threads = None,
 ) -> None:
     """Train the detection + segmentation network (Adam, cosine lr, augmented points)."""
+    from coopmap.train import train_model
+
+    config = _check_run(data, out, device, config, resume)
+    cfg = _train_config(
+        config,
+        top={
+            "preset": preset,
+            "epochs": epochs,
+            "device": device,
+            "time_budget_min": time_budget,
+            "max_iterations": max_iterations,
+            "seed": seed,
+            "threads": threads,
+            "val_every": val_every,
+        },
+        data={
+            "workers": workers,
+            "max_train_samples": max_samples,
+            "batch_size": batch_size,
+            "effective_batch": effective_batch,
+        },
+    )
+    if cfg.threads:  # process-wide state: set by the entry point, not by the trainer
+        import torch
+
+        torch.set_num_threads(cfg.threads)
+    summary = train_model(cfg, data, out, resume=resume)
+    if int(os.environ.get("RANK", "0")) == 0:  # under torchrun only rank 0 reports
+        _print_summary(out, cfg, summary)
+
+
+def _check_run(
+    data: Path, out: Path, device: str | None, config: Path | None, resume: bool
+) -> Path | None:
+    """Check the data folder, ``--device`` and ``--resume``; the config to start from
+    (``--config``, or on ``--resume`` RUN_DIR/config.yaml; None: the default preset).
+
+    Raises:
+        DatasetError: DATA is no folder or has no train/ split.
+        ConfigError: an unknown device, or ``--resume`` without RUN_DIR/last.pt.
+    """
     from coopmap.errors import ConfigError, DatasetError
 
     if not data.is_dir():
@@ -92,68 +167,45 @@ def train(
         config = out / "config.yaml" if resume and (out / "config.yaml").is_file() else None
     if resume and not (out / "last.pt").is_file():
         raise ConfigError(f"--resume: {out / 'last.pt'} does not exist")
+    return config
 
+
+def _train_config(config: Path | None, top: dict[str, Any], data: dict[str, Any]) -> TrainConfig:
+    """The training configuration: ``config`` (None: the default preset) with the given
+    options over it (``top``: TrainConfig fields, ``data``: its ``data`` section; None
+    values are options not given).
+
+    Raises:
+        ConfigError: the file is invalid, or an option is out of its field's range.
+    """
     from coopmap.config import config_from_dict
-    from coopmap.train import TrainConfig, load_train_config, train_model
+    from coopmap.train import TrainConfig, load_train_config
 
-    cfg = load_train_config(config if config is not None else "default")
-    data_over: dict[str, Any] = {
-        k: v
-        for k, v in {
-            "workers": workers,
-            "max_train_samples": max_samples,
-            "batch_size": batch_size,
-            "effective_batch": effective_batch,
-        }.items()
-        if v is not None
-    }
-    top: dict[str, Any] = {
-        k: v
-        for k, v in {
-            "preset": preset,
-            "epochs": epochs,
-            "device": device,
-            "time_budget_min": time_budget,
-            "max_iterations": max_iterations,
-            "seed": seed,
-            "threads": threads,
-            "val_every": val_every,
-        }.items()
-        if v is not None
-    }
-    merged = cfg.model_dump()
-    merged.update(top)
-    merged["data"].update(data_over)
-    cfg = config_from_dict(TrainConfig, merged, source="command-line options")
+    merged = load_train_config(config if config is not None else "default").model_dump()
+    merged.update({k: v for k, v in top.items() if v is not None})
+    merged["data"].update({k: v for k, v in data.items() if v is not None})
+    return config_from_dict(TrainConfig, merged, source="command-line options")
 
-    if cfg.threads:  # process-wide state: set by the entry point, not by the trainer
-        import torch
 
-        torch.set_num_threads(cfg.threads)
-    summary = train_model(cfg, data, out, resume=resume)
-    if int(os.environ.get("RANK", "0")) != 0:
-        return  # under torchrun only rank 0 reports
-
+def _print_summary(out: Path, cfg: TrainConfig, summary: TrainSummary) -> None:
+    """The run's table: preset, device, epochs, steps, throughput, stop reason, losses."""
     from rich.console import Console
     from rich.table import Table
-
-    table = Table(title=f"coopmap train: {out}")
-    table.add_column("item")
-    table.add_column("value", justify="right")
 
     def fmt(v: float | None) -> str:
         return "-" if v is None else f"{v:.4f}"
 
+    table = Table(title=f"coopmap train: {out}")
+    table.add_column("item")
+    table.add_column("value", justify="right")
+    accumulated = f"{summary.effective_batch} ({summary.accumulation_steps} accumulated)"
     rows = [
         ("preset", cfg.preset),
         ("device", summary.device),
         ("epochs done / E", f"{summary.epochs_done} / {cfg.epochs}"),
         ("iterations (forward/backward)", str(summary.iterations)),
         ("optimizer steps", str(summary.steps)),
-        (
-            "effective batch",
-            f"{summary.effective_batch} ({summary.accumulation_steps} accumulated)",
-        ),
+        ("effective batch", accumulated),
         ("samples/s (training)", f"{summary.samples_per_s:.2f}"),
         ("wall time", f"{summary.wall_s / 60:.1f} min"),
         ("stopped by", summary.stopped_by),
@@ -167,4 +219,5 @@ def train(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("train", epilog=EPILOG)(train)
+    """Add ``coopmap train`` to ``app``."""
+    app.command("train", help=reflow(train.__doc__), epilog=reflow(EPILOG))(train)
