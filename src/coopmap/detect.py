@@ -179,84 +179,78 @@ class Detector:
         ground_relative: bool | None = None,
         _model: Any = None,
     ) -> None:
-        from pydantic import ValidationError
-
-        from coopmap.model import default_weights_path, export_onnx, load_checkpoint
-
         if backend not in ("torch", "onnx"):
             raise ModelError(f"backend must be 'torch' or 'onnx', got {backend!r}")
         if ground_relative is not None:
             ground = "lowest" if ground_relative else "fixed"
         if config is None:
-            try:
-                config = DetectorConfig(
-                    weights=Path(weights) if weights is not None else None,
-                    backend=backend,
-                    device=device,
-                    score_threshold=score_threshold,
-                    ground=ground,
-                    sensor_height=sensor_height,
-                    tilt=tilt,
-                    threads=threads,
-                    floor_smoothing=floor_smoothing,
-                    keep_bev=keep_bev,
-                    **({} if floor_clearance is None else {"floor_clearance": floor_clearance}),
-                )
-            except ValidationError as err:
-                first = err.errors(include_url=False)[0]
-                loc = ".".join(str(p) for p in first["loc"])
-                raise ConfigError(
-                    f"detector option {loc}: {first['msg']} (got {str(first.get('input'))[:80]})"
-                ) from None
+            config = _options_config(
+                weights=Path(weights) if weights is not None else None,
+                backend=backend,
+                device=device,
+                score_threshold=score_threshold,
+                ground=ground,
+                sensor_height=sensor_height,
+                tilt=tilt,
+                threads=threads,
+                floor_smoothing=floor_smoothing,
+                keep_bev=keep_bev,
+                **({} if floor_clearance is None else {"floor_clearance": floor_clearance}),
+            )
         self.cfg = config
         self.score_threshold = config.score_threshold
         self.ground: GroundMode = config.ground
-        self.backend = backend = config.backend
-        self.device = device = config.device
+        self.backend = config.backend
+        self.device = config.device
         self.keep_bev = config.keep_bev
         self.smoother = (
             FloorSmoother(config.floor_smoothing) if config.floor_smoothing > 0 else None
         )
         self.fallbacks = 0
         """Scans of ``auto`` that found no floor and used the fixed pose."""
-        threads = config.threads
-        path = config.weights if config.weights is not None else default_weights_path()
-        from coopmap.errors import file_problem
-
-        if _model is None and (problem := file_problem(path)) is not None:
-            raise ModelError(
-                f"weights file {path} {problem}"
-                + (
-                    " (the shipped model; train one or pass --weights)"
-                    if config.weights is None
-                    else ""
-                )
-            )
-        self._torch_model = None
-        self._onnx = None
-        if _model is None and path.suffix == ".onnx":  # an exported file runs on onnxruntime
-            self.backend = backend = "onnx"
-            from coopmap.model import OnnxModel
-
-            self._onnx = OnnxModel(path, threads=threads or 2)
-            if self._onnx.config is None:
-                raise ModelError(
-                    f"{path} has no coopmap config metadata; export it with `coopmap export`"
-                )
-            self.config = self._onnx.config
+        self._torch_model: Any = None
+        self._onnx: Any = None
+        if _model is not None:
+            self._use_model(_model)
             return
-        model = _model if _model is not None else load_checkpoint(path, map_location=device)[0]
-        self.config = model.config
-        if backend == "torch":
-            self._torch_model = model.to(device).eval()
+        path = _weights_file(config)
+        if path.suffix == ".onnx":  # an exported file runs on onnxruntime
+            self._use_onnx_file(path)
         else:
-            from coopmap.model import OnnxModel
+            from coopmap.model import load_checkpoint
 
-            self._tmp = tempfile.TemporaryDirectory(prefix="coopmap_onnx_")
-            onnx_path = export_onnx(
-                copy.deepcopy(model).cpu().eval(), Path(self._tmp.name) / "model.onnx"
+            self._use_model(load_checkpoint(path, map_location=self.device)[0])
+
+    def _use_onnx_file(self, path: Path) -> None:
+        """Run the exported network ``path`` on onnxruntime (whatever ``backend`` says).
+
+        Raises:
+            ModelError: the file carries no coopmap config metadata.
+        """
+        from coopmap.model import OnnxModel
+
+        self.backend = "onnx"
+        self._onnx = OnnxModel(path, threads=self.cfg.threads or 2)
+        if self._onnx.config is None:
+            raise ModelError(
+                f"{path} has no coopmap config metadata; export it with `coopmap export`"
             )
-            self._onnx = OnnxModel(onnx_path, threads=threads or 2)
+        self.config = self._onnx.config
+
+    def _use_model(self, model: Any) -> None:
+        """Run the in-memory :class:`~coopmap.model.CoopNet` ``model``: on ``device`` with
+        torch, or exported to a temporary ONNX file for onnxruntime."""
+        self.config = model.config
+        if self.backend == "torch":
+            self._torch_model = model.to(self.device).eval()
+            return
+        from coopmap.model import OnnxModel, export_onnx
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="coopmap_onnx_")
+        onnx_path = export_onnx(
+            copy.deepcopy(model).cpu().eval(), Path(self._tmp.name) / "model.onnx"
+        )
+        self._onnx = OnnxModel(onnx_path, threads=self.cfg.threads or 2)
 
     @classmethod
     def from_model(cls, model: Any, **kw: Any) -> Detector:
@@ -376,6 +370,42 @@ class Detector:
             source,
             estimate,
         )
+
+
+def _options_config(**options: Any) -> DetectorConfig:
+    """The :class:`DetectorConfig` of :class:`Detector`'s keyword options.
+
+    Raises:
+        ConfigError: an option is out of range (names the first bad option and value).
+    """
+    from pydantic import ValidationError
+
+    try:
+        return DetectorConfig(**options)
+    except ValidationError as err:
+        first = err.errors(include_url=False)[0]
+        loc = ".".join(str(p) for p in first["loc"])
+        raise ConfigError(
+            f"detector option {loc}: {first['msg']} (got {str(first.get('input'))[:80]})"
+        ) from None
+
+
+def _weights_file(config: DetectorConfig) -> Path:
+    """The weights file of ``config`` (None: the shipped model), checked to be readable.
+
+    Raises:
+        ModelError: the file is missing (or a folder, a FIFO, a dangling link, ...).
+    """
+    from coopmap.errors import file_problem
+    from coopmap.model import default_weights_path
+
+    path = config.weights if config.weights is not None else default_weights_path()
+    if (problem := file_problem(path)) is not None:
+        shipped = " (the shipped model; train one or pass --weights)"
+        raise ModelError(
+            f"weights file {path} {problem}{shipped if config.weights is None else ''}"
+        )
+    return path
 
 
 def _as_cloud(points: np.ndarray) -> np.ndarray:
