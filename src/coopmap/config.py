@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from coopmap.errors import ConfigError
+from coopmap.errors import ConfigError, CoopmapError
 
 __all__ = [
     "MAX_CONFIG_BYTES",
@@ -24,6 +24,7 @@ __all__ = [
     "config_from_dict",
     "load_config",
     "preset_path",
+    "read_text_file",
     "short_repr",
 ]
 
@@ -117,6 +118,34 @@ def preset_path(name: str, kind: str) -> Path:
     raise ConfigError(f"no {kind} preset named {name!r} (looked for configs/{kind}/{name}.yaml)")
 
 
+def read_text_file(
+    path: Path, max_bytes: int, what: str, error: type[CoopmapError] = ConfigError
+) -> str:
+    """The UTF-8 text of a small file (a configuration, a label file), read in bounded memory.
+
+    Args:
+        path: the file.
+        max_bytes: the largest size accepted, bytes (a larger file is not what ``what`` says).
+        what: what the file should be, for the messages ("label file").
+        error: the error class raised.
+
+    Raises:
+        error: the file cannot be read (the OS reason), is larger than ``max_bytes``, or is
+            not UTF-8 text (the first bad byte); each message names ``path``.
+    """
+    try:
+        with path.open("rb") as f:
+            raw = f.read(max_bytes + 1)
+    except OSError as err:
+        raise error(f"cannot read {what} {path}: {err.strerror}") from None
+    if len(raw) > max_bytes:
+        raise error(f"{what} {path} is larger than {max_bytes >> 20} MiB")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise error(f"{path} is not a text {what} (byte {err.start} is not UTF-8)") from None
+
+
 def load_config(model: type[M], path: str | Path) -> M:
     """Load the YAML file ``path`` into ``model``.
 
@@ -125,17 +154,7 @@ def load_config(model: type[M], path: str | Path) -> M:
             unknown or invalid; the message names the file, the field and the value.
     """
     p = Path(path)
-    try:
-        with p.open("rb") as f:
-            raw = f.read(MAX_CONFIG_BYTES + 1)
-    except OSError as err:
-        raise ConfigError(f"cannot read configuration file {p}: {err.strerror}") from None
-    if len(raw) > MAX_CONFIG_BYTES:
-        raise ConfigError(f"{p} is larger than {MAX_CONFIG_BYTES >> 20} MiB; not a configuration")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise ConfigError(f"{p} is not UTF-8 text (byte {err.start})") from None
+    text = read_text_file(p, MAX_CONFIG_BYTES, "configuration file")
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as err:

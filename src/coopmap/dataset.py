@@ -40,6 +40,7 @@ from PIL import Image
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
+from coopmap.config import read_text_file
 from coopmap.errors import DatasetError
 from coopmap.ground import FloorPose
 
@@ -175,19 +176,7 @@ def read_label_file(
 
     ``layout="authors"`` converts the pixel dimensions d1, d2 to metres (w, l).
     """
-    try:
-        with Path(path).open("rb") as f:
-            raw = f.read(MAX_LABEL_BYTES + 1)
-    except OSError as err:
-        raise DatasetError(f"cannot read label file {path}: {err.strerror}") from None
-    if len(raw) > MAX_LABEL_BYTES:
-        raise DatasetError(f"label file {path} is larger than {MAX_LABEL_BYTES >> 20} MiB")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as err:
-        raise DatasetError(
-            f"{path} is not a text label file (byte {err.start} is not UTF-8)"
-        ) from None
+    text = read_text_file(Path(path), MAX_LABEL_BYTES, "label file", DatasetError)
     rows: list[list[float]] = []
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split()

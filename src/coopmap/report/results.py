@@ -8,9 +8,9 @@ scores are fractions in [0, 1], errors metres and radians, times milliseconds.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, TypeVar
 
 from coopmap.classes import CLASS_NAMES, CLASSES
 
@@ -26,9 +26,27 @@ __all__ = [
 ]
 
 
+R = TypeVar("R")
+
+
 def _f(d: Mapping[str, Any], key: str, default: float = 0.0) -> float:
     v = d.get(key)
     return default if v is None else float(v)
+
+
+_READERS: dict[str, Callable[[Mapping[str, Any], str], Any]] = {
+    "float": _f,
+    "int": lambda d, k: int(d.get(k, 0)),
+    "bool": lambda d, k: bool(d.get(k)),
+}
+"""How :func:`_from_fields` reads a field of each scalar type (missing: 0 / False)."""
+
+
+def _from_fields(cls: type[R], d: Mapping[str, Any], **given: Any) -> R:
+    """An instance of the dataclass ``cls`` whose scalar fields are read from ``d`` by
+    name (float, int, bool; missing or None: 0); the other fields come in ``given``."""
+    values = {f.name: _READERS[str(f.type)](d, f.name) for f in fields(cls) if f.name not in given}  # type: ignore[arg-type]
+    return cls(**values, **given)
 
 
 @dataclass(frozen=True)
@@ -53,18 +71,8 @@ class MapScores:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> MapScores:
-        return cls(
-            {
-                k: ClassMapScore(
-                    _f(v, "precision"), _f(v, "recall"), _f(v, "iou"), int(v.get("samples", 0))
-                )
-                for k, v in (d.get("per_class") or {}).items()
-            },
-            _f(d, "mean_precision"),
-            _f(d, "mean_recall"),
-            _f(d, "mean_iou"),
-            int(d.get("snapshots", 0)),
-        )
+        per = {k: _from_fields(ClassMapScore, v) for k, v in (d.get("per_class") or {}).items()}
+        return _from_fields(cls, d, per_class=per)
 
 
 @dataclass(frozen=True)
@@ -89,14 +97,9 @@ class Localization:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Localization:
-        per = {
-            k: ClassLocalization(
-                _f(v, "x_err"), _f(v, "y_err"), _f(v, "yaw_err"), int(v.get("samples", 0))
-            )
-            for k, v in (d.get("per_class") or {}).items()
-        }
+        per = {k: _from_fields(ClassLocalization, v) for k, v in (d.get("per_class") or {}).items()}
         matched = int(d.get("matched", sum(v.samples for v in per.values())))
-        return cls(_f(d, "x_err"), _f(d, "y_err"), _f(d, "yaw_err"), per, matched)
+        return _from_fields(cls, d, per_class=per, matched=matched)
 
 
 @dataclass(frozen=True)
@@ -113,17 +116,7 @@ class Tracking:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Tracking | None:
-        if not d:
-            return None
-        return cls(
-            int(d.get("id_switches", 0)),
-            _f(d, "mota"),
-            _f(d, "idf1"),
-            _f(d, "motp"),
-            _f(d, "precision"),
-            _f(d, "recall"),
-            int(d.get("fragmentations", 0)),
-        )
+        return _from_fields(cls, d) if d else None
 
 
 @dataclass(frozen=True)
@@ -194,18 +187,9 @@ class ScenarioMetrics:
             tracking=Tracking.from_dict(m.get("tracking") or {}),
             velocity={str(k): float(v) for k, v in (vel.get("per_class") or {}).items()},
             speed_err=_f(vel, "speed_err"),
-            goals={
-                str(k): Goal(_f(g, "value"), bool(g.get("met")))
-                for k, g in (m.get("goals") or {}).items()
-            },
+            goals={str(k): _from_fields(Goal, g) for k, g in (m.get("goals") or {}).items()},
             timings={
-                str(k): StepTiming(
-                    _f(v, "mean_ms"),
-                    _f(v, "median_ms"),
-                    _f(v, "p95_ms"),
-                    _f(v, "max_ms"),
-                    int(v.get("count", 0)),
-                )
+                str(k): _from_fields(StepTiming, v)
                 for k, v in tim.items()
                 if isinstance(v, Mapping)
             },
