@@ -183,12 +183,8 @@ class DemoSource(CnnSource):
             p = message_path(
                 self.detector, scan.robot, scan.points, scan.pose, scan.stamp, region=self.geometry
             )
-            det, boxes, class_map, timings = (
-                p.detection,
-                p.frame.detections,
-                p.frame.class_map,
-                p.timings,
-            )
+            det, timings = p.detection, p.timings
+            boxes, class_map = p.frame.detections, p.frame.class_map  # as the map builder gets them
             if self.recorder is not None:
                 self.recorder.record(scan.robot, scan.pose, p)
         else:

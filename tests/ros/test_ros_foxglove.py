@@ -193,3 +193,42 @@ def test_bridge_node_forwards_dds_topics_to_the_view(monkeypatch: pytest.MonkeyP
     assert entity.cubes[0].size.x == pytest.approx(1.0)  # the box length
     cells = np.frombuffer(got["/map"].data, np.uint8).reshape(4, 6, 5)
     assert (cells[0, :, 4].view(np.int8) == -1).all()
+
+
+def test_foxglove_sink_publishes_the_real_runs_scans_boxes_and_map(light_lidar: str) -> None:
+    """`coopmap map --foxglove` observes the run: every tick's scans and the detections its
+    builder got, and the map of that very builder after each step."""
+    from coopmap.config import config_from_dict
+    from coopmap.ros.foxglove import FoxgloveSink
+    from coopmap.scenario import World, make_source, run_scenario
+    from coopmap.scenario.config import ScenarioConfig
+
+    class FakeView:
+        def __init__(self) -> None:
+            self.calls: list[tuple[str, Any]] = []
+
+        def publish_scan(self, robot: str, stamp: float, *_: Any) -> None:
+            self.calls.append(("scan", (robot, round(stamp, 3))))
+
+        def publish_detections(self, robot: str, stamp: float, boxes: Boxes) -> None:
+            self.calls.append(("detections", (robot, len(boxes))))
+
+        def publish_builder(self, stamp: float, builder: Any) -> None:
+            self.calls.append(("builder", builder))
+
+    cfg = {
+        "name": "tiny", "duration": 0.5,
+        "hall": {"size_x": 10.0, "size_y": 8.0, "centre": [5.0, 0.0], "seed": 1},
+        "robots": [{"name": "r1", "lidar": light_lidar,
+                    "motion": {"type": "static", "pose": [1.0, 0.0, 0.0]}}],
+        "actors": [{"name": "box", "class_name": "pallet_box",
+                    "motion": {"type": "static", "pose": [4.0, 0.5, 0.0]}}],
+    }  # fmt: skip
+    view = FakeView()
+    world = World(config_from_dict(ScenarioConfig, cfg))
+    sink = FoxgloveSink(view, points_every=2)  # type: ignore[arg-type]
+    result = run_scenario(world, make_source("oracle"), None, progress=False, observers=[sink])
+    kinds = [k for k, _ in view.calls]
+    assert kinds.count("scan") == 3 and kinds.count("detections") == 5  # ticks 0, 2, 4
+    builders = [v for k, v in view.calls if k == "builder"]
+    assert len(builders) == 5 and all(b is result.builder for b in builders)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -26,37 +26,61 @@ def _need_ros() -> None:
         )
 
 
-def _ros_args(params: dict[str, object], namespace: str = "") -> list[str]:
+def _run_node(module: str, namespace: str = "", **params: object) -> None:
+    """Run the node of ``coopmap.ros.<module>`` (its ``main``) with ``params`` as ROS
+    parameters in ``namespace``, until it ends or Ctrl-C."""
+    import importlib
+
     from coopmap.ros.launch import ros_arguments
 
-    return ros_arguments(params, namespace)
+    _need_ros()
+    main = importlib.import_module(f"coopmap.ros.{module}").main
+    main(["coopmap", *ros_arguments(params, namespace)])
 
 
-@ros_app.command()
-def launch(
-    scenario: str = typer.Option("paper1", help="Scenario name, YAML file, or a .npz tick file."),
-    duration: float = typer.Option(
-        0.0, help="Stop after this many seconds of wall time (0: when the scenario ends)."
-    ),
-    detector: str = typer.Option(
-        "oracle", help="oracle: the player's ground truth, forwarded; cnn: the network."
-    ),
-    weights: str = typer.Option("", help="Checkpoint for --detector cnn ('' = the shipped model)."),
-    rate: float = typer.Option(1.0, help="Playback speed factor of the scenario."),
-    static_map: str = typer.Option(
-        "", help="map_server yaml of the static map ('' = an empty hall)."
-    ),
-    log_dir: Path | None = typer.Option(
-        None, help="Write each process's output to LOG_DIR/<name>.log."
-    ),
-    domain_id: int | None = typer.Option(None, help="ROS_DOMAIN_ID for every process."),
-    foxglove: bool = typer.Option(
-        False,
+# the options of `ros launch`, declared once (typer reads them from the annotations)
+LaunchScenario = Annotated[str, typer.Option(help="Scenario name, YAML file, or a .npz tick file.")]
+LaunchDuration = Annotated[
+    float,
+    typer.Option(help="Stop after this many seconds of wall time (0: when the scenario ends)."),
+]
+LaunchDetector = Annotated[
+    str, typer.Option(help="oracle: the player's ground truth, forwarded; cnn: the network.")
+]
+LaunchWeights = Annotated[
+    str, typer.Option(help="Checkpoint for --detector cnn ('' = the shipped model).")
+]
+Rate = Annotated[float, typer.Option(help="Playback speed factor of the scenario.")]
+StaticMap = Annotated[
+    str, typer.Option(help="map_server yaml of the static map ('' = an empty hall).")
+]
+LogDir = Annotated[
+    Path | None, typer.Option(help="Write each process's output to LOG_DIR/<name>.log.")
+]
+DomainId = Annotated[int | None, typer.Option(help="ROS_DOMAIN_ID for every process.")]
+Foxglove = Annotated[
+    bool,
+    typer.Option(
         "--foxglove",
         help="Also serve a live Foxglove view of the topics (map, clouds, boxes, tracks) at "
         "ws://127.0.0.1:PORT; no ROS tools needed on the viewing side.",
     ),
-    foxglove_port: int = typer.Option(8765, min=0, max=65535, help="Port of the Foxglove server."),
+]
+FoxglovePort = Annotated[int, typer.Option(min=0, max=65535, help="Port of the Foxglove server.")]
+
+
+@ros_app.command()
+def launch(
+    scenario: LaunchScenario = "paper1",
+    duration: LaunchDuration = 0.0,
+    detector: LaunchDetector = "oracle",
+    weights: LaunchWeights = "",
+    rate: Rate = 1.0,
+    static_map: StaticMap = "",
+    log_dir: LogDir = None,
+    domain_id: DomainId = None,
+    foxglove: Foxglove = False,
+    foxglove_port: FoxglovePort = 8765,
 ) -> None:
     """Start the scenario player, one detector per robot and the map builder as processes.
 
@@ -64,41 +88,23 @@ def launch(
 
     Example: coopmap ros launch --scenario paper1 --duration 30 --detector oracle
     """
-    if detector not in ("oracle", "cnn"):
-        raise CoopmapError(f"--detector must be 'oracle' or 'cnn', got {detector!r}")
-    if not (0 <= duration < float("inf") and 0 < rate < float("inf")):  # also NaN
-        raise CoopmapError(f"--duration must be >= 0 and --rate > 0, got {duration} and {rate}")
-    _need_ros()
-    if detector == "cnn" and weights != "random":
-        from coopmap.errors import ModelError
-        from coopmap.model import default_weights_path
-
-        path = Path(weights) if weights else default_weights_path()
-        if not path.is_file():
-            raise ModelError(f"weights {path} do not exist (train a model or pass --weights)")
+    _check_launch(detector, duration, rate, weights)
     import tempfile
 
     from rich.console import Console
-    from rich.table import Table
 
     from coopmap.ros.launch import ProcessGroup, system_processes
-    from coopmap.ros.player_node import scenario_robots, scenario_static_map
+    from coopmap.ros.player_node import scenario_robots
 
     robots, seg_size = scenario_robots(scenario)
     work = Path(tempfile.mkdtemp(prefix="coopmap_launch_")) if log_dir is None else log_dir
-    if not static_map:  # the map builder gets the scenario's hall, as map_server would
-        hall = scenario_static_map(scenario)
-        if hall is not None:
-            work.mkdir(parents=True, exist_ok=True)
-            hall.save(work / "static_map.yaml")
-            static_map = str(work / "static_map.yaml")
     specs = system_processes(
         robots,
         scenario,
         detector,  # type: ignore[arg-type]
         rate=rate,
         weights=weights,
-        static_map=static_map,
+        static_map=static_map or _hall_map(scenario, work),
         segmentation_size=seg_size if detector == "oracle" else (0, 0),
     )
     env = {"ROS_DOMAIN_ID": str(domain_id)} if domain_id is not None else {}
@@ -120,6 +126,41 @@ def launch(
     finally:
         if bridge is not None:
             bridge()
+    _print_codes(console, codes)
+
+
+def _check_launch(detector: str, duration: float, rate: float, weights: str) -> None:
+    """Raise for a bad --detector, --duration or --rate, missing wheels or weights."""
+    if detector not in ("oracle", "cnn"):
+        raise CoopmapError(f"--detector must be 'oracle' or 'cnn', got {detector!r}")
+    if not (0 <= duration < float("inf") and 0 < rate < float("inf")):  # also NaN
+        raise CoopmapError(f"--duration must be >= 0 and --rate > 0, got {duration} and {rate}")
+    _need_ros()
+    if detector == "cnn" and weights != "random":
+        from coopmap.errors import ModelError
+        from coopmap.model import default_weights_path
+
+        path = Path(weights) if weights else default_weights_path()
+        if not path.is_file():
+            raise ModelError(f"weights {path} do not exist (train a model or pass --weights)")
+
+
+def _hall_map(scenario: str, work: Path) -> str:
+    """The scenario's hall saved as map_server files in ``work`` (the map builder gets it
+    as map_server would give it); "" when the scenario has none (a tick file)."""
+    from coopmap.ros.player_node import scenario_static_map
+
+    hall = scenario_static_map(scenario)
+    if hall is None:
+        return ""
+    work.mkdir(parents=True, exist_ok=True)
+    hall.save(work / "static_map.yaml")
+    return str(work / "static_map.yaml")
+
+
+def _print_codes(console: Any, codes: dict[str, Any]) -> None:
+    from rich.table import Table
+
     table = Table(title="coopmap ros launch")
     table.add_column("process")
     table.add_column("exit code", justify="right")
@@ -212,18 +253,11 @@ def detector_cmd(
     """Run one robot's detector node: /ROBOT/points + /ROBOT/pose in, detections out."""
     if source not in ("cnn", "oracle"):
         raise CoopmapError(f"--source must be 'cnn' or 'oracle', got {source!r}")
-    _need_ros()
-    from coopmap.ros.detector_node import main
-
-    params = {
-        "source": source,
-        "weights": weights,
-        "preset": preset,
-        "score_threshold": score_threshold,
-        "ground_relative": ground_relative,
-        "use_sim_time": use_sim_time,
-    }
-    main(["coopmap", *_ros_args(params, robot)])
+    _run_node(
+        "detector_node", robot, source=source, weights=weights, preset=preset,
+        score_threshold=score_threshold, ground_relative=ground_relative,
+        use_sim_time=use_sim_time,
+    )  # fmt: skip
 
 
 @ros_app.command("mapper")
@@ -244,18 +278,10 @@ def mapper_cmd(
     """Run the central map builder: /ROBOT/detections + /ROBOT/segmentation in, /map out."""
     if not (0 < rate < float("inf") and 0 <= slop < float("inf")):  # also NaN
         raise CoopmapError(f"--rate must be > 0 and --slop >= 0, got {rate} and {slop}")
-    _need_ros()
-    from coopmap.ros.mapper_node import main
-
-    params = {
-        "robots": list(robots),
-        "static_map": static_map,
-        "slop": slop,
-        "rate": rate,
-        "mapping": mapping,
-        "use_sim_time": use_sim_time,
-    }
-    main(["coopmap", *_ros_args(params)])
+    _run_node(
+        "mapper_node", robots=list(robots), static_map=static_map, slop=slop, rate=rate,
+        mapping=mapping, use_sim_time=use_sim_time,
+    )  # fmt: skip
 
 
 @ros_app.command("play")
@@ -271,17 +297,9 @@ def play_cmd(
     """Play a scenario: /ROBOT/points, /ROBOT/pose (and oracle detections) at 10 Hz, /clock."""
     if not (0 < rate < float("inf") and 0 <= duration < float("inf")):  # also NaN
         raise CoopmapError(f"--rate must be > 0 and --duration >= 0, got {rate} and {duration}")
-    _need_ros()
-    from coopmap.ros.player_node import main
-
-    params = {
-        "scenario": scenario,
-        "rate": rate,
-        "duration": duration,
-        "oracle": oracle,
-        "seed": seed,
-    }
-    main(["coopmap", *_ros_args(params)])
+    _run_node(
+        "player_node", scenario=scenario, rate=rate, duration=duration, oracle=oracle, seed=seed
+    )
 
 
 def register(app: typer.Typer) -> None:

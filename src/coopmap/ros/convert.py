@@ -161,21 +161,25 @@ def _delete_all(header: Header) -> Marker:
     return Marker(header=header, action=Marker.DELETEALL)
 
 
+def _marker(
+    header: Header, ns: str, mid: int, kind: int, pose: Any, scale: Vector3, color: ColorRGBA,
+    lifetime: float, text: str = "",
+) -> Marker:  # fmt: skip
+    """One ADD marker of type ``kind`` (CUBE, TEXT_VIEW_FACING)."""
+    return Marker(
+        header=header, ns=ns, id=mid, type=kind, action=Marker.ADD, pose=pose, scale=scale,
+        color=color, text=text, lifetime=_duration(lifetime),
+    )  # fmt: skip
+
+
 def _cube(
     header: Header, ns: str, mid: int, cls_id: int, params: np.ndarray, lifetime: float
 ) -> Marker:
+    """A CUBE of box ``params`` (x scale: the length along the heading), class colour."""
     x, y, z, w, l, h, yaw = (float(v) for v in params)  # noqa: E741
-    return Marker(
-        header=header,
-        ns=ns,
-        id=mid,
-        type=Marker.CUBE,
-        action=Marker.ADD,
-        pose=pose2d_to_pose(Pose2D(x, y, yaw), z=z),
-        scale=Vector3(x=max(l, 1e-3), y=max(w, 1e-3), z=max(h, 1e-3)),
-        color=_color(cls_id, 0.6),
-        lifetime=_duration(lifetime),
-    )
+    pose = pose2d_to_pose(Pose2D(x, y, yaw), z=z)
+    scale = Vector3(x=max(l, 1e-3), y=max(w, 1e-3), z=max(h, 1e-3))
+    return _marker(header, ns, mid, Marker.CUBE, pose, scale, _color(cls_id, 0.6), lifetime)
 
 
 def boxes_to_markers(
@@ -211,18 +215,10 @@ def _text(
 ) -> Marker:
     """A white TEXT_VIEW_FACING marker 0.3 m above the top of box ``params``."""
     x, y, z, h = float(params[0]), float(params[1]), float(params[2]), float(params[5])
-    return Marker(
-        header=header,
-        ns=ns,
-        id=mid,
-        type=Marker.TEXT_VIEW_FACING,
-        action=Marker.ADD,
-        pose=pose2d_to_pose(Pose2D(x, y, 0.0), z=z + h / 2 + 0.3),
-        scale=Vector3(x=0.0, y=0.0, z=0.3),
-        color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0),
-        text=text,
-        lifetime=_duration(lifetime),
-    )
+    pose = pose2d_to_pose(Pose2D(x, y, 0.0), z=z + h / 2 + 0.3)
+    white = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
+    scale = Vector3(x=0.0, y=0.0, z=0.3)
+    return _marker(header, ns, mid, Marker.TEXT_VIEW_FACING, pose, scale, white, lifetime, text)
 
 
 def tracks_to_markers(
@@ -243,19 +239,6 @@ def tracks_to_markers(
     for i in range(len(tracks)):
         tid, c, p = int(tracks.ids[i]), int(tracks.cls[i]), tracks.params[i]
         markers.append(_cube(header, "tracks", 2 * tid, c, p, lifetime))
-        text = Marker(
-            header=header,
-            ns="track_ids",
-            id=2 * tid + 1,
-            type=Marker.TEXT_VIEW_FACING,
-            action=Marker.ADD,
-            pose=pose2d_to_pose(
-                Pose2D(float(p[0]), float(p[1]), 0.0), z=float(p[2] + p[5] / 2 + 0.3)
-            ),
-            scale=Vector3(x=0.0, y=0.0, z=0.3),
-            color=ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0),
-            text=labels[i] if labels is not None else f"{tid} {CLASSES[c].name}",
-            lifetime=_duration(lifetime),
-        )
-        markers.append(text)
+        text = labels[i] if labels is not None else f"{tid} {CLASSES[c].name}"
+        markers.append(_text(header, "track_ids", 2 * tid + 1, p, text, lifetime))
     return MarkerArray(markers=markers)

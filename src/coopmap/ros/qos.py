@@ -26,30 +26,18 @@ __all__ = ["CLOCK", "LATCHED", "RELIABLE", "SENSOR", "SENSOR_LATEST"]
 
 SENSOR: QoSProfile = qos_profile_sensor_data
 
-SENSOR_LATEST = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.BEST_EFFORT,
-    durability=DurabilityPolicy.VOLATILE,
-)
 
-RELIABLE = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+def _profile(depth: int, reliable: bool, latched: bool = False) -> QoSProfile:
+    """Keep-last ``depth``; reliable or best effort; transient local or volatile."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
-LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)
 
-CLOCK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
+SENSOR_LATEST = _profile(1, reliable=False)
+RELIABLE = _profile(10, reliable=True)
+LATCHED = _profile(1, reliable=True, latched=True)
+CLOCK = _profile(1, reliable=True)
