@@ -156,8 +156,9 @@ class MapBuilder:
             upd = ~pairs.init & ~st.is_robot[s]  # fix yaw, re-id, update the pose
             u, v = r[upd], s[upd]
             self.estimator.update(
-                v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.score[u], stats
-            )
+                v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.score[u], stats,
+                self.occupancy_model.shape_axes(v),
+            )  # fmt: skip
             self.occupancy_model.crop(frames, det, pairs)  # update the id's occupancy
             seen = (det.frame[r], s)
             sightings = self.occupancy_model.observe(frames, max(f.stamp for f in frames), seen)

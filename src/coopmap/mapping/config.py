@@ -86,12 +86,16 @@ class KalmanConfig(StrictModel):
 class PatchConfig(StrictModel):
     """Occupancy patches: the segmentation pixels of an instance in its own frame.
 
-    Each instance keeps a square evidence grid centred on it and aligned with its
-    heading (cells of the map's resolution). Every matched detection adds one
-    observation to the cells inside its footprint (+ ``margin``) that lie in the
-    sensor's BEV region, and one hit where the class map shows an object there (any
-    object class with ``class_agnostic``, else the instance's class). A cell is painted
-    when hits / observations >= ``occupied_ratio``.
+    Each instance keeps a square evidence grid centred on it (cells of the map's
+    resolution), turned with its heading while it moves faster than ``follow_speed``
+    and kept in its last orientation otherwise, so that a standing object's patch does
+    not turn with a wandering heading estimate. Every matched detection adds one
+    observation to the cells inside its footprint (+ ``margin``; for a standing
+    instance the circle about its diagonal, + ``margin``) that lie in the sensor's BEV
+    region, and one hit where the class map shows an object there (any object class
+    with ``class_agnostic``, else the instance's class). A cell is painted when hits /
+    observations >= ``occupied_ratio`` (with ``clip_to_box``: and it lies inside the
+    filtered box, which bounds the coarse segmentation's blobs).
     """
 
     size: float = Field(
@@ -104,7 +108,7 @@ class PatchConfig(StrictModel):
         default=0.7, gt=0, le=1, description="evidence kept per update (1 = never forget)"
     )
     occupied_ratio: float = Field(
-        default=0.4, gt=0, le=1, description="hits / observations to paint a cell"
+        default=0.3, gt=0, le=1, description="hits / observations to paint a cell"
     )
     min_observations: float = Field(
         default=0.9, gt=0, description="evidence needed before a cell counts"
@@ -113,6 +117,15 @@ class PatchConfig(StrictModel):
         default=True,
         description="a cell is a hit where the class map shows any object (the instance's "
         "class is its posterior's, not the pixel's)",
+    )
+    follow_speed: float = Field(
+        default=0.2,
+        ge=0,
+        description="m/s: the patch turns with the heading only while the instance moves "
+        "faster; a slower one keeps its patch's orientation, whatever its heading estimate",
+    )
+    clip_to_box: bool = Field(
+        default=True, description="a patch paints only inside its instance's filtered box"
     )
 
 
@@ -157,6 +170,12 @@ class ExistenceConfig(StrictModel):
     """
 
     hit: float = Field(default=1.0, gt=0, description="log-odds per detection of score 1")
+    score_floor: float = Field(
+        default=0.15,
+        ge=0,
+        lt=1,
+        description="a detection adds hit x (score - score_floor) / (1 - score_floor)",
+    )
     birth: float = Field(default=-0.4, description="log-odds added to a new instance's first hit")
     confirm: float = Field(default=2.0, gt=0, description="log-odds at which it is confirmed")
     cap: float = Field(default=4.0, gt=0, description="largest log-odds")
@@ -209,6 +228,11 @@ class YawConfig(StrictModel):
     detections' axis noise is learnt per instance (running mean of the squared
     innovations, weight ``noise_alpha``; at least ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order
     disagrees with its class's (a box turned by pi/2) is turned back and its w, l swapped.
+    A standing instance (slower than ``patch.follow_speed``) whose painted patch and box
+    are both at least ``shape_elongation`` times longer than wide takes its axis from
+    the patch's second moments (std ``shape_sigma``) instead of the detections' yaw: the
+    segmentation's footprint shows the axis of a table or a pallet box more reliably
+    than the network's yaw; the detections still vote for the direction along it.
     """
 
     flip_threshold: float = Field(
@@ -239,6 +263,15 @@ class YawConfig(StrictModel):
         default=2.0, ge=0, description="direction vote of the motion per update"
     )
     fix_swaps: bool = Field(default=True, description="undo w / l swaps (boxes turned by pi/2)")
+    shape_elongation: float = Field(
+        default=1.25,
+        ge=1,
+        description="a standing instance whose painted patch and box are this elongated "
+        "(long / short side) takes its axis from the patch's shape",
+    )
+    shape_sigma: float = Field(
+        default=0.05, gt=0, description="std of the patch-shape axis as a measurement, rad"
+    )
     noise_alpha: float = Field(
         default=0.1,
         gt=0,

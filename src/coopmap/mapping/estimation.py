@@ -24,6 +24,7 @@ slightly different times, and a confident detection weighs more than a doubtful 
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -113,6 +114,7 @@ class StateEstimator:
         st.kx[slots, :, 0], st.kx[slots, :, 1] = xy, 0.0
         st.kP[slots] = cv_init(len(slots), k.pos_sigma**2, k.init_vel_sigma**2)
         st.ky[slots, 0, 0], st.ky[slots, 0, 1] = yaw, 0.0
+        st.patch_yaw[slots] = yaw
         st.yP[slots] = cv_init(len(slots), k.yaw_sigma**2, 1.0)
         st.dir_vote[slots] = 0.0
         st.yaw_r[slots] = k.yaw_sigma**2
@@ -176,9 +178,16 @@ class StateEstimator:
         l: np.ndarray,  # noqa: E741
         score: np.ndarray,
         stats: Counter[str],
+        shape_axis: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """Fuse K detections (map frame) into instances ``slots`` (K,), several per slot
-        allowed: one score-weighted measurement per instance."""
+        allowed: one score-weighted measurement per instance.
+
+        ``shape_axis``: (K,) axis (rad, modulo pi) and (K,) validity per row, from the
+        instances' patch shapes (:meth:`~coopmap.mapping.occupancy.Occupancy.shape_axes`);
+        where valid it replaces the detections' axis as the heading measurement of a
+        standing instance.
+        """
         if not len(slots):
             return
         cfg, st = self.config, self.store
@@ -202,97 +211,155 @@ class StateEstimator:
         def mean(values: np.ndarray) -> np.ndarray:
             return np.bincount(inv, weights=values * score) / np.maximum(wsum, 1e-12)
 
-        tm = mean(t)
-        mxy = np.column_stack([mean(xy[:, 0]), mean(xy[:, 1])])
-        mrel = mean(rel)
-        # a box turned back by pi/2 could have been turned either way: no direction vote
-        vote = np.bincount(inv, weights=score * direction * ~swapped)
+        m = _Measurement(
+            t=mean(t),
+            xy=np.column_stack([mean(xy[:, 0]), mean(xy[:, 1])]),
+            yaw=np.zeros(0),
+            w=mean(w),
+            l=mean(l),
+            score=mean(score),
+            # a box turned back by pi/2 could have been turned either way: no direction vote
+            vote=np.bincount(inv, weights=score * direction * ~swapped),
+            weight=wsum,
+        )
         first = np.zeros(len(uslots), np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
-        a0 = axis[first]  # the predicted axis per instance (same for all its rows)
-        self._fuse(uslots, tm, mxy, a0 + mrel, mean(w), mean(l), mean(score), vote, wsum, stats)
+        m.yaw = axis[first] + mean(rel)  # the predicted axis per instance + the innovation
+        if shape_axis is not None:
+            m.shape, m.shape_ok = shape_axis[0][first], shape_axis[1][first]
+        self._fuse(uslots, m, stats)
 
-    def _fuse(
-        self,
-        s: np.ndarray,
-        t: np.ndarray,
-        xy: np.ndarray,
-        yaw: np.ndarray,
-        w: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        score: np.ndarray,
-        vote: np.ndarray,
-        weight: np.ndarray,
-        stats: Counter[str],
+    def _fuse(self, s: np.ndarray, m: _Measurement, stats: Counter[str]) -> None:
+        """Fuse one measurement per instance ``s`` (distinct): re-identification,
+        position, heading, direction, footprint and confidence."""
+        cfg, st = self.config, self.store
+        lost = (m.t - st.last_seen[s]) > cfg.reid_timeout
+        if lost.any():
+            self._restart_lost(s, lost, m, stats)
+        dt = _horizon(st, s, m.t, cfg.coast_time)
+        self._fuse_position(s, dt, m)
+        self._fuse_heading(s, dt, m, stats)
+        forget = np.exp(-np.maximum(m.t - st.t_state[s], 0.0) / cfg.yaw.direction_memory)
+        cap = cfg.yaw.direction_cap
+        st.dir_vote[s] = np.where(
+            _SYMMETRIC[st.cls[s]], 0.0, np.clip(st.dir_vote[s] * forget + m.vote, -cap, cap)
+        )
+        a, b = cfg.dims_alpha, cfg.confidence_alpha
+        st.w[s] = (1 - a) * st.w[s] + a * m.w
+        st.l[s] = (1 - a) * st.l[s] + a * m.l
+        st.conf[s] = (1 - b) * st.conf[s] + b * m.score
+        st.t_state[s] = np.maximum(st.t_state[s], m.t)
+        st.last_seen[s] = np.maximum(st.last_seen[s], m.t)
+
+    def _restart_lost(
+        self, s: np.ndarray, lost: np.ndarray, m: _Measurement, stats: Counter[str]
     ) -> None:
-        cfg, st, k, ycfg = self.config, self.store, self.config.kalman, self.config.yaw
-        lost = (t - st.last_seen[s]) > cfg.reid_timeout
-        if lost.any():  # re-identified: same id, filters restarted at the detection
-            r = s[lost]
-            old = heading(st, r, t[lost], cfg.coast_time)
-            st.kx[r, :, 0], st.kx[r, :, 1] = xy[lost], 0.0
-            st.kP[r] = cv_init(len(r), k.pos_sigma**2, k.init_vel_sigma**2)
-            axis = old + _fold(yaw[lost] - old)  # keep the direction it had
-            st.ky[r, 0, 0], st.ky[r, 0, 1] = _wrap(axis), 0.0
-            st.yP[r] = cv_init(len(r), k.yaw_sigma**2, 1.0)
-            sym = _SYMMETRIC[st.cls[r]]
-            st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
-            st.t_state[r] = t[lost]
-            yaw = yaw.copy()
-            yaw[lost] = axis
-            vote = np.where(lost, 0.0, vote)
-            stats["reidentified"] += len(r)
-        dt = _horizon(st, s, t, cfg.coast_time)
-        r_pos = k.pos_sigma**2 / np.maximum(weight, 1e-3)
-        # adaptive process noise: q_min at constant velocity, up to q when manoeuvring
+        """Re-identified instances (unseen > ``reid_timeout``): same id, filters restarted
+        at the measurement, the direction they had kept (``m`` is updated in place)."""
+        cfg, st, k = self.config, self.store, self.config.kalman
+        r = s[lost]
+        old = heading(st, r, m.t[lost], cfg.coast_time)
+        st.kx[r, :, 0], st.kx[r, :, 1] = m.xy[lost], 0.0
+        st.kP[r] = cv_init(len(r), k.pos_sigma**2, k.init_vel_sigma**2)
+        axis = old + _fold(m.yaw[lost] - old)  # keep the direction it had
+        st.ky[r, 0, 0], st.ky[r, 0, 1] = _wrap(axis), 0.0
+        st.yP[r] = cv_init(len(r), k.yaw_sigma**2, 1.0)
+        sym = _SYMMETRIC[st.cls[r]]
+        st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
+        st.t_state[r] = m.t[lost]
+        m.yaw = m.yaw.copy()
+        m.yaw[lost] = axis
+        m.vote = np.where(lost, 0.0, m.vote)
+        stats["reidentified"] += len(r)
+
+    def _fuse_position(self, s: np.ndarray, dt: np.ndarray, m: _Measurement) -> None:
+        """The position filter, its process noise adapted to the innovations (q_min at
+        constant velocity, up to q when manoeuvring)."""
+        st, k = self.store, self.config.kalman
+        r_pos = k.pos_sigma**2 / np.maximum(m.weight, 1e-3)
         lam = np.clip((st.nis[s] - k.nis_low) / (k.nis_high - k.nis_low), 0.0, 1.0)
         q = st.q_min[s] * (st.q[s] / st.q_min[s]) ** lam
         kx, kp = cv_predict(st.kx[s], st.kP[s], dt, q)
-        innov = xy - kx[:, :, 0]
+        innov = m.xy - kx[:, :, 0]
         nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
         st.nis[s] = (1 - k.nis_alpha) * st.nis[s] + k.nis_alpha * nis
-        st.kx[s], st.kP[s] = cv_update(kx, kp, xy, r_pos)
-        # heading: the detections' axis, its noise learnt from its innovations (a noisy
-        # network weighs less), fused with the motion for classes that move forwards
+        st.kx[s], st.kP[s] = cv_update(kx, kp, m.xy, r_pos)
+
+    def _fuse_heading(
+        self, s: np.ndarray, dt: np.ndarray, m: _Measurement, stats: Counter[str]
+    ) -> None:
+        """The heading filter: the detections' axis, its noise learnt from its innovations
+        (a noisy network weighs less); a standing elongated instance's patch shape
+        instead where valid; fused with the motion for classes that move forwards."""
+        st, k, ycfg = self.store, self.config.kalman, self.config.yaw
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, st.q_yaw[s])
-        res = _fold(yaw - ky[:, 0, 0])
+        res = _fold(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
         new_r = (1 - ycfg.noise_alpha) * st.yaw_r[s] + ycfg.noise_alpha * res**2
         st.yaw_r[s] = np.where(small, new_r, st.yaw_r[s])
-        r_yaw = np.maximum(k.yaw_sigma**2 / np.maximum(weight, 1e-3), st.yaw_r[s])
+        r_yaw = np.maximum(k.yaw_sigma**2 / np.maximum(m.weight, 1e-3), st.yaw_r[s])
+        yaw = m.yaw
+        if m.shape_ok is not None and m.shape_ok.any():
+            pred = ky[:, 0, 0]
+            yaw = np.where(m.shape_ok, pred + _fold(m.shape - pred), yaw)
+            r_yaw = np.where(m.shape_ok, ycfg.shape_sigma**2, r_yaw)
+            stats["shape_heading"] += int(m.shape_ok.sum())
         v = st.kx[s, :, 1]
         speed = np.hypot(v[:, 0], v[:, 1])
         vel_std = np.sqrt(np.maximum(st.kP[s, 1, 1], 0.0))
         moving = self.motion[st.cls[s]] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
         # the motion heading is used where the detections' axis is the noisier of the two
         moving &= st.yaw_r[s] > ycfg.motion_sigma**2
-        if moving.any():  # the axis becomes the heading (direction +), measured unfolded
-            turn = moving & (st.dir_vote[s] < 0)
-            ky[turn, 0, 0] = _wrap(ky[turn, 0, 0] + np.pi)
-            st.dir_vote[s[turn]] = -st.dir_vote[s[turn]]
-            h = np.arctan2(v[:, 1], v[:, 0])
-            about = moving & (np.abs(_wrap(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
-            if about.any():  # restart the heading filter on the motion
-                ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
-                yp[about] = cv_init(int(about.sum()), ycfg.motion_sigma**2, 1.0)
-            pred = ky[:, 0, 0]
-            # the detections' axis and the motion heading, fused by their precisions
-            w_det, w_mot = 1.0 / r_yaw, 1.0 / ycfg.motion_sigma**2
-            near = h + _fold(yaw - h)  # the detections' axis, the branch nearer the motion
-            both = (w_det * _wrap(near - pred) + w_mot * _wrap(h - pred)) / (w_det + w_mot)
-            yaw = np.where(moving, pred + both, yaw)
-            r_yaw = np.where(moving, 1.0 / (w_det + w_mot), r_yaw)
-            vote = np.where(moving, ycfg.motion_vote, vote)
+        if moving.any():
+            yaw, r_yaw = self._motion_heading(s, moving, ky, yp, v, yaw, r_yaw, m)
             stats["motion_heading"] += int(moving.sum())
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
-        forget = np.exp(-np.maximum(t - st.t_state[s], 0.0) / ycfg.direction_memory)
-        cap = ycfg.direction_cap
-        st.dir_vote[s] = np.where(
-            _SYMMETRIC[st.cls[s]], 0.0, np.clip(st.dir_vote[s] * forget + vote, -cap, cap)
-        )
-        a, b = cfg.dims_alpha, cfg.confidence_alpha
-        st.w[s] = (1 - a) * st.w[s] + a * w
-        st.l[s] = (1 - a) * st.l[s] + a * l
-        st.conf[s] = (1 - b) * st.conf[s] + b * score
-        st.t_state[s] = np.maximum(st.t_state[s], t)
-        st.last_seen[s] = np.maximum(st.last_seen[s], t)
+
+    def _motion_heading(
+        self,
+        s: np.ndarray,
+        moving: np.ndarray,
+        ky: np.ndarray,
+        yp: np.ndarray,
+        v: np.ndarray,
+        yaw: np.ndarray,
+        r_yaw: np.ndarray,
+        m: _Measurement,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The heading of ``moving`` instances from their velocity ``v`` (M, 2), fused with
+        the detections' axis by precision; ``ky`` / ``yp`` (predicted) and the direction
+        votes are turned in place. Returns the measurement (yaw, r_yaw)."""
+        st, ycfg = self.store, self.config.yaw
+        # the axis becomes the heading (direction +), measured unfolded
+        turn = moving & (st.dir_vote[s] < 0)
+        ky[turn, 0, 0] = _wrap(ky[turn, 0, 0] + np.pi)
+        st.dir_vote[s[turn]] = -st.dir_vote[s[turn]]
+        h = np.arctan2(v[:, 1], v[:, 0])
+        about = moving & (np.abs(_wrap(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
+        if about.any():  # restart the heading filter on the motion
+            ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
+            yp[about] = cv_init(int(about.sum()), ycfg.motion_sigma**2, 1.0)
+        pred = ky[:, 0, 0]
+        # the detections' axis and the motion heading, fused by their precisions
+        w_det, w_mot = 1.0 / r_yaw, 1.0 / ycfg.motion_sigma**2
+        near = h + _fold(yaw - h)  # the detections' axis, the branch nearer the motion
+        both = (w_det * _wrap(near - pred) + w_mot * _wrap(h - pred)) / (w_det + w_mot)
+        m.vote = np.where(moving, ycfg.motion_vote, m.vote)
+        return np.where(moving, pred + both, yaw), np.where(moving, 1.0 / (w_det + w_mot), r_yaw)
+
+
+@dataclass
+class _Measurement:
+    """One fused measurement per instance (M,): stamp, position (M, 2), axis, w, l, mean
+    score, direction vote, sum of scores; the patch-shape axis and its validity."""
+
+    t: np.ndarray
+    xy: np.ndarray
+    yaw: np.ndarray
+    w: np.ndarray
+    l: np.ndarray  # noqa: E741
+    score: np.ndarray
+    vote: np.ndarray
+    weight: np.ndarray
+    shape: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    shape_ok: np.ndarray | None = None

@@ -206,6 +206,7 @@ class InstanceStore:
         "dir_vote",
         "t_votes",
         "yaw_r",
+        "patch_yaw",
     )
     _INT = ("ids", "cls", "hits")
     _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
@@ -252,6 +253,7 @@ class InstanceStore:
     dir_vote: np.ndarray
     t_votes: np.ndarray
     yaw_r: np.ndarray
+    patch_yaw: np.ndarray
     ids: np.ndarray
     cls: np.ndarray
     hits: np.ndarray

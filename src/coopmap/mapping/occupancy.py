@@ -25,6 +25,12 @@ from coopmap.mapping.static_map import StaticMap
 
 __all__ = ["Occupancy", "Sightings"]
 
+
+def _fold(a: np.ndarray) -> np.ndarray:
+    """Angles to [-pi/2, pi/2) (modulo pi)."""
+    return (a + np.pi / 2) % np.pi - np.pi / 2
+
+
 _EMPTY = np.zeros(0, np.int64)
 _WINDOW_STEPS = np.array(
     [4, 6, 9, 13, 18, 24, 32, 48, 64]
@@ -82,6 +88,7 @@ class Occupancy:
             one = ranks(slots, (det.frame[rows] + self._cycle) % len(frames)) == 0
             rows, slots = rows[one], slots[one]
         src = det.frame[rows]
+        self._follow_heading(slots, det.stamp[rows])
         geo = frames[0].geometry
         if any(f.geometry is not geo and f.geometry != geo for f in frames):  # one by one
             for k in np.unique(src).tolist():
@@ -100,6 +107,30 @@ class Occupancy:
             else np.stack([f.class_map for f in frames])
         )
         self._crop_batch(frames, src, det.stamp[rows], slots, maps)
+
+    def _moving(self, slots: np.ndarray) -> np.ndarray:
+        """(K,) bool: the instance moves faster than ``patch.follow_speed``."""
+        v = self.store.kx[slots, :, 1]
+        moving: np.ndarray = np.hypot(v[:, 0], v[:, 1]) > self.config.patch.follow_speed
+        return moving
+
+    def _follow_heading(self, slots: np.ndarray, stamp: np.ndarray) -> None:
+        """The patches of moving instances turn with their headings (at ``stamp``)."""
+        moving = self._moving(slots)
+        if moving.any():
+            s = slots[moving]
+            self.store.patch_yaw[s] = heading(self.store, s, stamp[moving], self.config.coast_time)
+
+    def _crop_extent(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(K,) half extents (along, across the patch frame) of the observed cells, m, and
+        whether they are a circle: the box + margin for a moving instance (its patch
+        turns with it), the circle about the diagonal + margin for a standing one
+        (whatever its heading estimate)."""
+        st, margin = self.store, self.config.patch.margin
+        half_l, half_w = st.l[slots] / 2 + margin, st.w[slots] / 2 + margin
+        still = ~self._moving(slots)
+        radius = np.hypot(st.l[slots], st.w[slots]) / 2 + margin
+        return np.where(still, radius, half_l), np.where(still, radius, half_w), still
 
     def _crop_batch(
         self,
@@ -121,9 +152,9 @@ class Occupancy:
         cr, sr = np.cos(pose[:, 2]), np.sin(pose[:, 2])
         r0 = (cr * dx + sr * dy - geo.min_x) / geo.res_x  # continuous pixel (row, col)
         c0 = (-sr * dx + cr * dy - geo.min_y) / geo.res_y
-        yaw = heading(st, slots, stamp, self.config.coast_time) - pose[:, 2]
+        yaw = st.patch_yaw[slots] - pose[:, 2]
         cy, sy = np.cos(yaw), np.sin(yaw)
-        half_l, half_w = st.l[slots] / 2 + pcfg.margin, st.w[slots] / 2 + pcfg.margin
+        half_l, half_w, disc = self._crop_extent(slots)
         bi = np.minimum(
             np.searchsorted(_WINDOW_STEPS, np.ceil(half_l / res)), len(_WINDOW_STEPS) - 1
         )  # window size buckets (a patch never exceeds the largest)
@@ -149,9 +180,9 @@ class Occupancy:
             c, s = cy[k, None], sy[k, None]
             rowf = (r0[k, None] + c * u / geo.res_x)[:, :, None] - (s * v / geo.res_x)[:, None, :]
             colf = (c0[k, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
-            obs = (np.abs(u) <= half_l[k, None])[:, :, None] & (np.abs(v) <= half_w[k, None])[
-                :, None, :
-            ]
+            au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
+            hl, hw = half_l[k, None, None], half_w[k, None, None]
+            obs = np.where(disc[k, None, None], au**2 + av**2 <= hl**2, (au <= hl) & (av <= hw))
             obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
             # in the grid, truncation is the floor
             lin = (src[k, None, None] * geo.rows + rowf.astype(np.int32)) * geo.cols + colf.astype(
@@ -168,6 +199,54 @@ class Occupancy:
             hits[flat] = hits[flat] * decay + hit[obs]
             seen[flat] = seen[flat] * decay + 1.0
             st.has_patch[slots[k[hit.any(axis=(1, 2))]]] = True
+
+    def shape_axes(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The box axis of standing instances from their painted patches' shape.
+
+        For each of ``slots`` (K,) that stands (slower than ``patch.follow_speed``) and
+        whose box is at least ``yaw.shape_elongation`` times longer than wide: the
+        second moments of its painted patch cells (hits / observations >=
+        ``occupied_ratio``, within half its longer side + margin of its centre) give
+        the long axis; where the patch is as elongated as well, the box axis (along l)
+        is that axis (turned by pi/2 when w > l).
+
+        Returns:
+            (K,) float64 axis, rad (modulo pi, map frame), and (K,) bool where it is valid.
+        """
+        st, pcfg, ycfg = self.store, self.config.patch, self.config.yaw
+        out, ok = np.zeros(len(slots)), np.zeros(len(slots), bool)
+        long, short = np.maximum(st.w[slots], st.l[slots]), np.minimum(st.w[slots], st.l[slots])
+        cand = (long >= ycfg.shape_elongation * short) & ~self._moving(slots) & st.has_patch[slots]
+        if not cand.any():
+            return out, ok
+        c = slots[cand]
+        axis, mid = self.patch_axis, (len(self.patch_axis) - 1) // 2
+        res = float(axis[1] - axis[0])
+        reach = long[cand] / 2 + pcfg.margin
+        h = min(int(np.ceil(reach.max() / res)), mid)
+        win = slice(mid - h, mid + h + 1)
+        u = axis[win]
+        obs, hits = st.patch_obs[c, win, win], st.patch_hits[c, win, win]
+        painted = (obs >= pcfg.min_observations) & (hits >= pcfg.occupied_ratio * obs)
+        painted &= (u[:, None] ** 2 + u[None, :] ** 2)[None] <= (reach**2)[:, None, None]
+        wt = painted.astype(np.float64)
+        n = wt.sum(axis=(1, 2))
+        su, sv = (wt * u[None, :, None]).sum(axis=(1, 2)), (wt * u[None, None, :]).sum(axis=(1, 2))
+        suu = (wt * (u**2)[None, :, None]).sum(axis=(1, 2))
+        svv = (wt * (u**2)[None, None, :]).sum(axis=(1, 2))
+        suv = np.einsum("kij,i,j->k", wt, u, u)
+        nn = np.maximum(n, 1.0)
+        cuu, cvv = suu / nn - (su / nn) ** 2, svv / nn - (sv / nn) ** 2
+        cuv = suv / nn - su * sv / nn**2
+        phi = 0.5 * np.arctan2(2 * cuv, cuu - cvv)  # the long axis in the patch frame
+        spread = np.hypot((cuu - cvv) / 2, cuv)
+        l1, l2 = (cuu + cvv) / 2 + spread, (cuu + cvv) / 2 - spread
+        elongated = l1 >= ycfg.shape_elongation**2 * np.maximum(l2, 1e-12)
+        good = (n >= 8) & elongated
+        across = st.w[c] > st.l[c]  # the long side is w: the heading is across it
+        out[cand] = _fold(st.patch_yaw[c] + phi + np.pi / 2 * across)
+        ok[cand] = good
+        return out, ok
 
     # free space -------------------------------------------------------------------------
     def observe(
@@ -344,4 +423,6 @@ class Occupancy:
             patch,
             st.has_patch[slots],
             pcfg.margin,
+            patch_yaw=st.patch_yaw[slots],
+            clip_to_box=pcfg.clip_to_box,
         )

@@ -49,43 +49,41 @@ def paint_instances(
     patch: np.ndarray | None = None,
     patch_mask: np.ndarray | None = None,
     margin: float = 0.1,
+    patch_yaw: np.ndarray | None = None,
+    clip_to_box: bool = False,
 ) -> np.ndarray:
     """Which instance owns each map cell.
 
     Args:
         static_map: the grid to paint on.
         xy: (M, 2) float64 instance centres, map frame, m.
-        yaw: (M,) float64 headings, rad.
+        yaw: (M,) float64 headings, rad (the boxes' orientation).
         w, l: (M,) float64 footprint across / along the heading, m.
-        patch: (M, P, P) float32 occupancy evidence in [0, 1] in each instance's frame
-            (cell size ``static_map.resolution``, row along the heading, centred), or None.
+        patch: (M, P, P) float32 occupancy evidence in [0, 1] in each instance's patch
+            frame (cell size ``static_map.resolution``, row along ``patch_yaw``,
+            centred), or None.
         patch_mask: (M,) bool, True where the instance paints its patch (else its box).
-        margin: how far beyond the box a patch may paint, m.
+        margin: how far beyond the box a patch may paint, m (unless ``clip_to_box``).
+        patch_yaw: (M,) float64 orientation of each patch's rows in the map frame, rad
+            (default ``yaw``).
+        clip_to_box: a patch paints only inside its instance's box.
 
     Returns:
         (rows, cols) int64 index into the M instances, -1 where none.
     """
     rows, cols = static_map.shape
-    labels = np.full(rows * cols, -1, np.int64)
     m = len(xy)
     if m == 0:
-        return labels.reshape(rows, cols)
-    res = static_map.resolution
+        return np.full((rows, cols), -1, np.int64)
     use_patch = (
         np.zeros(m, bool) if patch is None or patch_mask is None else np.asarray(patch_mask, bool)
     )
-    grow = np.where(use_patch, margin, 0.0)
-    # a window never exceeds the map (bounded memory whatever the boxes' sizes)
-    reach = np.minimum(np.hypot(l / 2 + grow, w / 2 + grow) / res, max(rows, cols))
-    half = np.ceil(np.nan_to_num(reach, nan=0.0)).astype(np.int64) + 1
-    bucket = np.searchsorted(_WINDOW_STEPS, half)
-    if m * (2 * _WINDOW_STEPS[min(bucket.max(), len(_WINDOW_STEPS) - 1)] + 1) ** 2 <= 40000:
-        bucket[:] = bucket.max()  # few instances: one batch of the largest window
+    grow = np.where(use_patch & (not clip_to_box), margin, 0.0)
+    if patch_yaw is not None:  # a patch turned against its box reaches its full square
+        grow = np.where(use_patch & (not clip_to_box), np.hypot(l, w) / 2 + margin, grow)
+    half, bucket = _paint_windows(static_map, l / 2 + grow, w / 2 + grow)
     centre = np.floor(static_map.world_to_cell(xy)).astype(np.int64)  # (M, 2) row, col
-    ox, oy, oyaw = static_map.origin
-    co, so = math.cos(oyaw), math.sin(oyaw)
-    cs, sn = np.cos(yaw), np.sin(yaw)
-    p = 0 if patch is None else patch.shape[1]
+    pyaw = yaw if patch_yaw is None else patch_yaw
     cells, keys = [], []
     order = np.argsort(bucket, kind="stable")
     for k in np.split(order, np.flatnonzero(np.diff(bucket[order])) + 1):
@@ -94,36 +92,84 @@ def paint_instances(
             if bucket[k[0]] < len(_WINDOW_STEPS)
             else int(half[k].max())
         )
-        off = np.arange(-h, h + 1)
-        r = centre[k, :1] + off  # (S, Q) map rows
-        c = centre[k, 1:] + off  # (S, Q) map columns
-        # cell centre minus instance centre, separable in column and row terms
-        xc = ox + co * (c + 0.5) * res - xy[k, :1]
-        yc = oy + so * (c + 0.5) * res - xy[k, 1:]
-        xr, yr = -so * (r + 0.5) * res, co * (r + 0.5) * res
-        ck, sk = cs[k, None], sn[k, None]
-        u = (ck * xr + sk * yr)[:, :, None] + (ck * xc + sk * yc)[:, None, :]  # (S, Q, Q) along
-        v = (ck * yr - sk * xr)[:, :, None] + (ck * yc - sk * xc)[:, None, :]  # ... to the left
-        inside = ((r >= 0) & (r < rows))[:, :, None] & ((c >= 0) & (c < cols))[:, None, :]
+        r, c, dx, dy = _cell_offsets(static_map, centre[k], xy[k], h)
+        cb, sb = np.cos(yaw[k])[:, None, None], np.sin(yaw[k])[:, None, None]
+        u, v = cb * dx + sb * dy, cb * dy - sb * dx  # (S, Q, Q) along / left of the heading
         box = (np.abs(u) <= l[k, None, None] / 2) & (np.abs(v) <= w[k, None, None] / 2)
         prio = np.where(box, 0.5, -1.0)
-        if p and use_patch[k].any():
-            assert patch is not None
-            i = np.rint(u / res + (p - 1) / 2).astype(np.int64)
-            j = np.rint(v / res + (p - 1) / 2).astype(np.int64)
-            ok = (i >= 0) & (i < p) & (j >= 0) & (j < p)
-            val = patch[k[:, None, None], np.where(ok, i, 0), np.where(ok, j, 0)]
-            prio = np.where(use_patch[k, None, None], np.where(ok & (val > 0), val, -1.0), prio)
+        if patch is not None and use_patch[k].any():
+            if patch_yaw is not None:
+                cp, sp = np.cos(pyaw[k])[:, None, None], np.sin(pyaw[k])[:, None, None]
+                u, v = cp * dx + sp * dy, cp * dy - sp * dx  # in the patch frame
+            val = _patch_values(patch, k, u, v, static_map.resolution)
+            if clip_to_box:
+                val = np.where(box, val, 0.0)
+            prio = np.where(use_patch[k, None, None], np.where(val > 0, val, -1.0), prio)
+        inside = ((r >= 0) & (r < rows))[:, :, None] & ((c >= 0) & (c < cols))[:, None, :]
         keep = inside & (prio > 0)
         cells.append((r[:, :, None] * cols + c[:, None, :])[keep])
         inst = np.broadcast_to(k[:, None, None], keep.shape)[keep]
         # the strongest evidence wins a contested cell: key = quantised priority, index
         keys.append((np.rint(prio[keep] * 1000).astype(np.int64) << 32) | inst)
-    best = np.full(rows * cols, -1, np.int64)
+    return _resolve(rows * cols, cells, keys).reshape(rows, cols)
+
+
+def _paint_windows(
+    static_map: StaticMap, half_l: np.ndarray, half_w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) half window sides in cells and their size buckets (one batch when few)."""
+    rows, cols = static_map.shape
+    # a window never exceeds the map (bounded memory whatever the boxes' sizes)
+    reach = np.minimum(np.hypot(half_l, half_w) / static_map.resolution, max(rows, cols))
+    half = np.ceil(np.nan_to_num(reach, nan=0.0)).astype(np.int64) + 1
+    bucket = np.searchsorted(_WINDOW_STEPS, half)
+    if len(half) * (2 * _WINDOW_STEPS[min(bucket.max(), len(_WINDOW_STEPS) - 1)] + 1) ** 2 <= 40000:
+        bucket[:] = bucket.max()  # few instances: one batch of the largest window
+    return half, bucket
+
+
+def _cell_offsets(
+    static_map: StaticMap, centre: np.ndarray, xy: np.ndarray, h: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Map rows (S, Q), columns (S, Q) of a (2h+1)^2 window about each centre cell, and
+    each window cell's centre minus the instance centre (dx, dy) (S, Q, Q), map frame, m."""
+    res = static_map.resolution
+    ox, oy, oyaw = static_map.origin
+    co, so = math.cos(oyaw), math.sin(oyaw)
+    off = np.arange(-h, h + 1)
+    r = centre[:, :1] + off  # (S, Q) map rows
+    c = centre[:, 1:] + off  # (S, Q) map columns
+    # separable in column and row terms
+    xc = ox + co * (c + 0.5) * res - xy[:, :1]
+    yc = oy + so * (c + 0.5) * res - xy[:, 1:]
+    xr, yr = -so * (r + 0.5) * res, co * (r + 0.5) * res
+    dx = xr[:, :, None] + xc[:, None, :]
+    dy = yr[:, :, None] + yc[:, None, :]
+    return r, c, dx, dy
+
+
+def _patch_values(
+    patch: np.ndarray, k: np.ndarray, u: np.ndarray, v: np.ndarray, res: float
+) -> np.ndarray:
+    """(S, Q, Q) patch evidence of instances ``k`` at patch-frame offsets (u, v), m
+    (0 outside the patch)."""
+    p = patch.shape[1]
+    i = np.rint(u / res + (p - 1) / 2).astype(np.int64)
+    j = np.rint(v / res + (p - 1) / 2).astype(np.int64)
+    ok = (i >= 0) & (i < p) & (j >= 0) & (j < p)
+    val = patch[k[:, None, None], np.where(ok, i, 0), np.where(ok, j, 0)]
+    out: np.ndarray = np.where(ok, val, 0.0)
+    return out
+
+
+def _resolve(n: int, cells: list[np.ndarray], keys: list[np.ndarray]) -> np.ndarray:
+    """(n,) owner per flat cell: the largest key's instance index, -1 where none."""
+    best = np.full(n, -1, np.int64)
     np.maximum.at(best, np.concatenate(cells), np.concatenate(keys))
     owned = best >= 0
+    labels = np.full(n, -1, np.int64)
     labels[owned] = best[owned] & 0xFFFFFFFF
-    return labels.reshape(rows, cols)
+    return labels
 
 
 def _static_grey(static_map: StaticMap) -> np.ndarray:

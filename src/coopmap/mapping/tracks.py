@@ -159,7 +159,10 @@ class TrackManager:
             st.seen_by[s].add(frames[r].robot)
         obj = ~st.is_robot[pairs.slots]
         slots, rows = pairs.slots[obj], pairs.rows[obj]
-        np.add.at(st.exist, slots, ecfg.hit * det.score[rows])
+        floor = ecfg.score_floor
+        np.add.at(
+            st.exist, slots, ecfg.hit * np.clip((det.score[rows] - floor) / (1 - floor), 0, 1)
+        )
         np.add.at(st.hits, slots, 1)
         if len(sightings):  # robots that should have seen them (and did not match them)
             loss = ecfg.miss + ecfg.free * ~sightings.support

@@ -22,7 +22,8 @@ association:                 # class-agnostic gating: a class flip never opens a
   lost_cost: 0.3             # m added for a lost instance
   reid_min_probability: 0.2  # a lost instance is re-identified only by a class it holds this likely
 existence:                   # log-odds: birth, support, free space, deletion
-  hit: 1.0                   # per detection, x its score
+  hit: 1.0                   # per detection, x (score - score_floor) / (1 - score_floor)
+  score_floor: 0.15          # a detection this doubtful adds no existence
   birth: -0.4                # added to a new instance's first hit
   confirm: 2.0               # confirmed (painted, published) from here
   cap: 4.0                   # largest log-odds
@@ -45,6 +46,8 @@ yaw:
   motion_sigma: 0.08         # rad, std of the motion heading
   motion_vote: 2.0           # direction vote of the motion per update
   fix_swaps: true            # undo boxes turned by pi / 2 (w and l swapped)
+  shape_elongation: 1.25     # a standing instance this elongated (patch and box) ...
+  shape_sigma: 0.05          # ... takes its axis from its patch's shape (rad std)
   noise_alpha: 0.1           # weight of a new squared innovation in the learnt yaw noise
 kalman:
   pos_sigma: 0.05            # m, detection x / y noise (divided by the score as a variance)
@@ -63,9 +66,11 @@ patch:                       # occupancy patches cropped from the segmentation
   size: 2.8                  # m, side of a patch (>= the largest object diagonal)
   margin: 0.1                # m, crop margin around the box
   decay: 0.7                 # evidence kept per observation
-  occupied_ratio: 0.4        # hits / observations to paint a cell
+  occupied_ratio: 0.3        # hits / observations to paint a cell
   min_observations: 0.9      # evidence needed before a cell counts
   class_agnostic: true       # any object pixel is a hit (the class is the posterior's)
+  follow_speed: 0.2          # m/s: only a faster instance's patch turns with its heading
+  clip_to_box: true          # a patch paints only inside the filtered box
 limits:                      # sanity limits on input: outside is dropped, counted, warned
   min_box_size: 0.02         # m, smallest w or l
   max_box_size: 4.0          # m, largest w or l
