@@ -155,8 +155,9 @@ def to_world(
     s = np.concatenate([np.asarray(f.detections.score, np.float64) for f in frames])
     c = np.concatenate([np.asarray(f.detections.cls, np.int64) for f in frames])
     stats["detections"] += len(s)
-    keep, _ = sane_arrays(c, p, s, cfg.limits.model_copy(update={"max_detections": 1 << 62}))
-    keep &= ranks(fr, -np.nan_to_num(s)) < cfg.limits.max_detections  # per frame
+    keep, _ = sane_arrays(c, p, s, cfg.limits, cap=False)
+    if max(counts) > cfg.limits.max_detections:  # the most confident per frame
+        keep &= ranks(fr, -np.nan_to_num(s)) < cfg.limits.max_detections
     if not keep.all():
         for k in np.unique(fr[~keep]).tolist():
             f = frames[k]

@@ -17,7 +17,7 @@ import numpy as np
 
 from coopmap.classes import NUM_CLASSES
 from coopmap.mapping.config import MappingConfig
-from coopmap.mapping.instances import InstanceStore
+from coopmap.mapping.instances import InstanceStore, unique_slots
 
 __all__ = ["ClassEstimator"]
 
@@ -48,7 +48,7 @@ class ClassEstimator:
         slots, cls, score, t = slots[keep], cls[keep], score[keep], t[keep]
         if not len(slots):
             return np.zeros(0, np.int64)
-        uslots, inv = np.unique(slots, return_inverse=True)
+        uslots, inv = unique_slots(slots, st.capacity)
         t_new = np.zeros(len(uslots))
         np.maximum.at(t_new, inv, t)
         age = np.maximum(t_new - st.t_votes[uslots], 0.0)

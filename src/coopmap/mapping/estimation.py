@@ -30,7 +30,7 @@ import numpy as np
 
 from coopmap.classes import CLASS_NAMES, CLASSES, yaw_symmetric_mask
 from coopmap.mapping.config import MappingConfig
-from coopmap.mapping.instances import InstanceStore
+from coopmap.mapping.instances import InstanceStore, unique_slots
 from coopmap.mapping.kalman import cv_init, cv_predict, cv_update
 
 __all__ = ["StateEstimator", "heading", "predicted_axis", "predicted_xy"]
@@ -38,6 +38,8 @@ __all__ = ["StateEstimator", "heading", "predicted_axis", "predicted_xy"]
 _GROUPS = np.array([c.group for c in CLASSES])
 _SYMMETRIC = yaw_symmetric_mask()
 _NOMINAL = np.array([c.dims[:2] for c in CLASSES])  # (14, 2) nominal (w, l), m
+_ELONG = _NOMINAL[:, 1] - _NOMINAL[:, 0]  # (14,) nominal l - w, m
+_SWAPPABLE = np.abs(_ELONG) > 0.32 * _NOMINAL.max(axis=1)  # clearly elongated classes
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -152,12 +154,11 @@ class StateEstimator:
 
         Returns (w, l, yaw, swapped) as new arrays.
         """
-        nom = _NOMINAL[cls]
-        elong = nom[:, 1] - nom[:, 0]
+        d = l - w
         swapped = (
-            (np.abs(elong) > 0.32 * nom.max(axis=1))  # clearly elongated classes only
-            & (np.abs(l - w) > 0.05)
-            & (np.sign(l - w) != np.sign(elong))
+            _SWAPPABLE[cls]  # clearly elongated classes only
+            & (np.abs(d) > 0.05)
+            & (np.sign(d) != np.sign(_ELONG[cls]))
         )
         if not self.config.yaw.fix_swaps:
             swapped[:] = False
@@ -205,26 +206,32 @@ class StateEstimator:
         direction = np.where(flip, -ahead, ahead)  # its vote for the direction of the axis
         stats["flips_fixed"] += int(flip.sum())
 
-        uslots, inv = np.unique(slots, return_inverse=True)
-        wsum = np.bincount(inv, weights=score)
-
-        def mean(values: np.ndarray) -> np.ndarray:
-            return np.bincount(inv, weights=values * score) / np.maximum(wsum, 1e-12)
-
+        uslots, inv = unique_slots(slots, st.capacity)
+        n = len(uslots)
+        # all score-weighted sums per instance in one bincount: (n, 8) columns
+        cols = (t, xy[:, 0], xy[:, 1], w, l, score, rel, np.ones(len(t)))
+        values = np.column_stack(cols) * score[:, None]
+        sums = np.bincount(
+            (inv[:, None] * len(cols) + np.arange(len(cols))).ravel(),
+            weights=values.ravel(),
+            minlength=n * len(cols),
+        ).reshape(n, len(cols))
+        wsum = sums[:, -1]
+        mean = sums[:, :-1] / np.maximum(wsum, 1e-12)[:, None]
         m = _Measurement(
-            t=mean(t),
-            xy=np.column_stack([mean(xy[:, 0]), mean(xy[:, 1])]),
+            t=mean[:, 0],
+            xy=mean[:, 1:3],
             yaw=np.zeros(0),
-            w=mean(w),
-            l=mean(l),
-            score=mean(score),
+            w=mean[:, 3],
+            l=mean[:, 4],
+            score=mean[:, 5],
             # a box turned back by pi/2 could have been turned either way: no direction vote
-            vote=np.bincount(inv, weights=score * direction * ~swapped),
+            vote=np.bincount(inv, weights=score * direction * ~swapped, minlength=n),
             weight=wsum,
         )
         first = np.zeros(len(uslots), np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
-        m.yaw = axis[first] + mean(rel)  # the predicted axis per instance + the innovation
+        m.yaw = axis[first] + mean[:, 6]  # the predicted axis per instance + the innovation
         if shape_axis is not None:
             m.shape, m.shape_ok = shape_axis[0][first], shape_axis[1][first]
         self._fuse(uslots, m, stats)

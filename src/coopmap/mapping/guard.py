@@ -68,7 +68,11 @@ def sane_detections(boxes: Boxes, limits: LimitsConfig) -> tuple[np.ndarray, dic
 
 
 def sane_arrays(
-    cls: np.ndarray, params: np.ndarray, score: np.ndarray, limits: LimitsConfig
+    cls: np.ndarray,
+    params: np.ndarray,
+    score: np.ndarray,
+    limits: LimitsConfig,
+    cap: bool = True,
 ) -> tuple[np.ndarray, dict[str, int]]:
     """Which detections of one frame are usable: (N,) class ids, (N, 7) box parameters
     (sensor frame, m / rad) and (N,) scores.
@@ -78,7 +82,7 @@ def sane_arrays(
         (a NaN or inf value or score), "bad_class", "bad_size" (w or l outside
         ``[min_box_size, max_box_size]``), "too_far" (centre farther than
         ``max_distance`` from the sensor), "too_many" (beyond ``max_detections``, the
-        least confident go).
+        least confident go; not checked when ``cap`` is False).
     """
     n = len(cls)
     keep = np.ones(n, bool)
@@ -107,7 +111,7 @@ def sane_arrays(
         )
         drop(bad, "bad_size")
         drop(~(np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance), "too_far")
-    if keep.sum() > limits.max_detections:
+    if cap and keep.sum() > limits.max_detections:
         idx = np.flatnonzero(keep)
         order = idx[np.argsort(-score[idx], kind="stable")]
         extra = np.zeros(n, bool)

@@ -20,12 +20,30 @@ from coopmap.classes import CLASS_NAMES, NUM_CLASSES, NUM_SEG_CLASSES
 from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 
-__all__ = ["Instance", "InstanceState", "InstanceStore", "RobotFrame", "instances_to_boxes"]
+__all__ = [
+    "Instance",
+    "InstanceState",
+    "InstanceStore",
+    "RobotFrame",
+    "instances_to_boxes",
+    "unique_slots",
+]
 
 InstanceState = Literal["tracked", "coasting", "held", "lost", "stale"]
 """tracked: seen within ``reid_timeout``... see :class:`Instance`."""
 
 _DEFAULT_GEOMETRY = BEVGeometry().downsampled(4)
+
+
+def unique_slots(slots: np.ndarray, capacity: int) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(slots, return_inverse=True)`` for slot indices in [0, capacity): the
+    sorted distinct (U,) int64 slots and (K,) int64 inverse, through a mask (no sort)."""
+    mask = np.zeros(capacity, bool)
+    mask[slots] = True
+    uniq = np.flatnonzero(mask)
+    pos = np.cumsum(mask) - 1
+    inv: np.ndarray = pos[slots]
+    return uniq, inv
 
 
 @dataclass(eq=False)

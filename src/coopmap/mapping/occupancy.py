@@ -20,7 +20,7 @@ from coopmap.mapping import render as _render
 from coopmap.mapping.association import Detections, Pairs, close_pairs, ranks
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import heading, predicted_xy
-from coopmap.mapping.instances import InstanceStore, RobotFrame
+from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.static_map import StaticMap
 
 __all__ = ["Occupancy", "Sightings"]
@@ -169,21 +169,36 @@ class Occupancy:
         key = bi * len(_WINDOW_STEPS) + bj
         order = np.argsort(key, kind="stable")
         cuts = np.flatnonzero(np.diff(key[order])) + 1
-        hits, seen = st.patch_hits.reshape(-1), st.patch_obs.reshape(-1)
         decay = np.float32(pcfg.decay)
         flat_maps = maps.reshape(-1)
         for k in np.split(order, cuts):  # one dense batch: S instances x ni x nj cells
-            hi = min(int(_WINDOW_STEPS[bi[k[0]]]), mid)
-            hj = min(int(_WINDOW_STEPS[bj[k[0]]]), mid)
-            u = axis[mid - hi : mid + hi + 1]  # (ni,) along the heading, m
+            # the batch's largest extent (cells beyond it are never observed)
+            hi = min(int(np.ceil(half_l[k].max() / res)) + 1, mid)
+            hj = min(int(np.ceil(half_w[k].max() / res)) + 1, mid)
+            u = axis[mid - hi : mid + hi + 1]  # (ni,) along the patch frame, m
             v = axis[mid - hj : mid + hj + 1]  # (nj,) to its left, m
             c, s = cy[k, None], sy[k, None]
             rowf = (r0[k, None] + c * u / geo.res_x)[:, :, None] - (s * v / geo.res_x)[:, None, :]
             colf = (c0[k, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
             au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
             hl, hw = half_l[k, None, None], half_w[k, None, None]
-            obs = np.where(disc[k, None, None], au**2 + av**2 <= hl**2, (au <= hl) & (av <= hw))
-            obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
+            dk = disc[k]
+            if dk.all():
+                obs = au**2 + av**2 <= hl**2
+            elif not dk.any():
+                obs = (au <= hl) & (av <= hw)
+            else:
+                obs = np.where(dk[:, None, None], au**2 + av**2 <= hl**2, (au <= hl) & (av <= hw))
+            # the window's reach in pixels: a window wholly inside the class map needs no test
+            reach_r = (np.abs(c[:, 0]) * u[-1] + np.abs(s[:, 0]) * v[-1]) / geo.res_x
+            reach_c = (np.abs(s[:, 0]) * u[-1] + np.abs(c[:, 0]) * v[-1]) / geo.res_y
+            if not (
+                (r0[k] - reach_r >= 0).all()
+                and (r0[k] + reach_r < geo.rows).all()
+                and (c0[k] - reach_c >= 0).all()
+                and (c0[k] + reach_c < geo.cols).all()
+            ):
+                obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
             # in the grid, truncation is the floor
             lin = (src[k, None, None] * geo.rows + rowf.astype(np.int32)) * geo.cols + colf.astype(
                 np.int32
@@ -192,12 +207,15 @@ class Occupancy:
             want = (st.cls[slots[k]] + 1)[:, None, None]
             hit = (val > 0) if pcfg.class_agnostic else (val == want)
             hit &= obs
-            base = (slots[k] * p + mid - hi) * p + mid - hj
-            flat = (
-                base[:, None, None] + (np.arange(2 * hi + 1) * p)[:, None] + np.arange(2 * hj + 1)
-            )[obs]
-            hits[flat] = hits[flat] * decay + hit[obs]
-            seen[flat] = seen[flat] * decay + 1.0
+            # the batch's slots are distinct: a dense read-modify-write of their windows
+            sk, win_i, win_j = (
+                slots[k],
+                slice(mid - hi, mid + hi + 1),
+                slice(mid - hj, mid + hj + 1),
+            )
+            old_hits, old_obs = st.patch_hits[sk, win_i, win_j], st.patch_obs[sk, win_i, win_j]
+            st.patch_hits[sk, win_i, win_j] = np.where(obs, old_hits * decay + hit, old_hits)
+            st.patch_obs[sk, win_i, win_j] = np.where(obs, old_obs * decay + np.float32(1), old_obs)
             st.has_patch[slots[k[hit.any(axis=(1, 2))]]] = True
 
     def shape_axes(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -213,10 +231,19 @@ class Occupancy:
         Returns:
             (K,) float64 axis, rad (modulo pi, map frame), and (K,) bool where it is valid.
         """
+        if not len(slots):
+            return np.zeros(0), np.zeros(0, bool)
+        uslots, inv = unique_slots(slots, self.store.capacity)
+        axis_u, ok_u = self._shape_axes(uslots)
+        return axis_u[inv], ok_u[inv]
+
+    def _shape_axes(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`shape_axes` of distinct ``slots``."""
         st, pcfg, ycfg = self.store, self.config.patch, self.config.yaw
         out, ok = np.zeros(len(slots)), np.zeros(len(slots), bool)
         long, short = np.maximum(st.w[slots], st.l[slots]), np.minimum(st.w[slots], st.l[slots])
-        cand = (long >= ycfg.shape_elongation * short) & ~self._moving(slots) & st.has_patch[slots]
+        cand = (long >= ycfg.shape_elongation * short) & st.has_patch[slots]
+        cand[cand] = ~self._moving(slots[cand])
         if not cand.any():
             return out, ok
         c = slots[cand]
@@ -230,11 +257,10 @@ class Occupancy:
         painted = (obs >= pcfg.min_observations) & (hits >= pcfg.occupied_ratio * obs)
         painted &= (u[:, None] ** 2 + u[None, :] ** 2)[None] <= (reach**2)[:, None, None]
         wt = painted.astype(np.float64)
-        n = wt.sum(axis=(1, 2))
-        su, sv = (wt * u[None, :, None]).sum(axis=(1, 2)), (wt * u[None, None, :]).sum(axis=(1, 2))
-        suu = (wt * (u**2)[None, :, None]).sum(axis=(1, 2))
-        svv = (wt * (u**2)[None, None, :]).sum(axis=(1, 2))
-        suv = np.einsum("kij,i,j->k", wt, u, u)
+        rows, cols = wt.sum(axis=2), wt.sum(axis=1)  # (K, n) marginals
+        n = rows.sum(axis=1)
+        su, sv, suu, svv = rows @ u, cols @ u, rows @ u**2, cols @ u**2
+        suv = (wt @ u) @ u
         nn = np.maximum(n, 1.0)
         cuu, cvv = suu / nn - (su / nn) ** 2, svv / nn - (sv / nn) ** 2
         cuv = suv / nn - su * sv / nn**2

@@ -34,7 +34,7 @@ from coopmap.mapping.class_estimation import ClassEstimator
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import StateEstimator, predicted_axis
 from coopmap.mapping.guard import RateLimitedWarner
-from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame
+from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.occupancy import Sightings
 
 __all__ = ["TrackManager"]
@@ -68,40 +68,22 @@ class TrackManager:
     # step 1 ---------------------------------------------------------------------------
     def place_robots(self, frames: list[RobotFrame]) -> np.ndarray:
         """Put each frame's robot in the table at its reported pose; (F,) slots."""
-        st, lim = self.store, self.config.limits
-        slots = np.empty(len(frames), np.int64)
-        for k, f in enumerate(frames):
-            slot = self.robot_slot.get(f.robot)
-            restart = slot is None
-            if slot is None:
-                slot = self._adopt_detected_robot(f)
-                if slot is None:
-                    slot = int(self.new_slots(1)[0])
-                    st.first_seen[slot] = st.t_state[slot] = f.stamp
-                self.robot_slot[f.robot] = slot
-                st.is_robot[slot] = st.confirmed[slot] = True
-                st.robot[slot] = f.robot
-            else:
-                dt = max(f.stamp - float(st.t_state[slot]), 1e-3)
-                jump = math.hypot(f.pose.x - st.kx[slot, 0, 0], f.pose.y - st.kx[slot, 1, 0])
-                if jump > lim.max_robot_speed * dt + 0.5:
-                    restart = True
-                    self.stats["pose_jumps"] += 1
-                    self.warner.warn(
-                        f"{f.robot}/pose_jump",
-                        f"map builder: {f.robot}'s pose jumped {jump:.2f} m in {dt:.3f} s "
-                        f"(limit {lim.max_robot_speed:g} m/s); its filter restarts there",
-                    )
-            st.cls[slot] = f.robot_class
-            st.w[slot], st.l[slot] = f.robot_dims
-            st.cls_votes[slot] = 0.0
-            st.cls_votes[slot, f.robot_class] = 1.0
-            self.estimator.set_class_noise(np.array([slot]))
-            self.estimator.place_robot(slot, f.pose.as_tuple(), restart)
-            st.conf[slot] = 1.0
-            st.exist[slot] = self.config.existence.cap
-            slots[k] = slot
+        st = self.store
+        found = [self._robot_slot(f) for f in frames]
+        slots = np.array([slot for slot, _ in found], np.int64)
+        cls = np.array([f.robot_class for f in frames], np.int64)
+        st.cls[slots] = cls
+        st.w[slots], st.l[slots] = np.array([f.robot_dims for f in frames], np.float64).T
+        st.cls_votes[slots] = 0.0
+        st.cls_votes[slots, cls] = 1.0
+        self.estimator.set_class_noise(slots)
+        for f, (slot, restart) in zip(frames, found, strict=True):
+            if restart:
+                self.estimator.place_robot(slot, f.pose.as_tuple(), True)
             st.seen_by[slot].add(f.robot)
+        st.dir_vote[slots] = 1e6  # a robot's own heading is never turned
+        st.conf[slots] = 1.0
+        st.exist[slots] = self.config.existence.cap
         stamps = np.array([f.stamp for f in frames])
         pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
         unique = len(set(slots.tolist())) == len(slots)
@@ -111,6 +93,32 @@ class TrackManager:
             self.estimator.robot_update(slots[sel], stamps[sel], pose[sel])
             st.hits[slots[sel]] += 1
         return slots
+
+    def _robot_slot(self, f: RobotFrame) -> tuple[int, bool]:
+        """The slot of frame ``f``'s robot (new, adopted or known) and whether its filter
+        (re)starts at the frame's pose (new, or its pose jumped: warned)."""
+        st, lim = self.store, self.config.limits
+        slot = self.robot_slot.get(f.robot)
+        if slot is None:
+            slot = self._adopt_detected_robot(f)
+            if slot is None:
+                slot = int(self.new_slots(1)[0])
+                st.first_seen[slot] = st.t_state[slot] = f.stamp
+            self.robot_slot[f.robot] = slot
+            st.is_robot[slot] = st.confirmed[slot] = True
+            st.robot[slot] = f.robot
+            return slot, True
+        dt = max(f.stamp - float(st.t_state[slot]), 1e-3)
+        jump = math.hypot(f.pose.x - st.kx[slot, 0, 0], f.pose.y - st.kx[slot, 1, 0])
+        if jump <= lim.max_robot_speed * dt + 0.5:
+            return slot, False
+        self.stats["pose_jumps"] += 1
+        self.warner.warn(
+            f"{f.robot}/pose_jump",
+            f"map builder: {f.robot}'s pose jumped {jump:.2f} m in {dt:.3f} s "
+            f"(limit {lim.max_robot_speed:g} m/s); its filter restarts there",
+        )
+        return slot, True
 
     def _adopt_detected_robot(self, frame: RobotFrame) -> int | None:
         """An unnamed instance of the robot's class at its pose (others saw it first)."""
@@ -169,7 +177,7 @@ class TrackManager:
             np.subtract.at(st.exist, sightings.slot, loss)
             self.stats["misses"] += len(sightings)
             self.stats["free_space"] += int((~sightings.support).sum())
-        touched = np.unique(np.concatenate([slots, sightings.slot]))
+        touched = unique_slots(np.concatenate([slots, sightings.slot]), st.capacity)[0]
         touched = touched[st.alive[touched] & ~st.is_robot[touched]]
         st.exist[touched] = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
         st.confirmed[touched] |= st.exist[touched] >= ecfg.confirm
