@@ -38,6 +38,20 @@ _WINDOW_STEPS = np.array(
 _FOOTPRINT = (np.arange(5) - 2) / 5.0  # 5 x 5 samples of a footprint, fractions of w / l
 
 
+def _crop_batches(half_l: np.ndarray, half_w: np.ndarray, res: float) -> list[np.ndarray]:
+    """Index arrays of the instances to crop together: by window size buckets (cells),
+    one batch of the largest window when there are few."""
+    ni, nj = np.ceil(half_l.max() / res) + 1, np.ceil(half_w.max() / res) + 1
+    if len(half_l) * (2 * ni + 1) * (2 * nj + 1) <= 20000:
+        return [np.arange(len(half_l))]
+    last = len(_WINDOW_STEPS) - 1  # a patch never exceeds the largest
+    bi = np.minimum(np.searchsorted(_WINDOW_STEPS, np.ceil(half_l / res)), last)
+    bj = np.minimum(np.searchsorted(_WINDOW_STEPS, np.ceil(half_w / res)), last)
+    key = bi * len(_WINDOW_STEPS) + bj
+    order = np.argsort(key, kind="stable")
+    return np.split(order, np.flatnonzero(np.diff(key[order])) + 1)
+
+
 class Sightings:
     """Which robot frame should see which instance this cycle, and what it showed.
 
@@ -155,23 +169,10 @@ class Occupancy:
         yaw = st.patch_yaw[slots] - pose[:, 2]
         cy, sy = np.cos(yaw), np.sin(yaw)
         half_l, half_w, disc = self._crop_extent(slots)
-        bi = np.minimum(
-            np.searchsorted(_WINDOW_STEPS, np.ceil(half_l / res)), len(_WINDOW_STEPS) - 1
-        )  # window size buckets (a patch never exceeds the largest)
-        bj = np.minimum(
-            np.searchsorted(_WINDOW_STEPS, np.ceil(half_w / res)), len(_WINDOW_STEPS) - 1
-        )
-        if (
-            len(slots) * (2 * _WINDOW_STEPS[bi.max()] + 1) * (2 * _WINDOW_STEPS[bj.max()] + 1)
-            <= 20000
-        ):
-            bi[:], bj[:] = bi.max(), bj.max()  # few instances: one batch of the largest window
-        key = bi * len(_WINDOW_STEPS) + bj
-        order = np.argsort(key, kind="stable")
-        cuts = np.flatnonzero(np.diff(key[order])) + 1
+        batches = _crop_batches(half_l, half_w, res)
         decay = np.float32(pcfg.decay)
         flat_maps = maps.reshape(-1)
-        for k in np.split(order, cuts):  # one dense batch: S instances x ni x nj cells
+        for k in batches:  # one dense batch: S instances x ni x nj cells
             # the batch's largest extent (cells beyond it are never observed)
             hi = min(int(np.ceil(half_l[k].max() / res)) + 1, mid)
             hj = min(int(np.ceil(half_w[k].max() / res)) + 1, mid)
@@ -200,22 +201,19 @@ class Occupancy:
             ):
                 obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
             # in the grid, truncation is the floor
-            lin = (src[k, None, None] * geo.rows + rowf.astype(np.int32)) * geo.cols + colf.astype(
-                np.int32
-            )
-            val = flat_maps[np.where(obs, lin, 0)]
+            base = (src[k] * (geo.rows * geo.cols)).astype(np.int32)[:, None, None]
+            lin = rowf.astype(np.int32) * np.int32(geo.cols) + colf.astype(np.int32) + base
+            val = np.take(flat_maps, lin, mode="clip")  # (unobserved cells: masked below)
             want = (st.cls[slots[k]] + 1)[:, None, None]
             hit = (val > 0) if pcfg.class_agnostic else (val == want)
             hit &= obs
-            # the batch's slots are distinct: a dense read-modify-write of their windows
-            sk, win_i, win_j = (
-                slots[k],
-                slice(mid - hi, mid + hi + 1),
-                slice(mid - hj, mid + hj + 1),
-            )
-            old_hits, old_obs = st.patch_hits[sk, win_i, win_j], st.patch_obs[sk, win_i, win_j]
-            st.patch_hits[sk, win_i, win_j] = np.where(obs, old_hits * decay + hit, old_hits)
-            st.patch_obs[sk, win_i, win_j] = np.where(obs, old_obs * decay + np.float32(1), old_obs)
+            # the batch's slots are distinct: a dense read-modify-write of their windows;
+            # observed cells decay, the others are kept (x 1 + 0 is exact)
+            sk = slots[k]
+            win = (sk, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
+            keep = np.where(obs, decay, np.float32(1))
+            st.patch_hits[win] = st.patch_hits[win] * keep + hit
+            st.patch_obs[win] = st.patch_obs[win] * keep + obs
             st.has_patch[slots[k[hit.any(axis=(1, 2))]]] = True
 
     def shape_axes(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
