@@ -13,7 +13,11 @@ the network's weakest output (180-degree flips), so it is kept apart:
   moves faster than ``yaw.motion_speed`` takes its heading from its Kalman velocity,
   which also votes for the direction;
 * a box whose w / l order disagrees with its clearly elongated class's (turned by pi/2) is turned back
-  and its w and l swapped before it is used.
+  and its w and l swapped before it is used;
+* a standing instance whose painted patch and box are clearly elongated takes its axis
+  from the patch's shape (:meth:`~coopmap.mapping.occupancy.Occupancy.shape_axes`,
+  ``yaw.shape_elongation`` / ``yaw.shape_sigma``) instead of the detections' yaw; the
+  detections still vote for the direction along it.
 
 The detections of one instance from several sources in one cycle are fused into one
 measurement weighted by their scores (mean position at the mean stamp, variance

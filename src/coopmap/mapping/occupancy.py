@@ -1,13 +1,20 @@
 """Occupancy (step 6 of Algorithm A1): segmentation patches, free-space evidence, painting.
 
 * :meth:`Occupancy.crop`: each matched instance's segmentation pixels accumulate into its
-  patch, kept in the instance's own frame so that it moves with it.
+  patch, centred on the instance so that it moves with it; the patch turns with the
+  heading only while the instance moves (``patch.follow_speed``), so a standing
+  object's patch does not turn with a wandering heading estimate.
+* :meth:`Occupancy.shape_axes`: the axis of a standing elongated instance from its
+  painted patch's second moments (the segmentation shows a table's axis more reliably
+  than the network's yaw).
 * :meth:`Occupancy.observe`: what each robot's segmentation says about the footprints
   of the instances it should see this cycle (inside its BEV region, in range, not
   hidden behind the static map, another instance or segmented pixels): supported (an
   object is there) or empty (free space). Track management turns that into existence.
 * :meth:`Occupancy.labels`: which confirmed instance owns each map cell
-  (:func:`coopmap.mapping.render.paint_instances`), the input of the three map modes.
+  (:func:`coopmap.mapping.render.paint_instances`; with ``patch.clip_to_box`` a patch
+  paints only inside its filtered box, which bounds the coarse segmentation's blobs),
+  the input of the three map modes.
 """
 
 from __future__ import annotations
@@ -36,6 +43,11 @@ _WINDOW_STEPS = np.array(
     [4, 6, 9, 13, 18, 24, 32, 48, 64]
 )  # half-window sizes of crop batches, cells
 _FOOTPRINT = (np.arange(5) - 2) / 5.0  # 5 x 5 samples of a footprint, fractions of w / l
+
+
+def _bounds(frame: RobotFrame) -> tuple[float, float, float, float]:
+    g = frame.geometry
+    return (g.min_x, g.max_x, g.min_y, g.max_y)
 
 
 def _crop_batches(half_l: np.ndarray, half_w: np.ndarray, res: float) -> list[np.ndarray]:
@@ -307,20 +319,19 @@ class Occupancy:
         c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
         lx, ly = c * dx + s * dy, -s * dx + c * dy
         rad = radius[None, :] + ecfg.border
-        inside = np.zeros(lx.shape, bool)
-        for k, f in enumerate(frames):
-            g = f.geometry
-            inside[k] = (
-                (lx[k] - rad[0] >= g.min_x)
-                & (lx[k] + rad[0] <= g.max_x)
-                & (ly[k] - rad[0] >= g.min_y)
-                & (ly[k] + rad[0] <= g.max_y)
-            )
+        g = np.array([_bounds(f) for f in frames])  # (F, 4) min_x, max_x, min_y, max_y
+        inside = (
+            (lx - rad >= g[:, 0, None])
+            & (lx + rad <= g[:, 1, None])
+            & (ly - rad >= g[:, 2, None])
+            & (ly + rad <= g[:, 3, None])
+        )
         inside &= np.hypot(lx, ly) <= ecfg.max_range
         fk, mk = np.nonzero(inside)
         if len(fk) and len(matched[0]):  # a frame that matched the instance supports it
-            key = fk * st.capacity + act[mk]
-            unmatched = ~np.isin(key, matched[0] * st.capacity + matched[1])
+            seen = np.zeros(len(frames) * st.capacity, bool)
+            seen[matched[0] * st.capacity + matched[1]] = True
+            unmatched = ~seen[fk * st.capacity + act[mk]]
             fk, mk = fk[unmatched], mk[unmatched]
         if not len(fk):
             return Sightings.empty()

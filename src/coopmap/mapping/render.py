@@ -2,7 +2,7 @@
 
 :func:`paint_instances` decides which instance owns each map cell: an instance paints
 its accumulated occupancy patch where it has one (cells whose hits / observations reach
-``occupied_ratio``), else its oriented box footprint. Where two instances claim a cell
+``occupied_ratio``; optionally only inside its box), else its oriented box footprint. Where two instances claim a cell
 the one with the stronger evidence wins, so every cell has at most one owner. The mode
 functions turn that label grid into pictures or an OccupancyGrid.
 
