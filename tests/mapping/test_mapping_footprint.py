@@ -185,3 +185,21 @@ def test_crop_observes_the_circle_about_a_standing_instance(hall: StaticMap) -> 
     assert obs.sum() > 300
     np.testing.assert_array_equal(st.patch_obs[slot], obs)
     np.testing.assert_array_equal(st.patch_hits[slot], hit)
+
+
+def test_standing_person_keeps_its_heading_through_noise_and_flips(builder: MapBuilder) -> None:
+    """A standing instance turns slowly: small heading process noise and a lower flip
+    threshold keep it through the network's noise and 180-degree flips."""
+    rng = np.random.default_rng(4)
+    errors = []
+
+    def world(t: float) -> Boxes:
+        flip = math.pi if rng.random() < 0.2 else 0.0
+        return box(0, 5.0, 3.0, yaw=0.8 + flip + rng.normal(0.0, 0.35), w=0.5, l=0.35)
+
+    for t0 in np.arange(0.0, 6.0, 0.5):
+        feed(builder, world, t0=float(t0), t1=float(t0) + 0.5, seed=int(t0 * 10))
+        (person,) = objects(builder)
+        errors.append(abs(math.remainder(person.yaw - 0.8, 2 * math.pi)))
+    assert max(errors[4:]) < 0.25  # (the class group's q and 3 pi / 4: up to 0.41)
+    assert np.mean(errors[4:]) < 0.16  # (0.21)

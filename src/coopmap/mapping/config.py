@@ -232,7 +232,10 @@ class YawConfig(StrictModel):
     are both at least ``shape_elongation`` times longer than wide takes its axis from
     the patch's second moments (std ``shape_sigma``) instead of the detections' yaw: the
     segmentation's footprint shows the axis of a table or a pallet box more reliably
-    than the network's yaw; the detections still vote for the direction along it.
+    than the network's yaw; the detections still vote for the direction along it. A
+    standing instance turns slowly: its heading filter's process noise is at most
+    ``still_accel_noise`` and a jump beyond ``still_flip_threshold`` from its heading is
+    a flip.
     """
 
     flip_threshold: float = Field(
@@ -240,6 +243,12 @@ class YawConfig(StrictModel):
         gt=math.pi / 2,
         le=math.pi,
         description="a yaw jump beyond this from the heading is a 180-degree flip, rad",
+    )
+    still_flip_threshold: float = Field(
+        default=1.75,
+        gt=math.pi / 2,
+        le=math.pi,
+        description="flip_threshold of an instance slower than patch.follow_speed, rad",
     )
     direction_memory: float = Field(
         default=3.0, gt=0, description="time constant of the direction votes, s"
@@ -268,6 +277,12 @@ class YawConfig(StrictModel):
         ge=1,
         description="a standing instance whose painted patch and box are this elongated "
         "(long / short side) takes its axis from the patch's shape",
+    )
+    still_accel_noise: float | None = Field(
+        default=0.01,
+        ge=0,
+        description="q of the heading filter of an instance slower than patch.follow_speed "
+        "(at most its class group's), rad^2/s^3 (null: the class group's)",
     )
     shape_sigma: float = Field(
         default=0.05, gt=0, description="std of the patch-shape axis as a measurement, rad"

@@ -205,7 +205,10 @@ class StateEstimator:
         d = _wrap(yaw - axis - np.pi * (ahead < 0) * ~sym)  # against the heading
         # a jump beyond flip_threshold is the network's 180-degree flip (always modulo pi
         # for symmetric classes); smaller ones are real turns, taken as they are
-        flip = np.abs(d) > np.where(sym, np.pi / 2, cfg.yaw.flip_threshold)
+        v = st.kx[slots, :, 1]
+        still = np.hypot(v[:, 0], v[:, 1]) <= cfg.patch.follow_speed  # standing: turns slowly
+        threshold = np.where(still, cfg.yaw.still_flip_threshold, cfg.yaw.flip_threshold)
+        flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
         rel = np.where(flip, _fold(d), d)  # the detection's axis relative to the prediction
         direction = np.where(flip, -ahead, ahead)  # its vote for the direction of the axis
         stats["flips_fixed"] += int(flip.sum())
@@ -303,7 +306,14 @@ class StateEstimator:
         (a noisy network weighs less); a standing elongated instance's patch shape
         instead where valid; fused with the motion for classes that move forwards."""
         st, k, ycfg = self.store, self.config.kalman, self.config.yaw
-        ky, yp = cv_predict(st.ky[s], st.yP[s], dt, st.q_yaw[s])
+        v = st.kx[s, :, 1]
+        speed = np.hypot(v[:, 0], v[:, 1])
+        # a standing instance turns slowly: its heading filter averages the network's noise
+        q_yaw = st.q_yaw[s]
+        if ycfg.still_accel_noise is not None:
+            still = speed <= self.config.patch.follow_speed
+            q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
+        ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
         res = _fold(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
         new_r = (1 - ycfg.noise_alpha) * st.yaw_r[s] + ycfg.noise_alpha * res**2
@@ -315,8 +325,6 @@ class StateEstimator:
             yaw = np.where(m.shape_ok, pred + _fold(m.shape - pred), yaw)
             r_yaw = np.where(m.shape_ok, ycfg.shape_sigma**2, r_yaw)
             stats["shape_heading"] += int(m.shape_ok.sum())
-        v = st.kx[s, :, 1]
-        speed = np.hypot(v[:, 0], v[:, 1])
         vel_std = np.sqrt(np.maximum(st.kP[s, 1, 1], 0.0))
         moving = self.motion[st.cls[s]] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
         # the motion heading is used where the detections' axis is the noisier of the two

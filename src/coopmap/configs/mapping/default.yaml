@@ -39,6 +39,7 @@ classes:
   memory: 4.0                # s, time constant of the score-weighted class votes
 yaw:
   flip_threshold: 2.356194490192345  # 3 pi / 4: a larger jump from the heading is a flip
+  still_flip_threshold: 1.75 # ... for an instance slower than patch.follow_speed (turns slowly)
   direction_memory: 3.0      # s, time constant of the direction votes (flips)
   direction_cap: 4.0         # largest direction vote: a real turn-around wins in a few detections
   motion_classes: [person, p3dx, p3at]  # they walk / drive forwards: heading from velocity
@@ -48,6 +49,7 @@ yaw:
   fix_swaps: true            # undo boxes turned by pi / 2 (w and l swapped)
   shape_elongation: 1.25     # a standing instance this elongated (patch and box) ...
   shape_sigma: 0.05          # ... takes its axis from its patch's shape (rad std)
+  still_accel_noise: 0.01    # rad^2/s^3, heading q of an instance slower than patch.follow_speed
   noise_alpha: 0.1           # weight of a new squared innovation in the learnt yaw noise
 kalman:
   pos_sigma: 0.05            # m, detection x / y noise (divided by the score as a variance)
