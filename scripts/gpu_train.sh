@@ -27,7 +27,7 @@
 #   OUT=/tmp/gpu_smoke bash scripts/gpu_train.sh --smoke   # CPU, tiny sizes, ~2-4 minutes
 # Environment: OUT, BUDGET_S (510), NUM (20000), NUM_VAL (400), NUM_TEST (600), SEED (7100),
 # TEST_SEED (915001), BATCH (64), WORKERS (nproc - 1), CONFIG (train YAML, default
-# configs/train/cpu_rand.yaml: the lead's recipe, with device/batch/workers overridden),
+# configs/train/cpu_rand2.yaml: the lead's recipe, with device/batch/workers overridden),
 # SIM_CONFIG (configs/sim/randomised.yaml), LR (the config's), PAPER_MIN (0), DATA (reuse a
 # generated dataset root instead of step 1).
 set -euo pipefail
@@ -43,7 +43,7 @@ mkdir -p "$OUT"
 exec > >(tee "$OUT/run.log") 2>&1
 
 CFGDIR=src/coopmap/configs
-CONFIG=${CONFIG:-$CFGDIR/train/cpu_rand.yaml}
+CONFIG=${CONFIG:-$CFGDIR/train/cpu_rand2.yaml}
 [ -f "$CONFIG" ] || CONFIG=$CFGDIR/train/cpu_ship.yaml
 SIM_CONFIG=${SIM_CONFIG:-$CFGDIR/sim/randomised.yaml}
 [ -f "$SIM_CONFIG" ] || SIM_CONFIG=$CFGDIR/sim/default.yaml

@@ -39,6 +39,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("models/coopmap_fast.pt"))
     ap.add_argument("--wall-min", type=float, required=True, help="training wall time, minutes")
     ap.add_argument("--dataset", default="coopmap generate --out data/sim --num 5300 --seed 0")
+    ap.add_argument("--train-samples", type=int, required=True, help="scans in the train split")
+    ap.add_argument("--val-samples", type=int, required=True, help="scans used per validation")
     ap.add_argument(
         "--test-set", default="coopmap generate --out data/fresh --num 300 --seed 1001 --split test"
     )
@@ -50,8 +52,8 @@ def main() -> None:
     metrics = json.loads((args.eval / "metrics.json").read_text())
     card_meta = {
         "dataset": args.dataset,
-        "train_samples": 4003,
-        "val_samples": 314,
+        "train_samples": args.train_samples,
+        "val_samples": args.val_samples,
         "epochs": facts["epochs"],
         "best_epoch": meta.get("epoch"),
         "wall_time_min": args.wall_min,

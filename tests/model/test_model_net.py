@@ -133,26 +133,31 @@ def test_fpn_segmentation_head_shapes_and_gradient_into_the_neck() -> None:
     assert model.backbone.layer4[0].conv1.weight.grad is not None
 
 
-def test_fcn8_stays_the_default_and_the_paper_head() -> None:
-    from coopmap.model.heads import SegmentationHead
+def test_fcn8_is_the_paper_head_and_fpn_the_fast_presets() -> None:
+    from coopmap.model.config import ModelConfig
+    from coopmap.model.heads import FPNSegmentationHead, SegmentationHead
 
-    assert isinstance(build_model("fast", geometry=SMALL).seg_head, SegmentationHead)
+    assert ModelConfig().seg_head == "fcn8"  # a config without the key: the authors' head
     assert load_model_config("paper").seg_head == "fcn8"
+    assert isinstance(build_model("fast", geometry=SMALL).seg_head, FPNSegmentationHead)
+    assert isinstance(
+        build_model("fast", geometry=SMALL, seg_head="fcn8").seg_head, SegmentationHead
+    )
 
 
 def test_warm_start_keeps_the_body_and_starts_another_seg_head_fresh() -> None:
     from coopmap.train.loop import warm_start
 
-    old = build_model("fast", geometry=SMALL)
+    old = build_model("fast", seg_head="fcn8", geometry=SMALL)
     new = build_model("fast", seg_head="fpn", geometry=SMALL)
     fresh = warm_start(new, old.state_dict())
     assert fresh == len([k for k in new.state_dict() if k.startswith("seg_head.")])
     w = "backbone.layer1.0.conv1.weight"
     assert torch.equal(new.state_dict()[w], old.state_dict()[w])
-    same = build_model("fast", geometry=SMALL)
+    same = build_model("fast", seg_head="fcn8", geometry=SMALL)
     assert warm_start(same, old.state_dict()) == 0
     assert torch.equal(
         same.state_dict()["seg_head.up2.weight"], old.state_dict()["seg_head.up2.weight"]
     )
-    other = build_model("fast", geometry=SMALL, head_channels=16)
+    other = build_model("fast", seg_head="fcn8", geometry=SMALL, head_channels=16)
     assert warm_start(other, old.state_dict()) is None  # detection heads reshaped

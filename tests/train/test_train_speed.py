@@ -45,8 +45,10 @@ def _first_loss(tr: Trainer) -> float:
 
 
 def test_channels_last_on_cpu_same_arithmetic(tmp_path: Path) -> None:
-    plain = _trainer(tmp_path / "a")
-    cl = _trainer(tmp_path / "b", channels_last=True, channels_last_cpu=True)
+    # no dropout: its mask is drawn in memory order, which channels_last permutes
+    mo = {**TINY_MODEL, "seg_dropout": 0.0}
+    plain = _trainer(tmp_path / "a", model_overrides=mo)
+    cl = _trainer(tmp_path / "b", channels_last=True, channels_last_cpu=True, model_overrides=mo)
     assert plain.memory_format == torch.contiguous_format
     assert cl.memory_format == torch.channels_last
     conv = cl.model.backbone.stem[0].weight

@@ -1,6 +1,9 @@
 # The CPU network: ResNet-18 at 320 x 320 over the same 10 x 10 m (0.03125 m per cell),
 # outputs 80 x 80; detection heads of 32 channels (they are half the cost at 64) so that
-# the whole detection step fits 100 ms on 2 CPU threads (onnxruntime backend).
+# the whole detection step fits 100 ms on 2 CPU threads (onnxruntime backend). The
+# segmentation head is the small one on the FPN's stride-4 features (seg_head: fpn, the
+# shipped model's since the second CPU retrain; see models/README.md), not the authors'
+# FCN-8s head (the paper preset keeps that one).
 backbone: resnet18
 geometry:
   min_x: 0.0
@@ -13,6 +16,8 @@ geometry:
   cols: 320
 down_ratio: 4
 head_channels: 32
+seg_head: fpn
+seg_channels: 64
 seg_dropout: 0.1
 backbone_weights: null
 canonical_symmetric_yaw: true
