@@ -270,3 +270,14 @@ def test_ddp_world_size_one_gloo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     assert s.epochs_done == 1 and s.iterations == 2 and s.steps == 1
     assert not dist.is_initialized()  # the group is torn down again
     assert (tmp_path / "ddp" / "best.pt").is_file()
+
+
+def test_init_weights_of_another_shape_name_the_first_tensor(tmp_path: Path) -> None:
+    from coopmap.errors import ConfigError
+    from coopmap.model import build_model, save_checkpoint
+
+    other = tmp_path / "w.pt"
+    save_checkpoint(other, build_model("fast", head_channels=16, **TINY_MODEL))
+    cfg = _cfg().model_copy(update={"init_weights": str(other)})
+    with pytest.raises(ConfigError, match=r"do not fit preset 'fast': \d+ of another shape"):
+        train_model(cfg, None, tmp_path / "run", train_source=FakeSplit(2), val_source=FakeSplit(2))

@@ -36,7 +36,7 @@ import torch
 import yaml
 from torch.utils.data import DataLoader
 
-from coopmap.errors import ConfigError, CoopmapError, DatasetError
+from coopmap.errors import ConfigError, CoopmapError, DatasetError, ModelError
 from coopmap.train.config import TrainConfig
 from coopmap.train.data import BEVTrainingSet, EpochSampler, collate_batch
 from coopmap.train.distributed import any_rank, cleanup_distributed, setup_distributed
@@ -300,15 +300,18 @@ class Trainer:
         self.model = build_model(cfg.preset, **cfg.model_overrides)  # type: ignore[arg-type]
         if cfg.init_weights and not self.resume:  # warm start (a resumed run has its own)
             from coopmap.model import default_weights_path, load_checkpoint
+            from coopmap.model.checkpoint import load_state_dict_checked
 
             src = default_weights_path() if cfg.init_weights == "shipped" else cfg.init_weights
             init, _ = load_checkpoint(src)
             fresh = warm_start(self.model, init.state_dict())
-            if fresh is None:
-                raise ConfigError(
-                    f"init_weights {src} do not fit preset {cfg.preset!r} "
-                    "(tensors outside the segmentation head are missing or reshaped)"
-                )
+            if fresh is None:  # the checked load names the missing / reshaped tensors
+                what = f"init_weights {src} do not fit preset {cfg.preset!r}"
+                try:
+                    load_state_dict_checked(self.model, init.state_dict(), what)
+                except ModelError as err:
+                    raise ConfigError(str(err)) from None
+                raise ConfigError(what)
             if fresh and info.is_main:
                 log.info(
                     "init_weights %s: the segmentation head starts fresh (%d tensors)", src, fresh
