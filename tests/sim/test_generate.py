@@ -155,6 +155,25 @@ def test_resume_rewrites_only_missing_files(tmp_path: Path, cfg: GeneratorConfig
         generate_dataset(tmp_path, {"val": 2}, 4, cfg)
 
 
+def test_a_larger_num_grows_the_split_and_keeps_its_samples(
+    tmp_path: Path, cfg: GeneratorConfig
+) -> None:
+    generate_dataset(tmp_path, {"val": 2}, 3, cfg)
+    first = tmp_path / "val" / "label" / "000001.txt"
+    before = first.stat().st_mtime_ns
+    meta = generate_dataset(tmp_path, {"val": 3}, 3, cfg)["val"]
+    assert first.stat().st_mtime_ns == before  # the written samples are kept as they are
+    assert meta["num_samples"] == 3 and meta["samples_written"] == 3 and meta["complete"]
+    whole = tmp_path / "whole"
+    generate_dataset(whole, {"val": 3}, 3, cfg)  # grown == generated at that size at once
+    for name in ("000000", "000002"):
+        assert filecmp.cmp(
+            tmp_path / "val" / "lidar" / f"{name}.bin", whole / "val" / "lidar" / f"{name}.bin"
+        )
+    with pytest.raises(DatasetError, match="num_samples=3, this run asks for 2.*not shrunk"):
+        generate_dataset(tmp_path, {"val": 2}, 3, cfg)
+
+
 def test_written_samples_read_back(tmp_path: Path, cfg: GeneratorConfig) -> None:
     generate_dataset(tmp_path, {"test": 2}, 5, cfg)
     split = DatasetSplit(tmp_path / "test")

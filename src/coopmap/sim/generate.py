@@ -269,7 +269,13 @@ def shard_indices(num: int, shard: tuple[int, int] = (0, 1)) -> list[int]:
 
 
 def _start_split(out: Path, split: str, num: int, seed: int, cfg: GeneratorConfig) -> Path:
-    """Create ``out/split`` with its meta.json, or check that a resumed run matches it."""
+    """Create ``out/split`` with its meta.json, or check that a resumed run matches it.
+
+    A larger ``num`` with the same seed, config and generator grows the split: sample ``i``
+    depends only on (seed, split, i), so the samples already written stay valid and only
+    ``old_num .. num - 1`` are added. A smaller ``num`` is refused (it would leave samples
+    on disk that the meta.json no longer counts).
+    """
     split_dir = out / split
     split_dir.mkdir(parents=True, exist_ok=True)
     meta_path = split_dir / "meta.json"
@@ -279,12 +285,20 @@ def _start_split(out: Path, split: str, num: int, seed: int, cfg: GeneratorConfi
             old = json.loads(meta_path.read_text())
         except json.JSONDecodeError as err:
             raise DatasetError(f"{meta_path} is not valid JSON: {err}") from None
-        for key in ("seed", "num_samples", "config", "generator_version"):
+        for key in ("seed", "config", "generator_version"):
             if old.get(key) != fresh[key]:
                 raise DatasetError(
                     f"{meta_path} was generated with {key}={old.get(key)!r}, this run has "
                     f"{fresh[key]!r}; use another --out, or the same arguments to resume"
                 )
+        old_num = old.get("num_samples")
+        if not isinstance(old_num, int) or old_num > num:
+            raise DatasetError(
+                f"{meta_path} holds num_samples={old_num!r}, this run asks for {num}; a split "
+                "can be resumed or grown (a larger --num), not shrunk: use another --out"
+            )
+        if old_num < num:
+            _write_meta(split_dir, {**old, "num_samples": num, "complete": False})
     else:
         _write_meta(split_dir, fresh)
     return split_dir
