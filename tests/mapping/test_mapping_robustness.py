@@ -92,3 +92,21 @@ def test_confident_detections_weigh_more(hall: StaticMap) -> None:
         b.step(t + 0.05)
     (pallet,) = objects(b)
     assert 5.0 < pallet.x < 5.0 + 0.3 * 0.35 / (0.35 + 0.95) + 0.02  # score-weighted mean
+
+
+def test_person_turning_round_unseen_keeps_its_id(builder: MapBuilder) -> None:
+    # walks +x at 1.1 m/s, is missed for 0.6 s while it turns round at x = 6, walks back:
+    # the constant-velocity prediction runs on 0.66 m past the turn, the person is
+    # 0.66 m behind it, both beyond a person's ray (0.43 m) of the prediction
+    def x_at(t: float) -> float:
+        return 3.0 + 1.1 * t if t < 2.7 else 6.0 - 1.1 * (t - 2.7)
+
+    def world(t: float) -> Boxes:
+        if 2.5 <= t < 3.1:
+            return Boxes.empty("map")
+        return box(0, x_at(t), 3.0, yaw=0.0 if t < 2.7 else math.pi, w=0.5, l=0.35)
+
+    feed(builder, world, t1=5.0, sigma_xy=0.02)
+    (person,) = objects(builder)
+    assert builder.stats["new"] == 1  # never a second instance
+    assert abs(person.x - x_at(4.95)) < 0.3 and person.vx < -0.5

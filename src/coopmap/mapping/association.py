@@ -231,10 +231,13 @@ def match(
 ) -> Pairs:
     """One-to-one matches per source within the class-agnostic gates.
 
-    Gate: ``gate_scale`` x the larger of the two rays; a lost instance's ray grows with
-    the time it has been gone and it matches only classes its posterior holds with at
-    least ``reid_min_probability``. Cost: distance + ``class_cost`` (1 - posterior of
-    the detection's class) + ``lost_cost`` for a lost instance.
+    Gate: ``gate_scale`` x the larger of the two rays around the instance's predicted
+    position or its last fused one, whichever is nearer; an instance's ray grows with the
+    time it has been unseen, at its last speed (at least ``reid_growth``; a person who
+    turned round during a few missed frames is behind the prediction); a lost instance
+    matches only classes its posterior holds with at least ``reid_min_probability``.
+    Cost: that distance + ``class_cost`` (1 - posterior of the detection's class) +
+    ``lost_cost`` for a lost instance.
     """
     acfg, st = cfg.association, store
     act = st.active()
@@ -243,20 +246,23 @@ def match(
     t_ref = float(det.stamp.max())
     ray_m = (st.w[act] + st.l[act]) / 2
     unseen = t_ref - st.last_seen[act]
-    lost = unseen > cfg.reid_timeout
-    # a lost instance's ray grows with the time it has been gone, at its last speed
-    # (at least reid_growth), up to reid_max_gate
+    # an unseen instance's ray grows with the time it has been gone, at its last speed
+    # (at least reid_growth), up to reid_max_gate (an instance seen last cycle: + 0.1 s)
     speed = np.maximum(np.hypot(st.kx[act, 0, 1], st.kx[act, 1, 1]), cfg.reid_growth)
-    grown = np.where(
-        lost,
-        np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate)),
-        ray_m,
-    )
+    grown = np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate))
+    pred = predicted_xy(st, act, t_ref, cfg.coast_time)
+    ahead = np.hypot(*(pred - st.kx[act, :, 0]).T)  # prediction - last fused position, m
     reach = acfg.gate_scale * max(float(det.ray.max()), float(grown.max())) + 0.2
-    i, j = close_pairs(det.xy, predicted_xy(st, act, t_ref, cfg.coast_time), reach)
+    i, j = close_pairs(det.xy, pred, reach + float(ahead.max()))
     slot = act[j]
     pxy = predicted_xy(st, slot, det.stamp[i], cfg.coast_time)  # at each detection's stamp
-    dist = np.hypot(det.xy[i, 0] - pxy[:, 0], det.xy[i, 1] - pxy[:, 1])
+    # the nearer of the prediction and the last fused position: an object that turned
+    # round while unseen is behind its prediction, within its grown ray of where it was
+    last = st.kx[slot, :, 0]
+    dist = np.minimum(
+        np.hypot(det.xy[i, 0] - pxy[:, 0], det.xy[i, 1] - pxy[:, 1]),
+        np.hypot(det.xy[i, 0] - last[:, 0], det.xy[i, 1] - last[:, 1]),
+    )
     post = posterior_of(st, slot, det.cls[i])
     lost_p = (det.stamp[i] - st.last_seen[slot]) > cfg.reid_timeout
     gate = acfg.gate_scale * np.maximum(det.ray[i], grown[j])
