@@ -44,3 +44,36 @@ def test_limits_are_validated(tmp_path) -> None:  # type: ignore[no-untyped-def]
     (tmp_path / "s.yaml").write_text(text)
     with pytest.raises(ConfigError, match="sigma_xy"):
         load_scenario_config(tmp_path / "s.yaml")
+
+
+def test_load_scenario_switches_the_model_on_and_keeps_its_settings(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from coopmap.scenario import load_scenario
+
+    text = (
+        "name: x\nrobots: [{name: r, motion: {type: static, pose: [0, 0, 0]}}]\n"
+        "pose_error: {enabled: false, sigma_xy: 0.07}\n"
+    )
+    (tmp_path / "s.yaml").write_text(text)
+    on = load_scenario(tmp_path / "s.yaml", pose_error=True).config.pose_error
+    assert on.enabled and on.sigma_xy == 0.07  # only enabled changes
+    assert not load_scenario(tmp_path / "s.yaml").config.pose_error.enabled
+    assert not load_scenario(tmp_path / "s.yaml", pose_error=False).config.pose_error.enabled
+
+
+def test_cli_pose_error_reaches_the_metrics_and_the_report(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    from typer.testing import CliRunner
+
+    from coopmap.cli import app
+
+    out = tmp_path / "amcl"
+    args = ["map", "--scenario", "reid", "--duration", "1.5", "--no-gif", "--out", str(out)]
+    result = CliRunner().invoke(app, [*args, "--pose-error"])
+    assert result.exit_code == 0, result.output
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["pose_error"]["enabled"] is True
+    assert (
+        "AMCL-like error (noise 3 cm, 1 deg; drift 5 cm, 0.5 deg)"
+        in (out / "report.md").read_text()
+    )

@@ -41,6 +41,14 @@ Duration = Annotated[
 Seed = Annotated[
     int | None, typer.Option("--seed", help="World and oracle seed (default: the scenario's).")
 ]
+PoseError = Annotated[
+    bool | None,
+    typer.Option(
+        "--pose-error/--no-pose-error",
+        help="Robots report their poses with an AMCL-like error (noise + slow drift) or "
+        "exactly (default: the scenario's pose_error.enabled).",
+    ),
+]
 Gif = Annotated[
     bool, typer.Option("--gif/--no-gif", help="Write run.gif (the fused map with ids over time).")
 ]
@@ -82,6 +90,7 @@ def map_command(
     out: Out,
     duration: Duration = None,
     seed: Seed = None,
+    pose_error: PoseError = None,
     gif: Gif = True,
     weights: Weights = None,
     backend: Backend = "torch",
@@ -106,6 +115,8 @@ def map_command(
         coopmap map --scenario reid --duration 12 --no-gif --out out/reid
 
         coopmap map --scenario paper1,paper2 --out out/table3
+
+        coopmap map --scenario hall_mix --detector cnn --pose-error --out out/amcl   # noisy robot poses
 
         coopmap map --scenario paper1 --foxglove --out out/live   # watch in Foxglove
 
@@ -135,7 +146,16 @@ def map_command(
     view = _start_view(console, foxglove_port, observers) if foxglove else None
     try:
         runs = [
-            _run_one(name, seed, duration, source, out, len(names) > 1, mcfg, observers, console)
+            _run_one(
+                name,
+                (seed, duration, pose_error),
+                source,
+                out,
+                len(names) > 1,
+                mcfg,
+                observers,
+                console,
+            )
             for name in names
         ]
     finally:
@@ -190,8 +210,7 @@ def _start_view(console: Console, port: int, observers: list[RunObserver]) -> An
 
 def _run_one(
     name: str,
-    seed: int | None,
-    duration: float | None,
+    overrides: tuple[int | None, float | None, bool | None],
     source: DetectionSource,
     out: Path,
     several: bool,
@@ -201,11 +220,13 @@ def _run_one(
 ) -> dict[str, Any]:
     """One scenario into ``out`` (``out/<name>`` when ``several``): its metrics.
 
-    Each run gets fresh observers of the same kinds (a GIF per run; one live view)."""
+    ``overrides``: (seed, duration, pose_error), None keeps the scenario's. Each run gets
+    fresh observers of the same kinds (a GIF per run; one live view)."""
     from coopmap.report import scenario_report
     from coopmap.scenario import GifSink, load_scenario, run_scenario
 
-    world = load_scenario(name, seed=seed, duration=duration)
+    seed, duration, pose_error = overrides
+    world = load_scenario(name, seed=seed, duration=duration, pose_error=pose_error)
     run_out = out / world.config.name if several else out
     fresh = [GifSink() if isinstance(o, GifSink) else o for o in observers]
     result = run_scenario(world, source, run_out, mapping_config=mcfg, observers=fresh)

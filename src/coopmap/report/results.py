@@ -138,6 +138,13 @@ class StepTiming:
     count: int
 
 
+def _pose_error(p: Any) -> dict[str, Any] | None:
+    """The pose-error spec of a run when it was on (a merged run's list: the first on)."""
+    specs = p if isinstance(p, list) else [p]
+    on = [dict(q) for q in specs if isinstance(q, Mapping) and q.get("enabled")]
+    return on[0] if on else None
+
+
 @dataclass
 class ScenarioMetrics:
     """A scenario run's scores (``metrics.json`` of ``coopmap map``), typed.
@@ -150,6 +157,8 @@ class ScenarioMetrics:
         velocity: mean |v - v_gt| per class name, m/s; speed_err: over all classes.
         goals: goal text -> :class:`Goal`.
         timings: step -> :class:`StepTiming`; wall_s: the run's wall time, s.
+        pose_error: the robots' localisation error model (``PoseErrorSpec`` fields) when
+            it was on, else None (the robots reported their exact poses).
     """
 
     scenario: str
@@ -167,6 +176,19 @@ class ScenarioMetrics:
     goals: dict[str, Goal] = field(default_factory=dict)
     timings: dict[str, StepTiming] = field(default_factory=dict)
     wall_s: float = 0.0
+    pose_error: dict[str, Any] | None = None
+
+    @property
+    def robot_poses(self) -> str:
+        """How the robots' poses were reported, in words."""
+        p = self.pose_error
+        if not p:
+            return "exact robot poses"
+        return (
+            f"robot poses with AMCL-like error (noise {100 * p.get('sigma_xy', 0):g} cm, "
+            f"{p.get('sigma_yaw_deg', 0):g} deg; drift {100 * p.get('drift_xy', 0):g} cm, "
+            f"{p.get('drift_yaw_deg', 0):g} deg)"
+        )
 
     @classmethod
     def from_dict(cls, m: Mapping[str, Any]) -> ScenarioMetrics:
@@ -194,6 +216,7 @@ class ScenarioMetrics:
                 if isinstance(v, Mapping)
             },
             wall_s=_f(tim, "wall_s"),
+            pose_error=_pose_error(m.get("pose_error")),
         )
 
     def present_classes(self) -> list[str]:

@@ -67,7 +67,7 @@ def scenario_report(metrics: ScenarioMetrics | Mapping[str, Any], figures: bool 
     report = Report(
         f"coopmap map: scenario `{m.scenario}`, detector `{m.source}`",
         f"{m.duration_s:g} s simulated ({m.ticks} ticks), seed {m.seed}, robots "
-        f"{', '.join(m.robots)}; map scored on {m.map.snapshots} snapshots.",
+        f"{', '.join(m.robots)}, {m.robot_poses}; map scored on {m.map.snapshots} snapshots.",
     )
     if figures:
         maps = [Figure(f, caption, MAP_WIDTH) for f, caption in MAP_FIGURES]

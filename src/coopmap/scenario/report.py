@@ -103,6 +103,7 @@ def merge_metrics(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "ticks": sum(m["ticks"] for m in runs),
         "robots": sorted({r for m in runs for r in m["robots"]}),
         "classes": _merged_classes(runs),
+        "pose_error": [m.get("pose_error") for m in runs],
         "map": {
             "per_class": per_seg,
             **mean,

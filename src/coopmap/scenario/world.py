@@ -505,7 +505,10 @@ class World:
 
 
 def load_scenario(
-    name_or_path: str | Path, seed: int | None = None, duration: float | None = None
+    name_or_path: str | Path,
+    seed: int | None = None,
+    duration: float | None = None,
+    pose_error: bool | None = None,
 ) -> World:
     """The world of a shipped scenario (``paper1``, ``paper2``, ``reid``) or a YAML file.
 
@@ -513,6 +516,8 @@ def load_scenario(
         name_or_path: scenario name or file.
         seed: overrides the scenario's seed.
         duration: overrides the scenario's duration, s.
+        pose_error: switches the robots' localisation error model on or off (its other
+            settings stay the scenario's); None keeps the scenario's ``pose_error.enabled``.
     """
     cfg = load_scenario_config(name_or_path)
     if duration is not None:
@@ -522,4 +527,7 @@ def load_scenario(
 
         data = {**cfg.model_dump(), "duration": float(duration)}
         cfg = config_from_dict(type(cfg), data, source=f"{name_or_path} with --duration")
+    if pose_error is not None:
+        spec = cfg.pose_error.model_copy(update={"enabled": bool(pose_error)})
+        cfg = cfg.model_copy(update={"pose_error": spec})
     return World(cfg, seed=seed)
