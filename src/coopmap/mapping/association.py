@@ -36,6 +36,7 @@ __all__ = [
     "Detections",
     "Pairs",
     "close_pairs",
+    "firsts",
     "match",
     "new_area_fraction",
     "new_detection_groups",
@@ -80,6 +81,20 @@ def ranks(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
     return rank
 
 
+def firsts(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
+    """(N,) bool: the first item of its group by ``order_key`` (``ranks(...) == 0``)."""
+    out = np.zeros(len(group), bool)
+    if not len(group):
+        return out
+    order = np.lexsort((order_key, group))
+    g = group[order]
+    new = np.empty(len(g), bool)
+    new[0] = True
+    np.not_equal(g[1:], g[:-1], out=new[1:])
+    out[order[new]] = True
+    return out
+
+
 _UNIT = (np.arange(8) + 0.5) / 8 - 0.5  # 8 x 8 sample points of a unit box
 
 
@@ -91,14 +106,14 @@ def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
         return np.zeros(0)
     u = _UNIT[None, :, None] * new[:, 3, None, None]  # (K, 8, 1) along new's heading
     v = _UNIT[None, None, :] * new[:, 2, None, None]  # (K, 1, 8) to its left
-    c, s = np.cos(new[:, 4])[:, None, None], np.sin(new[:, 4])[:, None, None]
+    yaw = np.array([new[:, 4], old[:, 4]])[:, :, None, None]  # (2, K, 1, 1)
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    c, s, co, so = cos[0], sin[0], cos[1], sin[1]
     dx = new[:, 0, None, None] + c * u - s * v - old[:, 0, None, None]
     dy = new[:, 1, None, None] + s * u + c * v - old[:, 1, None, None]
-    co, so = np.cos(old[:, 4])[:, None, None], np.sin(old[:, 4])[:, None, None]
-    inside = (np.abs(co * dx + so * dy) <= old[:, 3, None, None] / 2) & (
-        np.abs(-so * dx + co * dy) <= old[:, 2, None, None] / 2
-    )
-    fraction: np.ndarray = 1.0 - inside.reshape(len(new), -1).mean(axis=1)
+    inside = np.abs(co * dx + so * dy) <= old[:, 3, None, None] / 2
+    inside &= np.abs(-so * dx + co * dy) <= old[:, 2, None, None] / 2
+    fraction: np.ndarray = 1.0 - inside.reshape(len(new), -1).sum(axis=1) / inside[0].size
     return fraction
 
 
@@ -352,7 +367,7 @@ def new_detection_groups(
     graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(u), len(u)))
     _, comp = connected_components(graph, directed=False)
     # one member per source and cluster (the best one)
-    best = ranks(comp * (len(det) + 1) + det.frame[u], -det.score[u]) == 0
+    best = firsts(comp * (len(det) + 1) + det.frame[u], -det.score[u])
     stats["doubles"] += int((~best).sum())
     u, comp = u[best], comp[best]
     _, group = np.unique(comp, return_inverse=True)

@@ -99,6 +99,14 @@ def sane_arrays(
     p = np.asarray(params, np.float64).reshape(n, 7)
     score = np.asarray(score, np.float64)
     cls = np.asarray(cls)
+    if np.isfinite(p).all() and np.isfinite(score).all():  # the usual case: one pass
+        w, length = p[:, 3], p[:, 4]
+        lo, hi = limits.min_box_size, limits.max_box_size
+        good = (cls >= 0) & (cls < NUM_CLASSES) & (w >= lo) & (w <= hi)
+        good &= (length >= lo) & (length <= hi)
+        good &= np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance
+        if good.all() and not (cap and n > limits.max_detections):
+            return good, reasons
     drop(~(np.isfinite(p).all(axis=1) & np.isfinite(score)), "non_finite")
     drop((cls < 0) | (cls >= NUM_CLASSES), "bad_class")
     with np.errstate(invalid="ignore"):

@@ -23,8 +23,9 @@ import math
 
 import numpy as np
 
+from coopmap.bev.geometry import BEVGeometry
 from coopmap.mapping import render as _render
-from coopmap.mapping.association import Detections, Pairs, close_pairs, ranks
+from coopmap.mapping.association import Detections, Pairs, close_pairs, firsts
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import heading, predicted_xy
 from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
@@ -111,10 +112,12 @@ class Occupancy:
             return
         self._cycle += 1
         if np.bincount(slots).max() > 1:  # one source per instance this cycle
-            one = ranks(slots, (det.frame[rows] + self._cycle) % len(frames)) == 0
+            one = firsts(slots, (det.frame[rows] + self._cycle) % len(frames))
             rows, slots = rows[one], slots[one]
-        src = det.frame[rows]
-        self._follow_heading(slots, det.stamp[rows])
+        src, stamp = det.frame[rows], det.stamp[rows]
+        moving = self._moving(slots)
+        self._follow_heading(slots, stamp, moving)
+        extent = self._crop_extent(slots, moving)
         geo = frames[0].geometry
         if any(f.geometry is not geo and f.geometry != geo for f in frames):  # one by one
             for k in np.unique(src).tolist():
@@ -122,9 +125,10 @@ class Occupancy:
                 self._crop_batch(
                     [frames[k]],
                     np.zeros(int(sel.sum()), np.int64),
-                    det.stamp[rows[sel]],
+                    stamp[sel],
                     slots[sel],
                     frames[k].class_map[None],
+                    (extent[0][sel], extent[1][sel], extent[2][sel]),
                 )
             return
         maps = (
@@ -132,7 +136,7 @@ class Occupancy:
             if len(frames) == 1
             else np.stack([f.class_map for f in frames])
         )
-        self._crop_batch(frames, src, det.stamp[rows], slots, maps)
+        self._crop_batch(frames, src, stamp, slots, maps, extent)
 
     def _moving(self, slots: np.ndarray) -> np.ndarray:
         """(K,) bool: the instance moves faster than ``patch.follow_speed``."""
@@ -140,21 +144,22 @@ class Occupancy:
         moving: np.ndarray = np.hypot(v[:, 0], v[:, 1]) > self.config.patch.follow_speed
         return moving
 
-    def _follow_heading(self, slots: np.ndarray, stamp: np.ndarray) -> None:
-        """The patches of moving instances turn with their headings (at ``stamp``)."""
-        moving = self._moving(slots)
+    def _follow_heading(self, slots: np.ndarray, stamp: np.ndarray, moving: np.ndarray) -> None:
+        """The patches of ``moving`` instances turn with their headings (at ``stamp``)."""
         if moving.any():
             s = slots[moving]
             self.store.patch_yaw[s] = heading(self.store, s, stamp[moving], self.config.coast_time)
 
-    def _crop_extent(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _crop_extent(
+        self, slots: np.ndarray, moving: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(K,) half extents (along, across the patch frame) of the observed cells, m, and
-        whether they are a circle: the box + margin for a moving instance (its patch
+        whether they are a circle: the box + margin for a ``moving`` instance (its patch
         turns with it), the circle about the diagonal + margin for a standing one
         (whatever its heading estimate)."""
         st, margin = self.store, self.config.patch.margin
         half_l, half_w = st.l[slots] / 2 + margin, st.w[slots] / 2 + margin
-        still = ~self._moving(slots)
+        still = ~moving
         radius = np.hypot(st.l[slots], st.w[slots]) / 2 + margin
         return np.where(still, radius, half_l), np.where(still, radius, half_w), still
 
@@ -165,12 +170,14 @@ class Occupancy:
         stamp: np.ndarray,
         slots: np.ndarray,
         maps: np.ndarray,
+        extent: tuple[np.ndarray, np.ndarray, np.ndarray],
     ) -> None:
-        """Crop distinct ``slots`` from class maps ``maps`` (F, rows, cols) of ``frames``."""
-        st, pcfg = self.store, self.config.patch
+        """Crop distinct ``slots`` (S,) from class maps ``maps`` (F, rows, cols) of
+        ``frames``: source ``src`` (S,) at ``stamp`` (S,) s, ``extent`` as
+        :meth:`_crop_extent` gives it."""
+        st = self.store
         geo = frames[0].geometry
-        axis, p = self.patch_axis, len(self.patch_axis)
-        res, mid = float(axis[1] - axis[0]), (p - 1) // 2
+        res = float(self.patch_axis[1] - self.patch_axis[0])
         # the instance's pose in the source's sensor frame, at the source's stamp
         pose = np.array([f.pose.as_tuple() for f in frames])[src]  # (S, 3)
         xy = predicted_xy(st, slots, stamp, self.config.coast_time)
@@ -180,53 +187,80 @@ class Occupancy:
         c0 = (-sr * dx + cr * dy - geo.min_y) / geo.res_y
         yaw = st.patch_yaw[slots] - pose[:, 2]
         cy, sy = np.cos(yaw), np.sin(yaw)
-        half_l, half_w, disc = self._crop_extent(slots)
-        batches = _crop_batches(half_l, half_w, res)
-        decay = np.float32(pcfg.decay)
+        half_l, half_w, disc = extent
         flat_maps = maps.reshape(-1)
-        for k in batches:  # one dense batch: S instances x ni x nj cells
-            # the batch's largest extent (cells beyond it are never observed)
-            hi = min(int(np.ceil(half_l[k].max() / res)) + 1, mid)
-            hj = min(int(np.ceil(half_w[k].max() / res)) + 1, mid)
-            u = axis[mid - hi : mid + hi + 1]  # (ni,) along the patch frame, m
-            v = axis[mid - hj : mid + hj + 1]  # (nj,) to its left, m
-            c, s = cy[k, None], sy[k, None]
-            rowf = (r0[k, None] + c * u / geo.res_x)[:, :, None] - (s * v / geo.res_x)[:, None, :]
-            colf = (c0[k, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
-            au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
-            hl, hw = half_l[k, None, None], half_w[k, None, None]
-            dk = disc[k]
-            if dk.all():
-                obs = au**2 + av**2 <= hl**2
-            elif not dk.any():
-                obs = (au <= hl) & (av <= hw)
-            else:
-                obs = np.where(dk[:, None, None], au**2 + av**2 <= hl**2, (au <= hl) & (av <= hw))
-            # the window's reach in pixels: a window wholly inside the class map needs no test
-            reach_r = (np.abs(c[:, 0]) * u[-1] + np.abs(s[:, 0]) * v[-1]) / geo.res_x
-            reach_c = (np.abs(s[:, 0]) * u[-1] + np.abs(c[:, 0]) * v[-1]) / geo.res_y
-            if not (
-                (r0[k] - reach_r >= 0).all()
-                and (r0[k] + reach_r < geo.rows).all()
-                and (c0[k] - reach_c >= 0).all()
-                and (c0[k] + reach_c < geo.cols).all()
-            ):
-                obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
-            # in the grid, truncation is the floor
-            base = (src[k] * (geo.rows * geo.cols)).astype(np.int32)[:, None, None]
-            lin = rowf.astype(np.int32) * np.int32(geo.cols) + colf.astype(np.int32) + base
-            val = np.take(flat_maps, lin, mode="clip")  # (unobserved cells: masked below)
-            want = (st.cls[slots[k]] + 1)[:, None, None]
-            hit = (val > 0) if pcfg.class_agnostic else (val == want)
-            hit &= obs
-            # the batch's slots are distinct: a dense read-modify-write of their windows;
-            # observed cells decay, the others are kept (x 1 + 0 is exact)
-            sk = slots[k]
-            win = (sk, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
-            keep = np.where(obs, decay, np.float32(1))
-            st.patch_hits[win] = st.patch_hits[win] * keep + hit
-            st.patch_obs[win] = st.patch_obs[win] * keep + obs
-            st.has_patch[slots[k[hit.any(axis=(1, 2))]]] = True
+        for k in _crop_batches(half_l, half_w, res):  # one dense batch: S x ni x nj cells
+            self._crop_window(
+                geo, flat_maps, src[k], slots[k], r0[k], c0[k], cy[k], sy[k],
+                half_l[k], half_w[k], disc[k],
+            )  # fmt: skip
+
+    def _crop_window(
+        self,
+        geo: BEVGeometry,
+        flat_maps: np.ndarray,
+        src: np.ndarray,
+        slots: np.ndarray,
+        r0: np.ndarray,
+        c0: np.ndarray,
+        cy: np.ndarray,
+        sy: np.ndarray,
+        half_l: np.ndarray,
+        half_w: np.ndarray,
+        disc: np.ndarray,
+    ) -> None:
+        """One dense batch of :meth:`_crop_batch`: distinct ``slots`` (S,) centred at the
+        continuous pixel (``r0``, ``c0``) of source ``src``'s class map, the patch frame
+        turned by (``cy``, ``sy``) (cos, sin) from the sensor frame; the cells within
+        ``half_l`` / ``half_w`` (m; a circle of radius ``half_l`` where ``disc``)."""
+        st, pcfg = self.store, self.config.patch
+        axis, p = self.patch_axis, len(self.patch_axis)
+        res, mid = float(axis[1] - axis[0]), (p - 1) // 2
+        # the batch's largest extent (cells beyond it are never observed)
+        hi = min(int(np.ceil(half_l.max() / res)) + 1, mid)
+        hj = min(int(np.ceil(half_w.max() / res)) + 1, mid)
+        u = axis[mid - hi : mid + hi + 1]  # (ni,) along the patch frame, m
+        v = axis[mid - hj : mid + hj + 1]  # (nj,) to its left, m
+        c, s = cy[:, None], sy[:, None]
+        rowf = (r0[:, None] + c * u / geo.res_x)[:, :, None] - (s * v / geo.res_x)[:, None, :]
+        colf = (c0[:, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
+        au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
+        hl, hw = half_l[:, None, None], half_w[:, None, None]
+        if disc.all():
+            obs = au**2 + av**2 <= hl**2
+        elif not disc.any():
+            obs = (au <= hl) & (av <= hw)
+        else:
+            obs = np.where(disc[:, None, None], au**2 + av**2 <= hl**2, (au <= hl) & (av <= hw))
+        # the window's reach in pixels: a window wholly inside the class map needs no test
+        reach_r = (np.abs(cy) * u[-1] + np.abs(sy) * v[-1]) / geo.res_x
+        reach_c = (np.abs(sy) * u[-1] + np.abs(cy) * v[-1]) / geo.res_y
+        if not (
+            (r0 - reach_r >= 0).all()
+            and (r0 + reach_r < geo.rows).all()
+            and (c0 - reach_c >= 0).all()
+            and (c0 + reach_c < geo.cols).all()
+        ):
+            obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
+        # in the grid, truncation is the floor (integer arithmetic, in place)
+        lin = rowf.astype(np.int32)
+        lin *= np.int32(geo.cols)
+        lin += colf.astype(np.int32)
+        lin += (src * (geo.rows * geo.cols)).astype(np.int32)[:, None, None]
+        val = np.take(flat_maps, lin, mode="clip")  # (unobserved cells: masked below)
+        hit = (val > 0) if pcfg.class_agnostic else (val == (st.cls[slots] + 1)[:, None, None])
+        hit &= obs
+        # the batch's slots are distinct: a dense read-modify-write of their windows;
+        # observed cells decay, the others are kept (x 1 + 0 is exact)
+        win = (slots, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
+        keep = np.where(obs, np.float32(pcfg.decay), np.float32(1))
+        hits, seen = st.patch_hits[win], st.patch_obs[win]  # (copies)
+        hits *= keep
+        hits += hit
+        seen *= keep
+        seen += obs
+        st.patch_hits[win], st.patch_obs[win] = hits, seen
+        st.has_patch[slots[hit.any(axis=(1, 2))]] = True
 
     def shape_axes(self, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The box axis of standing instances from their painted patches' shape.

@@ -27,6 +27,7 @@ from coopmap.mapping.association import (
     Detections,
     Pairs,
     close_pairs,
+    firsts,
     new_area_fraction,
     ranks,
 )
@@ -138,7 +139,7 @@ class TrackManager:
         if not len(rows):
             return pairs
         st, ecfg = self.store, self.config.existence
-        head = ranks(group, det.stamp[rows] - 1e-9 * det.score[rows]) == 0
+        head = firsts(group, det.stamp[rows] - 1e-9 * det.score[rows])
         h = rows[head]
         s = self.new_slots(len(h))
         # unswap against the detection's own class (the posterior starts from it)
