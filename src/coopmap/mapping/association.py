@@ -29,7 +29,7 @@ from scipy.optimize import linear_sum_assignment
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import predicted_xy
 from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
-from coopmap.mapping.instances import InstanceStore, RobotFrame
+from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.static_map import StaticMap
 
 __all__ = [
@@ -256,51 +256,72 @@ def match(
     if not len(det) or not len(act):
         return Pairs.empty()
     t_ref = float(det.stamp.max())
+    ray = det.ray
     ray_m = (st.w[act] + st.l[act]) / 2
     unseen = t_ref - st.last_seen[act]
     lost = unseen > cfg.reid_timeout
-    # a lost instance's ray grows with the time it has been gone, at its last speed
-    # (at least reid_growth), up to reid_max_gate
-    speed = np.maximum(np.hypot(st.kx[act, 0, 1], st.kx[act, 1, 1]), cfg.reid_growth)
-    grown = np.where(
-        lost,
-        np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate)),
-        ray_m,
-    )
-    reach = acfg.gate_scale * max(float(det.ray.max()), float(grown.max())) + 0.2
+    grown = ray_m
+    if lost.any():  # a lost instance's ray grows with the time it has been gone, at its
+        # last speed (at least reid_growth), up to reid_max_gate
+        speed = np.maximum(np.hypot(st.kx[act, 0, 1], st.kx[act, 1, 1]), cfg.reid_growth)
+        grown = np.where(
+            lost,
+            np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate)),
+            ray_m,
+        )
+    reach = acfg.gate_scale * max(float(ray.max()), float(grown.max())) + 0.2
     i, j = close_pairs(det.xy, predicted_xy(st, act, t_ref, cfg.coast_time), reach)
     slot = act[j]
     pxy = predicted_xy(st, slot, det.stamp[i], cfg.coast_time)  # at each detection's stamp
     dist = np.hypot(det.xy[i, 0] - pxy[:, 0], det.xy[i, 1] - pxy[:, 1])
     post = posterior_of(st, slot, det.cls[i])
     lost_p = (det.stamp[i] - st.last_seen[slot]) > cfg.reid_timeout
-    gate = acfg.gate_scale * np.maximum(det.ray[i], grown[j])
+    gate = acfg.gate_scale * np.maximum(ray[i], grown[j])
     ok = (dist <= gate) & (~lost_p | (post >= acfg.reid_min_probability))
     ok &= slot != robot_slots[det.frame[i]]  # a robot does not detect itself
-    i, slot, dist, post, lost_p = i[ok], slot[ok], dist[ok], post[ok], lost_p[ok]
-    cost = dist + acfg.class_cost * (1.0 - post) + acfg.lost_cost * lost_p
-    # A source whose detections and instances pair up uniquely needs no solver.
-    src = det.frame[i]
-    row_dup = np.bincount(i)[i] > 1
-    key = src * st.capacity + slot
-    col_dup = np.bincount(key)[key] > 1
-    contested = np.zeros(int(det.frame.max()) + 1, bool)
-    contested[src[row_dup | col_dup]] = True
-    keep = ~contested[src]
-    rows, slots = [i[keep]], [slot[keep]]
-    for k in np.flatnonzero(contested).tolist():
-        sel = np.flatnonzero(src == k)
-        ur, ri = np.unique(i[sel], return_inverse=True)
-        uc, ci = np.unique(slot[sel], return_inverse=True)
-        dense = np.full((len(ur), len(uc)), np.inf)
-        dense[ri, ci] = cost[sel]
-        r, c = linear_sum_assignment(np.where(np.isfinite(dense), dense, 1e9))
-        good = np.isfinite(dense[r, c])
-        rows.append(ur[r[good]])
-        slots.append(uc[c[good]])
-    r_all, s_all = np.concatenate(rows), np.concatenate(slots)
+    i, slot = i[ok], slot[ok]
+    cost = dist[ok] + acfg.class_cost * (1.0 - post[ok]) + acfg.lost_cost * lost_p[ok]
+    r_all, s_all = _assign(i, slot, cost, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
+
+
+def _assign(
+    i: np.ndarray, slot: np.ndarray, cost: np.ndarray, src: np.ndarray, rows: int, capacity: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """One optimal assignment per source of the gated (K,) pairs (detection row ``i`` of
+    ``rows``, instance ``slot`` of ``capacity``, ``cost``, source ``src``); a source
+    whose detections and instances pair up uniquely needs no solver. Returns the
+    matched (rows, slots)."""
+    if not len(i):
+        return EMPTY, EMPTY
+    row_dup = np.bincount(i)[i] > 1
+    key = src * capacity + slot
+    col_dup = np.bincount(key)[key] > 1
+    contested = np.zeros(int(src.max()) + 1, bool)
+    contested[src[row_dup | col_dup]] = True
+    if not contested.any():
+        return i, slot
+    keep = ~contested[src]
+    rows_out, slots_out = [i[keep]], [slot[keep]]
+    finite = bool(np.isfinite(cost).all())  # (gated costs are finite, far below 1e9)
+    for k in np.flatnonzero(contested).tolist():
+        sel = np.flatnonzero(src == k)
+        ur, ri = unique_slots(i[sel], rows)
+        uc, ci = unique_slots(slot[sel], capacity)
+        if finite:  # unpaired entries cost 1e9: never a real pair's cost
+            dense = np.full((len(ur), len(uc)), 1e9)
+            dense[ri, ci] = cost[sel]
+            r, c = linear_sum_assignment(dense)
+            good = dense[r, c] != 1e9
+        else:
+            dense = np.full((len(ur), len(uc)), np.inf)
+            dense[ri, ci] = cost[sel]
+            r, c = linear_sum_assignment(np.where(np.isfinite(dense), dense, 1e9))
+            good = np.isfinite(dense[r, c])
+        rows_out.append(ur[r[good]])
+        slots_out.append(uc[c[good]])
+    return np.concatenate(rows_out), np.concatenate(slots_out)
 
 
 def new_detection_groups(
