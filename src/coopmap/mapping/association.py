@@ -362,9 +362,10 @@ def new_detection_groups(
                 [st.kx[s[cand], :, 0], st.w[s[cand]], st.l[s[cand]], st.ky[s[cand], 0, 0]]
             )
             dbl = new_area_fraction(det.box(u[a[cand]]), old) <= cfg.double_new_fraction
-            drop = np.unique(a[cand][dbl])
-            stats["doubles"] += len(drop)
-            u = np.delete(u, drop)
+            drop = np.zeros(len(u), bool)
+            drop[a[cand][dbl]] = True
+            stats["doubles"] += int(np.count_nonzero(drop))
+            u = u[~drop]
     if not len(u):
         return EMPTY, EMPTY
     if len(u) == 1:
@@ -391,5 +392,5 @@ def new_detection_groups(
     best = firsts(comp * (len(det) + 1) + det.frame[u], -det.score[u])
     stats["doubles"] += int((~best).sum())
     u, comp = u[best], comp[best]
-    _, group = np.unique(comp, return_inverse=True)
+    _, group = unique_slots(comp, int(comp.max()) + 1)
     return u, group.astype(np.int64)

@@ -65,6 +65,21 @@ def _crop_batches(half_l: np.ndarray, half_w: np.ndarray, res: float) -> list[np
     return np.split(order, np.flatnonzero(np.diff(key[order])) + 1)
 
 
+def _grid_values(
+    geo: BEVGeometry, maps: np.ndarray, src: np.ndarray | int, px: np.ndarray, py: np.ndarray
+) -> np.ndarray:
+    """int64 values of class maps ``maps`` (F, rows, cols) on grid ``geo`` at sensor-frame
+    points (``px``, ``py``) of map ``src`` (broadcast to them); 0 outside the grid."""
+    r = np.floor((px - geo.min_x) / geo.res_x).astype(np.int64)
+    q = np.floor((py - geo.min_y) / geo.res_y).astype(np.int64)
+    rows, cols = maps.shape[1:]
+    ok = (r >= 0) & (r < rows) & (q >= 0) & (q < cols)
+    vals = np.zeros(r.shape, np.int64)
+    idx = (np.broadcast_to(src, r.shape)[ok], r[ok], q[ok])
+    vals[ok] = maps[idx]
+    return vals
+
+
 class Sightings:
     """Which robot frame should see which instance this cycle, and what it showed.
 
@@ -92,6 +107,8 @@ class Occupancy:
         cells = max(3, math.ceil(config.patch.size / res))
         self.patch_axis = (np.arange(cells) - (cells - 1) / 2) * res  # (P,) m
         self._cycle = 0
+        self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
+        self._stacked = np.zeros((0, 0, 0), np.uint8)
 
     # patches ----------------------------------------------------------------------------
     def crop(self, frames: list[RobotFrame], det: Detections, pairs: Pairs) -> None:
@@ -131,12 +148,7 @@ class Occupancy:
                     (extent[0][sel], extent[1][sel], extent[2][sel]),
                 )
             return
-        maps = (
-            frames[0].class_map[None]
-            if len(frames) == 1
-            else np.stack([f.class_map for f in frames])
-        )
-        self._crop_batch(frames, src, stamp, slots, maps, extent)
+        self._crop_batch(frames, src, stamp, slots, self._maps(frames), extent)
 
     def _moving(self, slots: np.ndarray) -> np.ndarray:
         """(K,) bool: the instance moves faster than ``patch.follow_speed``."""
@@ -392,7 +404,8 @@ class Occupancy:
         py = ly[:, None, None] + s * u + c * v
         occ = self._class_map_values(frames, fk, px, py) > 0
         support: np.ndarray = (
-            occ.reshape(len(fk), -1).mean(axis=1) >= self.config.existence.support_fraction
+            occ.reshape(len(fk), -1).sum(axis=1) / occ[0].size
+            >= self.config.existence.support_fraction
         )
         return support
 
@@ -402,16 +415,28 @@ class Occupancy:
         """Class-map values of frame ``fk`` (K,) at sensor-frame points (K, ...); 0
         outside the grid."""
         out = np.zeros(px.shape, np.int64)
-        for k in np.unique(fk).tolist():
-            sel = fk == k
-            g, cm = frames[k].geometry, frames[k].class_map
-            r = np.floor((px[sel] - g.min_x) / g.res_x).astype(np.int64)
-            q = np.floor((py[sel] - g.min_y) / g.res_y).astype(np.int64)
-            ok = (r >= 0) & (r < cm.shape[0]) & (q >= 0) & (q < cm.shape[1])
-            vals = np.zeros(r.shape, np.int64)
-            vals[ok] = cm[r[ok], q[ok]]
-            out[sel] = vals
-        return out
+        geo = frames[0].geometry
+        if any(f.geometry is not geo and f.geometry != geo for f in frames):  # one by one
+            for k in np.flatnonzero(np.bincount(fk)).tolist():
+                sel = fk == k
+                out[sel] = _grid_values(
+                    frames[k].geometry, frames[k].class_map[None], 0, px[sel], py[sel]
+                )
+            return out
+        src = fk.reshape(fk.shape + (1,) * (px.ndim - 1))
+        return _grid_values(geo, self._maps(frames), src, px, py)
+
+    def _maps(self, frames: list[RobotFrame]) -> np.ndarray:
+        """(F, rows, cols) the class maps of this cycle's ``frames`` (one grid), stacked
+        once per cycle."""
+        if self._maps_of is not frames:
+            self._maps_of = frames
+            self._stacked = (
+                frames[0].class_map[None]
+                if len(frames) == 1
+                else np.stack([f.class_map for f in frames])
+            )
+        return self._stacked
 
     def _occluded(
         self,
