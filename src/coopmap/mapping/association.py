@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -130,8 +131,9 @@ class Detections:
     stamp: np.ndarray
     frame: np.ndarray  # index into the cycle's frames
 
-    @property
+    @cached_property
     def ray(self) -> np.ndarray:
+        """(D,) the paper's matching radius (w + l) / 2, m (computed once)."""
         reach: np.ndarray = (self.w + self.l) / 2
         return reach
 
@@ -187,8 +189,10 @@ def to_world(
                 )
         p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
     keep = s >= cfg.min_confidence
-    stats["low_confidence"] += int(len(s) - keep.sum())
-    p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
+    low = len(s) - int(np.count_nonzero(keep))
+    stats["low_confidence"] += low
+    if low:
+        p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
     pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
@@ -350,20 +354,20 @@ def new_detection_groups(
     # doubles of recently seen instances
     act = st.active()
     recent = act[(float(det.stamp.max()) - st.last_seen[act]) <= cfg.double_detection_dt]
-    a, b = close_pairs(det.xy[u], st.kx[recent, :, 0], float(det.ray[u].max()) + 1.5)
+    ray = det.ray
+    a, b = close_pairs(det.xy[u], st.kx[recent, :, 0], float(ray[u].max()) + 1.5)
     if len(a):
-        s = recent[b]
-        cand = np.abs(det.stamp[u[a]] - st.last_seen[s]) <= cfg.double_detection_dt
-        cand &= np.hypot(*(det.xy[u[a]] - st.kx[s, :, 0]).T) <= np.maximum(
-            det.ray[u[a]], (st.w[s] + st.l[s]) / 2
+        s, ua = recent[b], u[a]
+        cand = np.abs(det.stamp[ua] - st.last_seen[s]) <= cfg.double_detection_dt
+        cand &= np.hypot(*(det.xy[ua] - st.kx[s, :, 0]).T) <= np.maximum(
+            ray[ua], (st.w[s] + st.l[s]) / 2
         )
         if cand.any():
-            old = np.column_stack(
-                [st.kx[s[cand], :, 0], st.w[s[cand]], st.l[s[cand]], st.ky[s[cand], 0, 0]]
-            )
-            dbl = new_area_fraction(det.box(u[a[cand]]), old) <= cfg.double_new_fraction
+            s, ac = s[cand], a[cand]
+            old = np.column_stack([st.kx[s, :, 0], st.w[s], st.l[s], st.ky[s, 0, 0]])
+            dbl = new_area_fraction(det.box(u[ac]), old) <= cfg.double_new_fraction
             drop = np.zeros(len(u), bool)
-            drop[a[cand][dbl]] = True
+            drop[ac[dbl]] = True
             stats["doubles"] += int(np.count_nonzero(drop))
             u = u[~drop]
     if not len(u):
@@ -371,9 +375,10 @@ def new_detection_groups(
     if len(u) == 1:
         return u, np.zeros(1, np.int64)
     # one cluster per new object: close in time, overlapping (any class)
-    a, b = close_pairs(det.xy[u], det.xy[u], float(det.ray[u].max()))
-    link = (a < b) & (np.abs(det.stamp[u[a]] - det.stamp[u[b]]) <= cfg.double_detection_dt)
-    link &= np.hypot(*(det.xy[u[a]] - det.xy[u[b]]).T) <= np.maximum(det.ray[u[a]], det.ray[u[b]])
+    a, b = close_pairs(det.xy[u], det.xy[u], float(ray[u].max()))
+    ua, ub = u[a], u[b]
+    link = (a < b) & (np.abs(det.stamp[ua] - det.stamp[ub]) <= cfg.double_detection_dt)
+    link &= np.hypot(*(det.xy[ua] - det.xy[ub]).T) <= np.maximum(ray[ua], ray[ub])
     a, b = a[link], b[link]
     if len(a):
         frac = np.maximum(
