@@ -217,12 +217,17 @@ class TrackManager:
         a_keeps = score_a >= score_b
         keep, drop = np.where(a_keeps, a, b), np.where(a_keeps, b, a)
 
-        def box(k: np.ndarray) -> np.ndarray:
-            return np.column_stack(
-                [st.kx[k, :, 0], st.w[k], st.l[k], predicted_axis(st, k, st.t_state[k], 0.0)]
-            )
-
-        dbl = new_area_fraction(box(drop), box(keep)) <= cfg.double_new_fraction
+        both = np.concatenate([drop, keep])  # both boxes (x, y, w, l, axis) at once
+        box = np.column_stack(
+            [
+                st.kx[both, :, 0],
+                st.w[both],
+                st.l[both],
+                predicted_axis(st, both, st.t_state[both], 0.0),
+            ]
+        )
+        n = len(drop)
+        dbl = new_area_fraction(box[:n], box[n:]) <= cfg.double_new_fraction
         for k, d in zip(keep[dbl].tolist(), drop[dbl].tolist(), strict=True):
             if not (st.alive[k] and st.alive[d]) or st.is_robot[d]:
                 continue
