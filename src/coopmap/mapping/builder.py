@@ -53,7 +53,7 @@ from coopmap.mapping.class_estimation import ClassEstimator
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import StateEstimator, heading, predicted_xy
 from coopmap.mapping.guard import RateLimitedWarner
-from coopmap.mapping.instances import Instance, InstanceStore, RobotFrame, unique_slots
+from coopmap.mapping.instances import Instance, InstanceStore, RobotFrame, slot_set
 from coopmap.mapping.occupancy import Occupancy
 from coopmap.mapping.static_map import StaticMap
 
@@ -163,7 +163,7 @@ class MapBuilder:
             seen = (det.frame[r], s)
             sightings = self.occupancy_model.observe(frames, max(f.stamp for f in frames), seen)
             self.tracks.update_existence(det, pairs, sightings, frames)  # support, free space
-            touched = unique_slots(s, st.capacity)[0]
+            touched = slot_set(s, st.capacity)
         self._now = max(self._now, now)
         self.tracks.merge_doubles(touched)  # unique_dict
         self.tracks.remove_old(self._now)

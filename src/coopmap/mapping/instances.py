@@ -26,6 +26,7 @@ __all__ = [
     "InstanceStore",
     "RobotFrame",
     "instances_to_boxes",
+    "slot_set",
     "unique_slots",
 ]
 
@@ -44,6 +45,16 @@ def unique_slots(slots: np.ndarray, capacity: int) -> tuple[np.ndarray, np.ndarr
     pos = np.cumsum(mask) - 1
     inv: np.ndarray = pos[slots]
     return uniq, inv
+
+
+def slot_set(slots: np.ndarray, capacity: int, among: np.ndarray | None = None) -> np.ndarray:
+    """The sorted distinct (U,) int64 ``slots`` in [0, capacity) (``np.unique``, through
+    a mask), only those where the (capacity,) bool ``among`` holds if given."""
+    mask = np.zeros(capacity, bool)
+    mask[slots] = True
+    if among is not None:
+        mask &= among
+    return np.flatnonzero(mask)
 
 
 @dataclass(eq=False)

@@ -106,6 +106,7 @@ class Occupancy:
         res = static_map.resolution
         cells = max(3, math.ceil(config.patch.size / res))
         self.patch_axis = (np.arange(cells) - (cells - 1) / 2) * res  # (P,) m
+        self._r2 = self.patch_axis[:, None] ** 2 + self.patch_axis[None, :] ** 2  # (P, P) m^2
         self._cycle = 0
         self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
         self._stacked = np.zeros((0, 0, 0), np.uint8)
@@ -236,14 +237,14 @@ class Occupancy:
         c, s = cy[:, None], sy[:, None]
         rowf = (r0[:, None] + c * u / geo.res_x)[:, :, None] - (s * v / geo.res_x)[:, None, :]
         colf = (c0[:, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
-        au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
+        r2 = self._r2[None, mid - hi : mid + hi + 1, mid - hj : mid + hj + 1]  # (1, ni, nj)
         hl, hw = half_l[:, None, None], half_w[:, None, None]
         if disc.all():
-            obs = au**2 + av**2 <= hl**2
-        elif not disc.any():
-            obs = (au <= hl) & (av <= hw)
+            obs = r2 <= hl**2
         else:
-            obs = np.where(disc[:, None, None], au**2 + av**2 <= hl**2, (au <= hl) & (av <= hw))
+            au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
+            box = (au <= hl) & (av <= hw)
+            obs = box if not disc.any() else np.where(disc[:, None, None], r2 <= hl**2, box)
         # the window's reach in pixels: a window wholly inside the class map needs no test
         reach_r = (np.abs(cy) * u[-1] + np.abs(sy) * v[-1]) / geo.res_x
         reach_c = (np.abs(sy) * u[-1] + np.abs(cy) * v[-1]) / geo.res_y
@@ -311,7 +312,7 @@ class Occupancy:
         u = axis[win]
         obs, hits = st.patch_obs[c, win, win], st.patch_hits[c, win, win]
         painted = (obs >= pcfg.min_observations) & (hits >= pcfg.occupied_ratio * obs)
-        painted &= (u[:, None] ** 2 + u[None, :] ** 2)[None] <= (reach**2)[:, None, None]
+        painted &= self._r2[None, win, win] <= (reach**2)[:, None, None]
         wt = painted.astype(np.float64)
         rows, cols = wt.sum(axis=2), wt.sum(axis=1)  # (K, n) marginals
         n = rows.sum(axis=1)

@@ -35,7 +35,7 @@ from coopmap.mapping.class_estimation import ClassEstimator
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import StateEstimator, predicted_axis
 from coopmap.mapping.guard import RateLimitedWarner
-from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame, unique_slots
+from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame, slot_set
 from coopmap.mapping.occupancy import Sightings
 
 __all__ = ["TrackManager"]
@@ -178,8 +178,9 @@ class TrackManager:
             np.subtract.at(st.exist, sightings.slot, loss)
             self.stats["misses"] += len(sightings)
             self.stats["free_space"] += int((~sightings.support).sum())
-        touched = unique_slots(np.concatenate([slots, sightings.slot]), st.capacity)[0]
-        touched = touched[st.alive[touched] & ~st.is_robot[touched]]
+        touched = slot_set(
+            np.concatenate([slots, sightings.slot]), st.capacity, st.alive & ~st.is_robot
+        )
         st.exist[touched] = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
         st.confirmed[touched] |= st.exist[touched] >= ecfg.confirm
         gone = touched[st.exist[touched] <= ecfg.delete]
