@@ -196,7 +196,9 @@ def to_world(
     pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
-    xy = np.column_stack([pose[:, 0] + cs * x - sn * y, pose[:, 1] + sn * x + cs * y])
+    xy = np.empty((len(p), 2))
+    xy[:, 0] = pose[:, 0] + cs * x - sn * y
+    xy[:, 1] = pose[:, 1] + sn * x + cs * y
     yaw = wrap(p[:, 6] + pose[:, 2])
     det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr)
     if cfg.drop_in_static and len(det):

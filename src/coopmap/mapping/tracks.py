@@ -87,8 +87,11 @@ class TrackManager:
         st.exist[slots] = self.config.existence.cap
         stamps = np.array([f.stamp for f in frames])
         pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
-        unique = len(set(slots.tolist())) == len(slots)
-        rank = np.zeros(len(slots), np.int64) if unique else ranks(slots, stamps)
+        if len(set(slots.tolist())) == len(slots):  # one frame per robot (the usual case)
+            self.estimator.robot_update(slots, stamps, pose)
+            st.hits[slots] += 1
+            return slots
+        rank = ranks(slots, stamps)
         for k in range(int(rank.max()) + 1):  # a robot with two frames in one step: in order
             sel = rank == k
             self.estimator.robot_update(slots[sel], stamps[sel], pose[sel])
