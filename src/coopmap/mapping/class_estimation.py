@@ -52,12 +52,13 @@ class ClassEstimator:
         t_new = np.zeros(len(uslots))
         np.maximum.at(t_new, inv, t)
         age = np.maximum(t_new - st.t_votes[uslots], 0.0)
-        fresh = st.cls_votes[uslots].sum(axis=1) <= 0
-        decay = np.where(fresh, 1.0, np.exp(-age / self.config.classes.memory))
-        st.cls_votes[uslots] *= decay[:, None]
-        np.add.at(st.cls_votes, (slots, cls), score)
+        votes = st.cls_votes[uslots]  # (U, 14), a copy: decayed and added to here
+        fresh = votes.sum(axis=1) <= 0
+        votes *= np.where(fresh, 1.0, np.exp(-age / self.config.classes.memory))[:, None]
+        np.add.at(votes, (inv, cls), score)
+        st.cls_votes[uslots] = votes
         st.t_votes[uslots] = np.maximum(st.t_votes[uslots], t_new)
-        new_cls = np.argmax(st.cls_votes[uslots], axis=1)
+        new_cls = np.argmax(votes, axis=1)
         changed = new_cls != st.cls[uslots]
         was_set = st.hits[uslots] > 0  # a new instance takes its first vote's class quietly
         st.cls[uslots] = new_cls

@@ -171,9 +171,10 @@ class Occupancy:
         turns with it), the circle about the diagonal + margin for a standing one
         (whatever its heading estimate)."""
         st, margin = self.store, self.config.patch.margin
-        half_l, half_w = st.l[slots] / 2 + margin, st.w[slots] / 2 + margin
+        length, width = st.l[slots], st.w[slots]
+        half_l, half_w = length / 2 + margin, width / 2 + margin
         still = ~moving
-        radius = np.hypot(st.l[slots], st.w[slots]) / 2 + margin
+        radius = np.hypot(length, width) / 2 + margin
         return np.where(still, radius, half_l), np.where(still, radius, half_w), still
 
     def _crop_batch(
@@ -366,7 +367,9 @@ class Occupancy:
         c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
         lx, ly = c * dx + s * dy, -s * dx + c * dy
         rad = radius[None, :] + ecfg.border
-        g = np.array([_bounds(f) for f in frames])  # (F, 4) min_x, max_x, min_y, max_y
+        geo = frames[0].geometry  # (F or 1, 4) min_x, max_x, min_y, max_y
+        shared = all(f.geometry is geo for f in frames)
+        g = np.array([_bounds(f) for f in (frames[:1] if shared else frames)])
         inside = (
             (lx - rad >= g[:, 0, None])
             & (lx + rad <= g[:, 1, None])
