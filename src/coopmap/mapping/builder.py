@@ -152,7 +152,8 @@ class MapBuilder:
                 )
             r, s = pairs.rows, pairs.slots
             changed = self.classes.vote(s, det.cls[r], det.score[r], det.stamp[r], stats)
-            self.estimator.set_class_noise(changed)  # class mismatch resolved by votes
+            if len(changed):  # class mismatch resolved by votes
+                self.estimator.set_class_noise(changed)
             upd = ~pairs.init & ~st.is_robot[s]  # fix yaw, re-id, update the pose
             u, v = r[upd], s[upd]
             self.estimator.update(
