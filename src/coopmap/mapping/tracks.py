@@ -210,14 +210,16 @@ class TrackManager:
         cand = (a != b) & ~(st.is_robot[a] & st.is_robot[b])
         cand &= np.abs(st.last_seen[a] - st.last_seen[b]) <= cfg.double_detection_dt
         # half of a box inside another needs the centres within half the longer side
-        reach = np.maximum(np.maximum(st.l[a], st.w[a]), np.maximum(st.l[b], st.w[b])) / 2
+        longest = np.maximum(st.l, st.w)  # (capacity,)
+        reach = np.maximum(longest[a], longest[b]) / 2
         cand &= np.hypot(*(st.kx[a, :, 0] - st.kx[b, :, 0]).T) <= reach + 0.05
         a, b = a[cand], b[cand]
         if not len(a):
             return
         # keep the reporting robot, else the confirmed one, else the older id
-        score_a = st.is_robot[a] * 4 + st.confirmed[a] * 2 + (st.ids[a] < st.ids[b])
-        score_b = st.is_robot[b] * 4 + st.confirmed[b] * 2 + (st.ids[b] < st.ids[a])
+        rank = st.is_robot * 4 + st.confirmed * 2  # (capacity,)
+        score_a = rank[a] + (st.ids[a] < st.ids[b])
+        score_b = rank[b] + (st.ids[b] < st.ids[a])
         a_keeps = score_a >= score_b
         keep, drop = np.where(a_keeps, a, b), np.where(a_keeps, b, a)
 
