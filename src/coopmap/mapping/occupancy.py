@@ -230,9 +230,11 @@ class Occupancy:
         st, pcfg = self.store, self.config.patch
         axis, p = self.patch_axis, len(self.patch_axis)
         res, mid = float(axis[1] - axis[0]), (p - 1) // 2
-        # the batch's largest extent (cells beyond it are never observed)
-        hi = min(int(np.ceil(half_l.max() / res)) + 1, mid)
-        hj = min(int(np.ceil(half_w.max() / res)) + 1, mid)
+        # the batch's largest extent: cells beyond it are never observed (|u| > half_l:
+        # ceil(half_l / res) + 1 cells is one cell more than needed, kept as the reach of
+        # the border test below, the window itself is the cells up to ceil(half_l / res))
+        ri, rj = int(np.ceil(half_l.max() / res)), int(np.ceil(half_w.max() / res))
+        hi, hj = min(ri, mid), min(rj, mid)
         u = axis[mid - hi : mid + hi + 1]  # (ni,) along the patch frame, m
         v = axis[mid - hj : mid + hj + 1]  # (nj,) to its left, m
         c, s = cy[:, None], sy[:, None]
@@ -247,8 +249,9 @@ class Occupancy:
             box = (au <= hl) & (av <= hw)
             obs = box if not disc.any() else np.where(disc[:, None, None], r2 <= hl**2, box)
         # the window's reach in pixels: a window wholly inside the class map needs no test
-        reach_r = (np.abs(cy) * u[-1] + np.abs(sy) * v[-1]) / geo.res_x
-        reach_c = (np.abs(sy) * u[-1] + np.abs(cy) * v[-1]) / geo.res_y
+        u_end, v_end = axis[mid + min(ri + 1, mid)], axis[mid + min(rj + 1, mid)]
+        reach_r = (np.abs(cy) * u_end + np.abs(sy) * v_end) / geo.res_x
+        reach_c = (np.abs(sy) * u_end + np.abs(cy) * v_end) / geo.res_y
         if not (
             (r0 - reach_r >= 0).all()
             and (r0 + reach_r < geo.rows).all()
