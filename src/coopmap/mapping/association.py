@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -29,13 +30,14 @@ from scipy.optimize import linear_sum_assignment
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import predicted_xy
 from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
-from coopmap.mapping.instances import InstanceStore, RobotFrame
+from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.static_map import StaticMap
 
 __all__ = [
     "Detections",
     "Pairs",
     "close_pairs",
+    "firsts",
     "match",
     "new_area_fraction",
     "new_detection_groups",
@@ -80,6 +82,20 @@ def ranks(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
     return rank
 
 
+def firsts(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
+    """(N,) bool: the first item of its group by ``order_key`` (``ranks(...) == 0``)."""
+    out = np.zeros(len(group), bool)
+    if not len(group):
+        return out
+    order = np.lexsort((order_key, group))
+    g = group[order]
+    new = np.empty(len(g), bool)
+    new[0] = True
+    np.not_equal(g[1:], g[:-1], out=new[1:])
+    out[order[new]] = True
+    return out
+
+
 _UNIT = (np.arange(8) + 0.5) / 8 - 0.5  # 8 x 8 sample points of a unit box
 
 
@@ -91,14 +107,14 @@ def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
         return np.zeros(0)
     u = _UNIT[None, :, None] * new[:, 3, None, None]  # (K, 8, 1) along new's heading
     v = _UNIT[None, None, :] * new[:, 2, None, None]  # (K, 1, 8) to its left
-    c, s = np.cos(new[:, 4])[:, None, None], np.sin(new[:, 4])[:, None, None]
+    yaw = np.array([new[:, 4], old[:, 4]])[:, :, None, None]  # (2, K, 1, 1)
+    cos, sin = np.cos(yaw), np.sin(yaw)
+    c, s, co, so = cos[0], sin[0], cos[1], sin[1]
     dx = new[:, 0, None, None] + c * u - s * v - old[:, 0, None, None]
     dy = new[:, 1, None, None] + s * u + c * v - old[:, 1, None, None]
-    co, so = np.cos(old[:, 4])[:, None, None], np.sin(old[:, 4])[:, None, None]
-    inside = (np.abs(co * dx + so * dy) <= old[:, 3, None, None] / 2) & (
-        np.abs(-so * dx + co * dy) <= old[:, 2, None, None] / 2
-    )
-    fraction: np.ndarray = 1.0 - inside.reshape(len(new), -1).mean(axis=1)
+    inside = np.abs(co * dx + so * dy) <= old[:, 3, None, None] / 2
+    inside &= np.abs(-so * dx + co * dy) <= old[:, 2, None, None] / 2
+    fraction: np.ndarray = 1.0 - inside.reshape(len(new), -1).sum(axis=1) / inside[0].size
     return fraction
 
 
@@ -115,8 +131,9 @@ class Detections:
     stamp: np.ndarray
     frame: np.ndarray  # index into the cycle's frames
 
-    @property
+    @cached_property
     def ray(self) -> np.ndarray:
+        """(D,) the paper's matching radius (w + l) / 2, m (computed once)."""
         reach: np.ndarray = (self.w + self.l) / 2
         return reach
 
@@ -172,12 +189,16 @@ def to_world(
                 )
         p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
     keep = s >= cfg.min_confidence
-    stats["low_confidence"] += int(len(s) - keep.sum())
-    p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
+    low = len(s) - int(np.count_nonzero(keep))
+    stats["low_confidence"] += low
+    if low:
+        p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
     pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
-    xy = np.column_stack([pose[:, 0] + cs * x - sn * y, pose[:, 1] + sn * x + cs * y])
+    xy = np.empty((len(p), 2))
+    xy[:, 0] = pose[:, 0] + cs * x - sn * y
+    xy[:, 1] = pose[:, 1] + sn * x + cs * y
     yaw = wrap(p[:, 6] + pose[:, 2])
     det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr)
     if cfg.drop_in_static and len(det):
@@ -244,6 +265,7 @@ def match(
     if not len(det) or not len(act):
         return Pairs.empty()
     t_ref = float(det.stamp.max())
+    ray = det.ray
     ray_m = (st.w[act] + st.l[act]) / 2
     unseen = t_ref - st.last_seen[act]
     # an unseen instance's ray grows with the time it has been gone, at its last speed
@@ -252,7 +274,7 @@ def match(
     grown = np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate))
     pred = predicted_xy(st, act, t_ref, cfg.coast_time)
     ahead = np.hypot(*(pred - st.kx[act, :, 0]).T)  # prediction - last fused position, m
-    reach = acfg.gate_scale * max(float(det.ray.max()), float(grown.max())) + 0.2
+    reach = acfg.gate_scale * max(float(ray.max()), float(grown.max())) + 0.2
     i, j = close_pairs(det.xy, pred, reach + float(ahead.max()))
     slot = act[j]
     pxy = predicted_xy(st, slot, det.stamp[i], cfg.coast_time)  # at each detection's stamp
@@ -265,33 +287,52 @@ def match(
     )
     post = posterior_of(st, slot, det.cls[i])
     lost_p = (det.stamp[i] - st.last_seen[slot]) > cfg.reid_timeout
-    gate = acfg.gate_scale * np.maximum(det.ray[i], grown[j])
+    gate = acfg.gate_scale * np.maximum(ray[i], grown[j])
     ok = (dist <= gate) & (~lost_p | (post >= acfg.reid_min_probability))
     ok &= slot != robot_slots[det.frame[i]]  # a robot does not detect itself
-    i, slot, dist, post, lost_p = i[ok], slot[ok], dist[ok], post[ok], lost_p[ok]
-    cost = dist + acfg.class_cost * (1.0 - post) + acfg.lost_cost * lost_p
-    # A source whose detections and instances pair up uniquely needs no solver.
-    src = det.frame[i]
-    row_dup = np.bincount(i)[i] > 1
-    key = src * st.capacity + slot
-    col_dup = np.bincount(key)[key] > 1
-    contested = np.zeros(int(det.frame.max()) + 1, bool)
-    contested[src[row_dup | col_dup]] = True
-    keep = ~contested[src]
-    rows, slots = [i[keep]], [slot[keep]]
-    for k in np.flatnonzero(contested).tolist():
-        sel = np.flatnonzero(src == k)
-        ur, ri = np.unique(i[sel], return_inverse=True)
-        uc, ci = np.unique(slot[sel], return_inverse=True)
-        dense = np.full((len(ur), len(uc)), np.inf)
-        dense[ri, ci] = cost[sel]
-        r, c = linear_sum_assignment(np.where(np.isfinite(dense), dense, 1e9))
-        good = np.isfinite(dense[r, c])
-        rows.append(ur[r[good]])
-        slots.append(uc[c[good]])
-    r_all, s_all = np.concatenate(rows), np.concatenate(slots)
+    i, slot = i[ok], slot[ok]
+    cost = dist[ok] + acfg.class_cost * (1.0 - post[ok]) + acfg.lost_cost * lost_p[ok]
+    r_all, s_all = _assign(i, slot, cost, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
+
+
+def _assign(
+    i: np.ndarray, slot: np.ndarray, cost: np.ndarray, src: np.ndarray, rows: int, capacity: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """One optimal assignment per source of the gated (K,) pairs (detection row ``i`` of
+    ``rows``, instance ``slot`` of ``capacity``, ``cost``, source ``src``); a source
+    whose detections and instances pair up uniquely needs no solver. Returns the
+    matched (rows, slots)."""
+    if not len(i):
+        return EMPTY, EMPTY
+    row_dup = np.bincount(i)[i] > 1
+    key = src * capacity + slot
+    col_dup = np.bincount(key)[key] > 1
+    contested = np.zeros(int(src.max()) + 1, bool)
+    contested[src[row_dup | col_dup]] = True
+    if not contested.any():
+        return i, slot
+    keep = ~contested[src]
+    rows_out, slots_out = [i[keep]], [slot[keep]]
+    finite = bool(np.isfinite(cost).all())  # (gated costs are finite, far below 1e9)
+    for k in np.flatnonzero(contested).tolist():
+        sel = np.flatnonzero(src == k)
+        ur, ri = unique_slots(i[sel], rows)
+        uc, ci = unique_slots(slot[sel], capacity)
+        if finite:  # unpaired entries cost 1e9: never a real pair's cost
+            dense = np.full((len(ur), len(uc)), 1e9)
+            dense[ri, ci] = cost[sel]
+            r, c = linear_sum_assignment(dense)
+            good = dense[r, c] != 1e9
+        else:
+            dense = np.full((len(ur), len(uc)), np.inf)
+            dense[ri, ci] = cost[sel]
+            r, c = linear_sum_assignment(np.where(np.isfinite(dense), dense, 1e9))
+            good = np.isfinite(dense[r, c])
+        rows_out.append(ur[r[good]])
+        slots_out.append(uc[c[good]])
+    return np.concatenate(rows_out), np.concatenate(slots_out)
 
 
 def new_detection_groups(
@@ -320,29 +361,31 @@ def new_detection_groups(
     # doubles of recently seen instances
     act = st.active()
     recent = act[(float(det.stamp.max()) - st.last_seen[act]) <= cfg.double_detection_dt]
-    a, b = close_pairs(det.xy[u], st.kx[recent, :, 0], float(det.ray[u].max()) + 1.5)
+    ray = det.ray
+    a, b = close_pairs(det.xy[u], st.kx[recent, :, 0], float(ray[u].max()) + 1.5)
     if len(a):
-        s = recent[b]
-        cand = np.abs(det.stamp[u[a]] - st.last_seen[s]) <= cfg.double_detection_dt
-        cand &= np.hypot(*(det.xy[u[a]] - st.kx[s, :, 0]).T) <= np.maximum(
-            det.ray[u[a]], (st.w[s] + st.l[s]) / 2
+        s, ua = recent[b], u[a]
+        cand = np.abs(det.stamp[ua] - st.last_seen[s]) <= cfg.double_detection_dt
+        cand &= np.hypot(*(det.xy[ua] - st.kx[s, :, 0]).T) <= np.maximum(
+            ray[ua], (st.w[s] + st.l[s]) / 2
         )
         if cand.any():
-            old = np.column_stack(
-                [st.kx[s[cand], :, 0], st.w[s[cand]], st.l[s[cand]], st.ky[s[cand], 0, 0]]
-            )
-            dbl = new_area_fraction(det.box(u[a[cand]]), old) <= cfg.double_new_fraction
-            drop = np.unique(a[cand][dbl])
-            stats["doubles"] += len(drop)
-            u = np.delete(u, drop)
+            s, ac = s[cand], a[cand]
+            old = np.column_stack([st.kx[s, :, 0], st.w[s], st.l[s], st.ky[s, 0, 0]])
+            dbl = new_area_fraction(det.box(u[ac]), old) <= cfg.double_new_fraction
+            drop = np.zeros(len(u), bool)
+            drop[ac[dbl]] = True
+            stats["doubles"] += int(np.count_nonzero(drop))
+            u = u[~drop]
     if not len(u):
         return EMPTY, EMPTY
     if len(u) == 1:
         return u, np.zeros(1, np.int64)
     # one cluster per new object: close in time, overlapping (any class)
-    a, b = close_pairs(det.xy[u], det.xy[u], float(det.ray[u].max()))
-    link = (a < b) & (np.abs(det.stamp[u[a]] - det.stamp[u[b]]) <= cfg.double_detection_dt)
-    link &= np.hypot(*(det.xy[u[a]] - det.xy[u[b]]).T) <= np.maximum(det.ray[u[a]], det.ray[u[b]])
+    a, b = close_pairs(det.xy[u], det.xy[u], float(ray[u].max()))
+    ua, ub = u[a], u[b]
+    link = (a < b) & (np.abs(det.stamp[ua] - det.stamp[ub]) <= cfg.double_detection_dt)
+    link &= np.hypot(*(det.xy[ua] - det.xy[ub]).T) <= np.maximum(ray[ua], ray[ub])
     a, b = a[link], b[link]
     if len(a):
         frac = np.maximum(
@@ -358,8 +401,8 @@ def new_detection_groups(
     graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(len(u), len(u)))
     _, comp = connected_components(graph, directed=False)
     # one member per source and cluster (the best one)
-    best = ranks(comp * (len(det) + 1) + det.frame[u], -det.score[u]) == 0
+    best = firsts(comp * (len(det) + 1) + det.frame[u], -det.score[u])
     stats["doubles"] += int((~best).sum())
     u, comp = u[best], comp[best]
-    _, group = np.unique(comp, return_inverse=True)
+    _, group = unique_slots(comp, int(comp.max()) + 1)
     return u, group.astype(np.int64)

@@ -53,7 +53,7 @@ from coopmap.mapping.class_estimation import ClassEstimator
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import StateEstimator, heading, predicted_xy
 from coopmap.mapping.guard import RateLimitedWarner
-from coopmap.mapping.instances import Instance, InstanceStore, RobotFrame, unique_slots
+from coopmap.mapping.instances import Instance, InstanceStore, RobotFrame, slot_set
 from coopmap.mapping.occupancy import Occupancy
 from coopmap.mapping.static_map import StaticMap
 
@@ -152,7 +152,8 @@ class MapBuilder:
                 )
             r, s = pairs.rows, pairs.slots
             changed = self.classes.vote(s, det.cls[r], det.score[r], det.stamp[r], stats)
-            self.estimator.set_class_noise(changed)  # class mismatch resolved by votes
+            if len(changed):  # class mismatch resolved by votes
+                self.estimator.set_class_noise(changed)
             upd = ~pairs.init & ~st.is_robot[s]  # fix yaw, re-id, update the pose
             u, v = r[upd], s[upd]
             self.estimator.update(
@@ -163,7 +164,7 @@ class MapBuilder:
             seen = (det.frame[r], s)
             sightings = self.occupancy_model.observe(frames, max(f.stamp for f in frames), seen)
             self.tracks.update_existence(det, pairs, sightings, frames)  # support, free space
-            touched = unique_slots(s, st.capacity)[0]
+            touched = slot_set(s, st.capacity)
         self._now = max(self._now, now)
         self.tracks.merge_doubles(touched)  # unique_dict
         self.tracks.remove_old(self._now)

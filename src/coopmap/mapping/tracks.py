@@ -27,6 +27,7 @@ from coopmap.mapping.association import (
     Detections,
     Pairs,
     close_pairs,
+    firsts,
     new_area_fraction,
     ranks,
 )
@@ -34,7 +35,7 @@ from coopmap.mapping.class_estimation import ClassEstimator
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import StateEstimator, predicted_axis
 from coopmap.mapping.guard import RateLimitedWarner
-from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame, unique_slots
+from coopmap.mapping.instances import InstanceState, InstanceStore, RobotFrame, slot_set
 from coopmap.mapping.occupancy import Sightings
 
 __all__ = ["TrackManager"]
@@ -86,8 +87,11 @@ class TrackManager:
         st.exist[slots] = self.config.existence.cap
         stamps = np.array([f.stamp for f in frames])
         pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
-        unique = len(set(slots.tolist())) == len(slots)
-        rank = np.zeros(len(slots), np.int64) if unique else ranks(slots, stamps)
+        if len(set(slots.tolist())) == len(slots):  # one frame per robot (the usual case)
+            self.estimator.robot_update(slots, stamps, pose)
+            st.hits[slots] += 1
+            return slots
+        rank = ranks(slots, stamps)
         for k in range(int(rank.max()) + 1):  # a robot with two frames in one step: in order
             sel = rank == k
             self.estimator.robot_update(slots[sel], stamps[sel], pose[sel])
@@ -138,7 +142,7 @@ class TrackManager:
         if not len(rows):
             return pairs
         st, ecfg = self.store, self.config.existence
-        head = ranks(group, det.stamp[rows] - 1e-9 * det.score[rows]) == 0
+        head = firsts(group, det.stamp[rows] - 1e-9 * det.score[rows])
         h = rows[head]
         s = self.new_slots(len(h))
         # unswap against the detection's own class (the posterior starts from it)
@@ -177,8 +181,9 @@ class TrackManager:
             np.subtract.at(st.exist, sightings.slot, loss)
             self.stats["misses"] += len(sightings)
             self.stats["free_space"] += int((~sightings.support).sum())
-        touched = unique_slots(np.concatenate([slots, sightings.slot]), st.capacity)[0]
-        touched = touched[st.alive[touched] & ~st.is_robot[touched]]
+        touched = slot_set(
+            np.concatenate([slots, sightings.slot]), st.capacity, st.alive & ~st.is_robot
+        )
         st.exist[touched] = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
         st.confirmed[touched] |= st.exist[touched] >= ecfg.confirm
         gone = touched[st.exist[touched] <= ecfg.delete]
@@ -205,23 +210,30 @@ class TrackManager:
         cand = (a != b) & ~(st.is_robot[a] & st.is_robot[b])
         cand &= np.abs(st.last_seen[a] - st.last_seen[b]) <= cfg.double_detection_dt
         # half of a box inside another needs the centres within half the longer side
-        reach = np.maximum(np.maximum(st.l[a], st.w[a]), np.maximum(st.l[b], st.w[b])) / 2
+        longest = np.maximum(st.l, st.w)  # (capacity,)
+        reach = np.maximum(longest[a], longest[b]) / 2
         cand &= np.hypot(*(st.kx[a, :, 0] - st.kx[b, :, 0]).T) <= reach + 0.05
         a, b = a[cand], b[cand]
         if not len(a):
             return
         # keep the reporting robot, else the confirmed one, else the older id
-        score_a = st.is_robot[a] * 4 + st.confirmed[a] * 2 + (st.ids[a] < st.ids[b])
-        score_b = st.is_robot[b] * 4 + st.confirmed[b] * 2 + (st.ids[b] < st.ids[a])
+        rank = st.is_robot * 4 + st.confirmed * 2  # (capacity,)
+        score_a = rank[a] + (st.ids[a] < st.ids[b])
+        score_b = rank[b] + (st.ids[b] < st.ids[a])
         a_keeps = score_a >= score_b
         keep, drop = np.where(a_keeps, a, b), np.where(a_keeps, b, a)
 
-        def box(k: np.ndarray) -> np.ndarray:
-            return np.column_stack(
-                [st.kx[k, :, 0], st.w[k], st.l[k], predicted_axis(st, k, st.t_state[k], 0.0)]
-            )
-
-        dbl = new_area_fraction(box(drop), box(keep)) <= cfg.double_new_fraction
+        both = np.concatenate([drop, keep])  # both boxes (x, y, w, l, axis) at once
+        box = np.column_stack(
+            [
+                st.kx[both, :, 0],
+                st.w[both],
+                st.l[both],
+                predicted_axis(st, both, st.t_state[both], 0.0),
+            ]
+        )
+        n = len(drop)
+        dbl = new_area_fraction(box[:n], box[n:]) <= cfg.double_new_fraction
         for k, d in zip(keep[dbl].tolist(), drop[dbl].tolist(), strict=True):
             if not (st.alive[k] and st.alive[d]) or st.is_robot[d]:
                 continue
