@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import base64
 import json
+import re
 import struct
 from typing import Any
 
@@ -59,6 +60,20 @@ async def _receive(port: int, topics: set[str], publish: Any, timeout: float = 2
                 continue
             if isinstance(raw, str):
                 msg = json.loads(raw)
+                unknown = re.fullmatch(r"Unknown channel ID: (\d+)", msg.get("message", ""))
+                if msg["op"] == "status" and unknown:
+                    # the server advertised a channel a moment before it could take
+                    # subscriptions to it (seen under load): subscribe again
+                    await asyncio.sleep(0.2)
+                    cid = int(unknown.group(1))
+                    await ws.send(json.dumps({
+                        "op": "subscribe",
+                        "subscriptions": [
+                            {"id": k, "channelId": c["id"]} for k, c in subs.items()
+                            if c["id"] == cid
+                        ],
+                    }))  # fmt: skip
+                    continue
                 if msg["op"] == "advertise":
                     new = [c for c in msg["channels"] if c["topic"] in topics]
                     for c in new:
