@@ -170,7 +170,7 @@ def test_a_larger_num_grows_the_split_and_keeps_its_samples(
         assert filecmp.cmp(
             tmp_path / "val" / "lidar" / f"{name}.bin", whole / "val" / "lidar" / f"{name}.bin"
         )
-    with pytest.raises(DatasetError, match="num_samples=3, this run asks for 2.*not shrunk"):
+    with pytest.raises(DatasetError, match=r"num_samples=3, this run asks for 2.*not shrunk"):
         generate_dataset(tmp_path, {"val": 2}, 3, cfg)
 
 
