@@ -99,26 +99,19 @@ def sane_arrays(
     p = np.asarray(params, np.float64).reshape(n, 7)
     score = np.asarray(score, np.float64)
     cls = np.asarray(cls)
-    if np.isfinite(p).all() and np.isfinite(score).all():  # the usual case: one pass
-        w, length = p[:, 3], p[:, 4]
-        lo, hi = limits.min_box_size, limits.max_box_size
-        good = (cls >= 0) & (cls < NUM_CLASSES) & (w >= lo) & (w <= hi)
-        good &= (length >= lo) & (length <= hi)
-        good &= np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance
-        if good.all() and not (cap and n > limits.max_detections):
-            return good, reasons
-    drop(~(np.isfinite(p).all(axis=1) & np.isfinite(score)), "non_finite")
-    drop((cls < 0) | (cls >= NUM_CLASSES), "bad_class")
-    with np.errstate(invalid="ignore"):
-        w, length = p[:, 3], p[:, 4]
-        bad = ~(
-            (w >= limits.min_box_size)
-            & (w <= limits.max_box_size)
-            & (length >= limits.min_box_size)
-            & (length <= limits.max_box_size)
-        )
-        drop(bad, "bad_size")
-        drop(~(np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance), "too_far")
+    w, length = p[:, 3], p[:, 4]
+    lo, hi = limits.min_box_size, limits.max_box_size
+    with np.errstate(invalid="ignore"):  # NaN compares False: counted as non_finite first
+        numbers = np.isfinite(p).all(axis=1) & np.isfinite(score)
+        known = (cls >= 0) & (cls < NUM_CLASSES)
+        sized = (w >= lo) & (w <= hi) & (length >= lo) & (length <= hi)
+        near = np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance
+    if (numbers & known & sized & near).all() and not (cap and n > limits.max_detections):
+        return keep, reasons  # the usual case: nothing to drop or count
+    drop(~numbers, "non_finite")
+    drop(~known, "bad_class")
+    drop(~sized, "bad_size")
+    drop(~near, "too_far")
     if cap and keep.sum() > limits.max_detections:
         idx = np.flatnonzero(keep)
         order = idx[np.argsort(-score[idx], kind="stable")]
