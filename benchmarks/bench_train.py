@@ -62,6 +62,15 @@ VARIANTS: dict[str, dict[str, Any]] = {
         "compile": True,
         "threads": 2,
     },
+    # without bf16 (a CPU with neither AMX nor AVX512-BF16 emulates it, far slower)
+    "fp32 + cl": {"amp_cpu": False, "channels_last": True, "channels_last_cpu": True},
+    "fp32 + cl + 2 threads": {
+        "amp_cpu": False,
+        "channels_last": True,
+        "channels_last_cpu": True,
+        "threads": 2,
+    },
+    "fp32 + 2 threads": {"amp_cpu": False, "threads": 2},
 }
 """Name -> dotted TrainConfig overrides applied on top of the base YAML."""
 

@@ -8,6 +8,7 @@ import json
 import math
 import socket
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ from coopmap.train import (
     EpochSampler,
     TrainConfig,
     load_train_config,
+    loop,
     lr_factor,
     train_model,
 )
@@ -243,13 +245,71 @@ def test_time_budget_stops_cleanly_and_workers_run(tmp_path: Path) -> None:
     assert s2.epochs_done == 1 and s2.iterations == 3 and s2.steps == 2
 
 
-def test_bf16_autocast_on_cpu(tmp_path: Path) -> None:
+def test_schedule_fits_a_budget_shorter_than_one_epoch(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A slow machine (1 s per step on a fake clock), 60 steps an epoch, a 40 s budget: the
+    cosine is fitted within the first epoch and reaches its floor when the budget ends."""
+    clock = [0.0]
+    monkeypatch.setattr(loop, "time", SimpleNamespace(perf_counter=lambda: clock[0]))
+    step = loop.Trainer._optimizer_step
+
+    def slow_step(self: loop.Trainer) -> None:
+        step(self)
+        clock[0] += 1.0
+
+    monkeypatch.setattr(loop.Trainer, "_optimizer_step", slow_step)
+    cfg = _cfg(
+        epochs=3,
+        time_budget_min=40 / 60,
+        fit_epochs_to_budget=True,
+        data={"batch_size": 1, "effective_batch": 1},
+        optim={"lr": 1e-3, "min_lr_factor": 0.1, "schedule": "iteration"},
+    )
+    s = train_model(
+        cfg, None, tmp_path / "fit", train_source=FakeSplit(60), val_source=FakeSplit(2)
+    )
+    assert s.stopped_by == "time_budget" and s.epochs_done == 0
+    assert 38 <= s.steps <= 42
+    lrs = [float(r["lr"]) for r in _rows(tmp_path / "fit" / "log.csv") if r["phase"] == "train"]
+    assert lrs[-1] == pytest.approx(1e-4, rel=0.05)  # the floor: 1e-3 x 0.1
+    assert lrs[3 * len(lrs) // 4] < 5e-4  # 3/4 of the budget: well down (E = 3: 0.98e-3)
+    # without the fit the same run ends near the top of a 3-epoch cosine
+    cfg2 = cfg.model_copy(update={"fit_epochs_to_budget": False})
+    clock[0] = 0.0
+    train_model(cfg2, None, tmp_path / "nofit", train_source=FakeSplit(60), val_source=FakeSplit(2))
+    lrs2 = [float(r["lr"]) for r in _rows(tmp_path / "nofit" / "log.csv") if r["phase"] == "train"]
+    assert lrs2[-1] > 8e-4
+
+
+def test_bf16_autocast_on_cpu(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(loop, "cpu_bf16_native", lambda: True)  # bf16 even where emulated
     s = train_model(
         _cfg(amp_cpu=True, max_iterations=2), None, tmp_path / "amp", train_source=FakeSplit(4)
     )
     assert s.stopped_by == "max_iterations" and s.iterations == 2
     rows = _rows(tmp_path / "amp" / "log.csv")
     assert math.isfinite(float(rows[-1]["total"]))
+
+
+def test_bf16_falls_back_to_fp32_where_the_cpu_emulates_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.setattr(loop, "cpu_bf16_native", lambda: False)
+    autocasts: list[bool] = []
+    real = torch.autocast
+
+    def spy(*args: object, **kw: object) -> object:
+        autocasts.append(bool(kw.get("enabled", True)))
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(loop.torch, "autocast", spy)
+    with caplog.at_level("WARNING", logger="coopmap.train.loop"):
+        train_model(
+            _cfg(amp_cpu=True, max_iterations=1), None, tmp_path / "fp32", train_source=FakeSplit(2)
+        )
+    assert "neither AMX nor AVX512-BF16" in caplog.text and "training in fp32" in caplog.text
+    assert autocasts and not any(autocasts)
 
 
 def _free_port() -> int:

@@ -107,8 +107,9 @@ class TrainConfig(StrictModel):
     time_budget_min: float | None = Field(default=None, gt=0.0)
     fit_epochs_to_budget: bool = Field(
         default=False,
-        description="with a time budget: after the first epoch shrink the schedule's E so the "
-        "cosine decay ends when the budget does",
+        description="with a time budget: shrink the schedule's E so the cosine decay ends "
+        "when the budget does (after every epoch; with the per-iteration schedule also within "
+        "the first epoch, after its 20th optimizer step and every 200th)",
     )
     max_iterations: int | None = Field(
         default=None,

@@ -85,6 +85,17 @@ class TrainSummary:
     paths: RunPaths
 
 
+def cpu_bf16_native() -> bool:
+    """True where the CPU has bf16 arithmetic (AMX tiles or AVX512-BF16).
+
+    Elsewhere (AVX2 only, e.g. many AMD EPYC) oneDNN emulates bf16 and a training step
+    takes tens of times longer than in fp32.
+    """
+    cpu = torch.cpu
+    checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
+    return any(bool(getattr(cpu, name, lambda: False)()) for name in checks)
+
+
 def _to_device(obj: Any, device: torch.device) -> Any:
     if isinstance(obj, torch.Tensor):
         return obj.to(device, non_blocking=True)
@@ -109,6 +120,8 @@ class Trainer:
         train_source / val_source: splits to use instead of reading ``data_root``
             (anything with ``__len__``, ``__getitem__`` -> Sample and ``geometry``).
     """
+
+    _t_first_step: float | None  # perf_counter after this invocation's first optimizer step
 
     def __init__(
         self,
@@ -200,6 +213,7 @@ class Trainer:
             if ends_group:
                 self._optimizer_step()
                 show_losses(bar, losses, self.lr)
+                self._fit_schedule_within_epoch()
                 stop = "time_budget" if self._out_of_time() else None
             if self.cfg.max_iterations is not None and p.iteration >= self.cfg.max_iterations:
                 stop = "max_iterations"
@@ -239,6 +253,9 @@ class Trainer:
         self.optimizer.step()
         self.optimizer.zero_grad(set_to_none=True)
         self.scheduler.step()
+        if self._t_first_step is None:  # the pace is measured from the end of the first step
+            self._first_step = self.scheduler.last_epoch
+            self._t_first_step = time.perf_counter()
         p = self.progress
         p.step += 1
         if p.step % self.cfg.log_every == 0:
@@ -323,6 +340,13 @@ class Trainer:
 
         cuda = info.device.type == "cuda"
         self.amp = cfg.amp and (cuda or cfg.amp_cpu)
+        if self.amp and not cuda and not cpu_bf16_native():
+            if info.is_main:
+                log.warning(
+                    "amp_cpu: this CPU has neither AMX nor AVX512-BF16, so bf16 would be "
+                    "emulated (about 60x slower than fp32 on an AVX2 EPYC); training in fp32"
+                )
+            self.amp = False
         channels_last = cfg.channels_last and (cuda or cfg.channels_last_cpu)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         self.model = self.model.to(info.device).to(memory_format=self.memory_format)
@@ -351,6 +375,8 @@ class Trainer:
         self.writer = tensorboard_writer(cfg.tensorboard and info.is_main, self.paths.tensorboard)
         self._samples, self._train_time, self._val_time = 0, 0.0, 0.0
         self._epoch_s: list[float] = []  # durations of the epochs of this invocation
+        self._first_step = 0  # global optimizer step and time after this invocation's first
+        self._t_first_step = None
         self._window = (Meter(), time.perf_counter(), 0)
         self._budget_s = cfg.time_budget_min * 60.0 if cfg.time_budget_min else math.inf
 
@@ -499,6 +525,27 @@ class Trainer:
         per_epoch = sum(self._epoch_s) / len(self._epoch_s)
         fitted = self.epochs_done + max(0, math.floor(remaining / per_epoch))
         self.schedule.total_epochs = float(min(max(fitted, 1), self.cfg.epochs))
+        self._apply_schedule()
+
+    def _fit_schedule_within_epoch(self) -> None:
+        """With ``fit_epochs_to_budget`` and a per-iteration schedule, before this
+        invocation has finished an epoch: after its 20th optimizer step and every 200th
+        after, set the schedule's E (fractional) to the steps the budget allows at this
+        invocation's pace, so the cosine reaches its floor when the budget runs out even
+        when one epoch takes longer than the budget (a slow CPU)."""
+        cfg = self.cfg
+        if not (cfg.fit_epochs_to_budget and math.isfinite(self._budget_s)):
+            return
+        if self._epoch_s or not self.schedule.per_iteration or self._t_first_step is None:
+            return
+        n = self.scheduler.last_epoch - self._first_step  # steps of this invocation
+        if n != 20 and (n < 200 or n % 200):
+            return
+        elapsed = time.perf_counter() - self._t_first_step
+        remaining = self._budget_s - (time.perf_counter() - self._t0)
+        steps_left = max(0.0, remaining) * n / max(elapsed, 1e-9)
+        fitted = (self.scheduler.last_epoch + steps_left) / self.schedule.steps_per_epoch
+        self.schedule.total_epochs = float(min(max(fitted, 1e-3), cfg.epochs))
         self._apply_schedule()
 
     def _apply_schedule(self) -> None:
