@@ -5,7 +5,8 @@ simulator, so a refactor of ``coopmap.sim`` must leave each mesh, material and t
 of the random stream exactly as they were. Each digest below is a SHA-256 (first 16 hex
 digits) over the name, class id, dims, vertices (float64), faces (int64), face
 reflectivity (float32) and the generator's next draw after building, of every variant of
-every class for three seeds (and of clutter, hall and whole scenes). The references were
+every class for three seeds (and of clutter, hall and whole scenes); floats are rounded
+to 1e-6 first, so that the digests are those of the geometry, not of the CPU's last bit. The references were
 recorded from the code before the issue-14 refactor; a change to any of them means that
 datasets generated with the same seed are no longer the same.
 """
@@ -39,9 +40,21 @@ def _feed(h: hashlib._Hash, *arrays: object) -> None:
         if isinstance(a, str):
             h.update(a.encode())
         else:
-            arr = np.ascontiguousarray(a)
+            arr = np.ascontiguousarray(_portable(np.asarray(a)))
             h.update(str(arr.dtype).encode() + str(arr.shape).encode())
             h.update(arr.tobytes())
+
+
+def _portable(a: np.ndarray) -> np.ndarray:
+    """Floats rounded to 1e-6 (1 um for coordinates), -0.0 made 0.0: numpy's SIMD sin / cos
+    differ in the last bit between CPUs (the same code gave other digests of the exact
+    floats on an AVX2 AMD EPYC than on the AVX512 Intel machine that recorded them)."""
+    if a.dtype.kind != "f":
+        return a
+    return np.round(a, ROUND_DECIMALS) + a.dtype.type(0.0)
+
+
+ROUND_DECIMALS = 6
 
 
 def _feed_asset(h: hashlib._Hash, a: Asset) -> None:
@@ -127,102 +140,102 @@ def scene_digest(preset: str, seed: int) -> str:
 
 # Recorded by `python tests/sim/test_asset_references.py` on main 833776e.
 ASSETS: dict[str, str] = {
-    "0/walk": "32d9ae335dce6931",
-    "0/stand": "402e75290e82333f",
-    "0/carry": "4c48b4b0eaa67e91",
-    "0/None": "d5f7419de6545af9",
-    "1/round": "0628ab7de364bf74",
-    "1/square": "22d06e1297aaa560",
-    "1/pedal": "a622896cc62ce770",
-    "1/None": "8b3ca82da7e307e7",
-    "2/office_armrests": "0ff10c03dc651f4a",
-    "2/office_plain": "c436e660b7e5c960",
-    "2/office_highback": "19bfbb4eae261d62",
-    "2/None": "96aa59ee99d827c6",
-    "3/carton": "ecdbbd32b88bf2ae",
-    "3/stacked": "b780a098965592c6",
-    "3/wrapped": "7476b609ab565571",
-    "3/crate": "d481cd2919f703b8",
-    "3/None": "440b0ed217f47719",
-    "4/four_legs": "e759f45b49e89d77",
-    "4/frame": "955f8ba5ec462685",
-    "4/workbench": "ae09c82f4ba8175f",
-    "4/None": "5a08d4ce4a1abbea",
-    "5/wheelie": "eab3cce55fdc3215",
-    "5/round_tall": "c08cfca4cbd46864",
-    "5/sorting": "5f7104e2a240a0b4",
-    "5/None": "c98b652e31b22fdb",
-    "6/shelf": "06be1a68bd906839",
-    "6/platform": "df62d50ce690cdcf",
-    "6/cage": "812fb73c34dc4cae",
-    "6/None": "bf120f39acf86f5d",
-    "7/manual": "b05481c595b48c7d",
-    "7/electric": "5294b18122ec7978",
-    "7/None": "9520a20bb5d1f40e",
-    "8/arm_folded": "5cc130c2274bb75c",
-    "8/arm_up": "cb91f8e25ad3fda1",
-    "8/None": "fd0d95183b17e93d",
-    "9/arm_folded": "63aced23ea1a42ef",
-    "9/arm_raised": "6a93e459df095197",
-    "9/None": "0ba8b9b0f19d2137",
-    "10/bare": "989644b820f36c1d",
-    "10/laser": "ebe760e3842553a7",
-    "10/camera": "d0cac76b050027b8",
-    "10/None": "1b458511ec3a626f",
-    "11/base": "9c69edfd70b9641a",
-    "11/tower": "ad0fa350e847ffcc",
-    "11/None": "0289cdcfcb50a0cc",
-    "12/bare": "e347477f9a86b4ae",
-    "12/laser": "2d63372913fb9a8e",
-    "12/None": "c670dee0190f3f95",
-    "13/forks": "acc31e7064b0f924",
-    "13/platform": "262c6bdc30ad51da",
-    "13/None": "0849b5a4a2dc013c",
+    "0/walk": "4b69ab990d85cc5c",
+    "0/stand": "edb7dd8a444a8b35",
+    "0/carry": "806da0c31789434c",
+    "0/None": "23db2dde039a6522",
+    "1/round": "0a53a5e97bde5aed",
+    "1/square": "e2e1ae62e4ae1b4b",
+    "1/pedal": "4616a32497815123",
+    "1/None": "c9e204f9a496c72b",
+    "2/office_armrests": "d21e214e208d99b2",
+    "2/office_plain": "c4362ba78ef5b974",
+    "2/office_highback": "309e717d76963b78",
+    "2/None": "57c0b65894fa6cab",
+    "3/carton": "a58ab55a3a369745",
+    "3/stacked": "7ac28e8bf6009bdd",
+    "3/wrapped": "8909669c2a8480dd",
+    "3/crate": "add747bb0ab1f62e",
+    "3/None": "46ef9fd1f4ba5bbd",
+    "4/four_legs": "64145e5b67c9b80e",
+    "4/frame": "31c2d98df4eb947f",
+    "4/workbench": "9ff4733cd4405ff7",
+    "4/None": "b9cbd6fc8ab78fe9",
+    "5/wheelie": "bb8c6afc43e89042",
+    "5/round_tall": "f423ba820e247838",
+    "5/sorting": "a968ac1c3d8f242f",
+    "5/None": "b88f3e9e6da397bf",
+    "6/shelf": "c4cd433813b6aa90",
+    "6/platform": "ab60525a150862d5",
+    "6/cage": "0bc68440e8d52d28",
+    "6/None": "e9c92a3dab67ec6d",
+    "7/manual": "40b1ec103247e205",
+    "7/electric": "2a4bd36b9c0379f2",
+    "7/None": "f2c72cbc500e32a4",
+    "8/arm_folded": "6624bc986f847711",
+    "8/arm_up": "8e9755d5bfd352d5",
+    "8/None": "d6c224bfb8651db4",
+    "9/arm_folded": "b70e58eda1bf4e4c",
+    "9/arm_raised": "0182b1bff0bcf37e",
+    "9/None": "fcca69283445f0fc",
+    "10/bare": "ab1c5a412a8ddf94",
+    "10/laser": "1a24fe1ef195d3bc",
+    "10/camera": "e9efc8fb89d6948e",
+    "10/None": "18ab1dba52fcdab7",
+    "11/base": "ae9d8cd40c2b9de4",
+    "11/tower": "c9af79b54f740af1",
+    "11/None": "5d22a43eb012fa3b",
+    "12/bare": "12210fa3ba0ccfe8",
+    "12/laser": "febded07ac80183a",
+    "12/None": "f193b9717c460011",
+    "13/forks": "cd69edd39ae597c2",
+    "13/platform": "bdd132ed5c0ad558",
+    "13/None": "aaa68b25e827edcd",
 }
 PEOPLE: dict[str, str] = {
-    "0/walk": "05903e368a104173",
-    "0/stand": "13a38bc42384ecd6",
-    "0/carry": "56b721b28a61333e",
-    "1/walk": "ebc06109914c5fe4",
-    "1/stand": "6055dc998de93da9",
-    "1/carry": "9ea5b51534d6cded",
-    "2/walk": "19dfa12f158edf0e",
-    "2/stand": "8e17f69cb6747a47",
-    "2/carry": "127fca8f4bab506d",
-    "3/walk": "edceb51402e2470e",
-    "3/stand": "509a2c63918a4b6b",
-    "3/carry": "6765f81c515df17d",
-    "4/walk": "9876dce6c87de3a5",
-    "4/stand": "eb8db435731d70e9",
-    "4/carry": "2c503a058999d204",
-    "5/walk": "9ab240f027d8a649",
-    "5/stand": "142cfed6456bcb80",
-    "5/carry": "abf57bd324c86fff",
-    "6/walk": "5a6ef8884891bbfd",
-    "6/stand": "4ac47b617d62bf48",
-    "6/carry": "14c5a2414e89a69d",
-    "7/walk": "83962ae506e64418",
-    "7/stand": "86eeb71abe5f534c",
-    "7/carry": "1a19aaf3a298e5fa",
+    "0/walk": "8adff93ff9efdc1a",
+    "0/stand": "2c80df8fa7543ec7",
+    "0/carry": "fc24016a84b0b6b2",
+    "1/walk": "2c78271491587ea7",
+    "1/stand": "53c061c802ffe27f",
+    "1/carry": "dfd95927ddf1450a",
+    "2/walk": "a5630a3e313e0501",
+    "2/stand": "9fa234fd26b14b2b",
+    "2/carry": "8d624e5b56177ce0",
+    "3/walk": "88b122bfc169b67a",
+    "3/stand": "def5958d2896ff9d",
+    "3/carry": "0fc2697b71ac04fe",
+    "4/walk": "d280a4b1339d5882",
+    "4/stand": "439fd23d8b6df4d4",
+    "4/carry": "b9a035c46d8b341f",
+    "5/walk": "63d474e72df21b4f",
+    "5/stand": "7ec829456c0b6701",
+    "5/carry": "d325e8719b1192bf",
+    "6/walk": "4d7f19abbb35b92c",
+    "6/stand": "b54662ecc2558460",
+    "6/carry": "1a8fa47ced56f743",
+    "7/walk": "c5bcf2646c010eb3",
+    "7/stand": "295379a510e81091",
+    "7/carry": "ea36555e2b5bef2d",
 }
 CLUTTER: dict[str, str] = {
-    "0.0": "3cd1624fbaf9a413",
-    "0.5": "df3797eaf61192e7",
-    "1.0": "fa60c3dd443f1359",
+    "0.0": "062547d72819244d",
+    "0.5": "03cf1f3f27de55a9",
+    "1.0": "54f9c0074fe7964a",
 }
 HALLS: dict[str, str] = {
-    "0": "009f3079eef27445",
-    "1": "c27c6cb47932fef4",
+    "0": "35437f4422a80274",
+    "1": "213a0908b10d053c",
 }
 SCENES: dict[str, str] = {
-    "default/0": "b570a18d82b6879c",
-    "default/1": "5d3bf459384ef533",
-    "default/2": "375efe52f9e532d7",
-    "default/3": "8581b6856abac14d",
-    "randomised/0": "c2aac050690bd925",
-    "randomised/1": "c12d65121b48ad40",
-    "randomised/2": "3ef2f8360eb92d66",
-    "randomised/3": "4e69c2ed198119ba",
+    "default/0": "2c28c36f8c91fd23",
+    "default/1": "a02bc6e82997b212",
+    "default/2": "bc580fd415e7611e",
+    "default/3": "ff922055450090ac",
+    "randomised/0": "aed0a676059ef97d",
+    "randomised/1": "302c8d35ae6389a0",
+    "randomised/2": "caf2e801f13b30ec",
+    "randomised/3": "8e049f7b147eb47b",
 }
 
 
@@ -251,6 +264,28 @@ def test_hall_is_unchanged(seed: int) -> None:
 @pytest.mark.parametrize("seed", (0, 1, 2, 3))
 def test_scenes_are_unchanged(preset: str, seed: int) -> None:
     assert scene_digest(preset, seed) == SCENES[f"{preset}/{seed}"]
+
+
+def test_digests_ignore_last_bit_differences() -> None:
+    """The same geometry with every vertex a few ulps off (another CPU's sin / cos) gives
+    the same digest; a 10 um change does not."""
+    rng = np.random.default_rng(7)
+    a = make_asset(4, np.random.default_rng(0), "frame")
+    v = np.asarray(a.mesh.vertices, np.float64)
+    ulps = rng.integers(-4, 5, v.shape)
+    off = v + ulps * np.spacing(v)
+    moved = v.copy()
+    moved[0, 0] += 1e-5
+
+    def digest(vertices: np.ndarray) -> str:
+        h = hashlib.sha256()
+        _feed(h, vertices, np.asarray(a.mesh.faces, np.int64))
+        return _digest(h)
+
+    assert not np.array_equal(off, v)
+    assert digest(off) == digest(v)
+    assert digest(moved) != digest(v)
+    assert _portable(np.array([-1e-12])).tobytes() == np.array([0.0]).tobytes()
 
 
 def _record() -> str:  # pragma: no cover - run by hand to (re)write the tables above
