@@ -44,6 +44,7 @@ _SYMMETRIC = yaw_symmetric_mask()
 _NOMINAL = np.array([c.dims[:2] for c in CLASSES])  # (14, 2) nominal (w, l), m
 _ELONG = _NOMINAL[:, 1] - _NOMINAL[:, 0]  # (14,) nominal l - w, m
 _SWAPPABLE = np.abs(_ELONG) > 0.32 * _NOMINAL.max(axis=1)  # clearly elongated classes
+_SUM_COLUMNS = np.arange(8)  # the columns of the per-instance sums in StateEstimator.update
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -139,12 +140,13 @@ class StateEstimator:
     def robot_update(self, slots: np.ndarray, t: np.ndarray, pose: np.ndarray) -> None:
         """Fuse robots' own poses (F, 3) at stamps ``t`` (distinct slots)."""
         st, k = self.store, self.config.kalman
-        dt = np.maximum(t - st.t_state[slots], 0.0)
+        t_state = st.t_state[slots]
+        dt = np.maximum(t - t_state, 0.0)
         kx, kp = cv_predict(st.kx[slots], st.kP[slots], dt, st.q[slots])
         st.kx[slots], st.kP[slots] = cv_update(kx, kp, pose[:, :2], k.robot_pos_sigma**2)
         ky, yp = cv_predict(st.ky[slots], st.yP[slots], dt, st.q_yaw[slots])
         st.ky[slots], st.yP[slots] = cv_update(ky, yp, pose[:, 2:], k.robot_yaw_sigma**2, wrap=True)
-        st.t_state[slots] = st.last_seen[slots] = np.maximum(st.t_state[slots], t)
+        st.t_state[slots] = st.last_seen[slots] = np.maximum(t_state, t)
 
     # ---------------------------------------------------------------------------------
     def unswap(
@@ -198,7 +200,7 @@ class StateEstimator:
         cfg, st = self.config, self.store
         cls = st.cls[slots]
         w, l, yaw, swapped = self.unswap(cls, w, l, yaw)  # noqa: E741
-        stats["swaps_fixed"] += int(swapped.sum())
+        stats["swaps_fixed"] += np.count_nonzero(swapped)
         axis = predicted_axis(st, slots, t, cfg.coast_time)
         sym = _SYMMETRIC[cls]
         ahead = np.where(st.dir_vote[slots] < 0, -1.0, 1.0)  # heading = axis (+1) or + pi
@@ -211,7 +213,7 @@ class StateEstimator:
         flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
         rel = np.where(flip, _fold(d), d)  # the detection's axis relative to the prediction
         direction = np.where(flip, -ahead, ahead)  # its vote for the direction of the axis
-        stats["flips_fixed"] += int(flip.sum())
+        stats["flips_fixed"] += np.count_nonzero(flip)
 
         uslots, inv = unique_slots(slots, st.capacity)
         n = len(uslots)
@@ -219,7 +221,7 @@ class StateEstimator:
         cols = (t, xy[:, 0], xy[:, 1], w, l, score, rel, np.ones(len(t)))
         values = np.column_stack(cols) * score[:, None]
         sums = np.bincount(
-            (inv[:, None] * len(cols) + np.arange(len(cols))).ravel(),
+            (inv[:, None] * len(cols) + _SUM_COLUMNS).ravel(),
             weights=values.ravel(),
             minlength=n * len(cols),
         ).reshape(n, len(cols))
@@ -247,23 +249,25 @@ class StateEstimator:
         """Fuse one measurement per instance ``s`` (distinct): re-identification,
         position, heading, direction, footprint and confidence."""
         cfg, st = self.config, self.store
-        lost = (m.t - st.last_seen[s]) > cfg.reid_timeout
-        if lost.any():
+        last_seen = st.last_seen[s]
+        lost = (m.t - last_seen) > cfg.reid_timeout
+        if np.count_nonzero(lost):
             self._restart_lost(s, lost, m, stats)
-        dt = _horizon(st, s, m.t, cfg.coast_time)
-        self._fuse_position(s, dt, m)
-        self._fuse_heading(s, dt, m, stats)
-        forget = np.exp(-np.maximum(m.t - st.t_state[s], 0.0) / cfg.yaw.direction_memory)
-        cap = cfg.yaw.direction_cap
-        st.dir_vote[s] = np.where(
-            _SYMMETRIC[st.cls[s]], 0.0, np.clip(st.dir_vote[s] * forget + m.vote, -cap, cap)
-        )
+        t_state = st.t_state[s]  # (after the restarts)
+        dt = np.maximum(np.minimum(m.t, last_seen + cfg.coast_time) - t_state, 0.0)  # _horizon
+        velocity, vel_var = self._fuse_position(s, dt, m)
+        cls = st.cls[s]
+        self._fuse_heading(s, cls, dt, velocity, vel_var, m, stats)
+        forget = np.exp(-np.maximum(m.t - t_state, 0.0) / cfg.yaw.direction_memory)
+        cap = cfg.yaw.direction_cap  # (np.clip with non-zero bounds, without its overhead)
+        vote = np.minimum(np.maximum(st.dir_vote[s] * forget + m.vote, -cap), cap)
+        st.dir_vote[s] = np.where(_SYMMETRIC[cls], 0.0, vote)
         a, b = cfg.dims_alpha, cfg.confidence_alpha
         st.w[s] = (1 - a) * st.w[s] + a * m.w
         st.l[s] = (1 - a) * st.l[s] + a * m.l
         st.conf[s] = (1 - b) * st.conf[s] + b * m.score
-        st.t_state[s] = np.maximum(st.t_state[s], m.t)
-        st.last_seen[s] = np.maximum(st.last_seen[s], m.t)
+        st.t_state[s] = np.maximum(t_state, m.t)
+        st.last_seen[s] = np.maximum(last_seen, m.t)
 
     def _restart_lost(
         self, s: np.ndarray, lost: np.ndarray, m: _Measurement, stats: Counter[str]
@@ -286,27 +290,41 @@ class StateEstimator:
         m.vote = np.where(lost, 0.0, m.vote)
         stats["reidentified"] += len(r)
 
-    def _fuse_position(self, s: np.ndarray, dt: np.ndarray, m: _Measurement) -> None:
+    def _fuse_position(
+        self, s: np.ndarray, dt: np.ndarray, m: _Measurement
+    ) -> tuple[np.ndarray, np.ndarray]:
         """The position filter, its process noise adapted to the innovations (q_min at
-        constant velocity, up to q when manoeuvring)."""
+        constant velocity, up to q when manoeuvring). Returns the updated (M, 2)
+        velocities, m/s, and (M,) velocity variances, m^2/s^2."""
         st, k = self.store, self.config.kalman
         r_pos = k.pos_sigma**2 / np.maximum(m.weight, 1e-3)
-        lam = np.clip((st.nis[s] - k.nis_low) / (k.nis_high - k.nis_low), 0.0, 1.0)
-        q = st.q_min[s] * (st.q[s] / st.q_min[s]) ** lam
+        nis_old, q_min = st.nis[s], st.q_min[s]
+        lam = np.clip((nis_old - k.nis_low) / (k.nis_high - k.nis_low), 0.0, 1.0)
+        q = q_min * (st.q[s] / q_min) ** lam
         kx, kp = cv_predict(st.kx[s], st.kP[s], dt, q)
         innov = m.xy - kx[:, :, 0]
         nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
-        st.nis[s] = (1 - k.nis_alpha) * st.nis[s] + k.nis_alpha * nis
-        st.kx[s], st.kP[s] = cv_update(kx, kp, m.xy, r_pos)
+        st.nis[s] = (1 - k.nis_alpha) * nis_old + k.nis_alpha * nis
+        kx, kp = cv_update(kx, kp, m.xy, r_pos)
+        st.kx[s], st.kP[s] = kx, kp
+        return kx[:, :, 1], kp[:, 1, 1]
 
     def _fuse_heading(
-        self, s: np.ndarray, dt: np.ndarray, m: _Measurement, stats: Counter[str]
+        self,
+        s: np.ndarray,
+        cls: np.ndarray,
+        dt: np.ndarray,
+        v: np.ndarray,
+        vel_var: np.ndarray,
+        m: _Measurement,
+        stats: Counter[str],
     ) -> None:
         """The heading filter: the detections' axis, its noise learnt from its innovations
         (a noisy network weighs less); a standing elongated instance's patch shape
-        instead where valid; fused with the motion for classes that move forwards."""
+        instead where valid; fused with the motion for classes that move forwards.
+        ``cls``: (M,) the instances' classes; ``v`` (M, 2) and ``vel_var`` (M,): their
+        updated velocities and velocity variances (:meth:`_fuse_position`)."""
         st, k, ycfg = self.store, self.config.kalman, self.config.yaw
-        v = st.kx[s, :, 1]
         speed = np.hypot(v[:, 0], v[:, 1])
         # a standing instance turns slowly: its heading filter averages the network's noise
         q_yaw = st.q_yaw[s]
@@ -316,22 +334,26 @@ class StateEstimator:
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
         res = _fold(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
-        new_r = (1 - ycfg.noise_alpha) * st.yaw_r[s] + ycfg.noise_alpha * res**2
-        st.yaw_r[s] = np.where(small, new_r, st.yaw_r[s])
-        r_yaw = np.maximum(k.yaw_sigma**2 / np.maximum(m.weight, 1e-3), st.yaw_r[s])
+        yaw_r = st.yaw_r[s]
+        new_r = (1 - ycfg.noise_alpha) * yaw_r + ycfg.noise_alpha * res**2
+        yaw_r = np.where(small, new_r, yaw_r)
+        st.yaw_r[s] = yaw_r
+        r_yaw = np.maximum(k.yaw_sigma**2 / np.maximum(m.weight, 1e-3), yaw_r)
         yaw = m.yaw
-        if m.shape_ok is not None and m.shape_ok.any():
+        shaped = 0 if m.shape_ok is None else np.count_nonzero(m.shape_ok)
+        if shaped:
             pred = ky[:, 0, 0]
             yaw = np.where(m.shape_ok, pred + _fold(m.shape - pred), yaw)
             r_yaw = np.where(m.shape_ok, ycfg.shape_sigma**2, r_yaw)
-            stats["shape_heading"] += int(m.shape_ok.sum())
-        vel_std = np.sqrt(np.maximum(st.kP[s, 1, 1], 0.0))
-        moving = self.motion[st.cls[s]] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
+            stats["shape_heading"] += shaped
+        vel_std = np.sqrt(np.maximum(vel_var, 0.0))
+        moving = self.motion[cls] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
         # the motion heading is used where the detections' axis is the noisier of the two
-        moving &= st.yaw_r[s] > ycfg.motion_sigma**2
-        if moving.any():
+        moving &= yaw_r > ycfg.motion_sigma**2
+        n_moving = np.count_nonzero(moving)
+        if n_moving:
             yaw, r_yaw = self._motion_heading(s, moving, ky, yp, v, yaw, r_yaw, m)
-            stats["motion_heading"] += int(moving.sum())
+            stats["motion_heading"] += n_moving
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
 
     def _motion_heading(

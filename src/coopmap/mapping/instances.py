@@ -41,8 +41,9 @@ def unique_slots(slots: np.ndarray, capacity: int) -> tuple[np.ndarray, np.ndarr
     sorted distinct (U,) int64 slots and (K,) int64 inverse, through a mask (no sort)."""
     mask = np.zeros(capacity, bool)
     mask[slots] = True
-    uniq = np.flatnonzero(mask)
-    pos = np.cumsum(mask) - 1
+    uniq = mask.nonzero()[0]
+    pos = np.zeros(capacity, np.int64)
+    pos[uniq] = np.arange(len(uniq))
     inv: np.ndarray = pos[slots]
     return uniq, inv
 
@@ -54,7 +55,8 @@ def slot_set(slots: np.ndarray, capacity: int, among: np.ndarray | None = None) 
     mask[slots] = True
     if among is not None:
         mask &= among
-    return np.flatnonzero(mask)
+    uniq: np.ndarray = mask.nonzero()[0]
+    return uniq
 
 
 @dataclass(eq=False)
