@@ -266,27 +266,30 @@ def match(
         return Pairs.empty()
     t_ref = float(det.stamp.max())
     ray = det.ray
+    # the instances' columns, gathered once: (M, 2, 2) filter, (M,) times
+    kx, last_seen, t_state = st.kx[act], st.last_seen[act], st.t_state[act]
     ray_m = (st.w[act] + st.l[act]) / 2
-    unseen = t_ref - st.last_seen[act]
+    unseen = t_ref - last_seen
     # an unseen instance's ray grows with the time it has been gone, at its last speed
     # (at least reid_growth), up to reid_max_gate (an instance seen last cycle: + 0.1 s)
-    speed = np.maximum(np.hypot(st.kx[act, 0, 1], st.kx[act, 1, 1]), cfg.reid_growth)
+    speed = np.maximum(np.hypot(kx[:, 0, 1], kx[:, 1, 1]), cfg.reid_growth)
     grown = np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate))
-    pred = predicted_xy(st, act, t_ref, cfg.coast_time)
-    ahead = np.hypot(*(pred - st.kx[act, :, 0]).T)  # prediction - last fused position, m
+    pred = _predicted(kx, last_seen, t_state, t_ref, cfg.coast_time)
+    ahead = np.hypot(*(pred - kx[:, :, 0]).T)  # prediction - last fused position, m
     reach = acfg.gate_scale * max(float(ray.max()), float(grown.max())) + 0.2
     i, j = close_pairs(det.xy, pred, reach + float(ahead.max()))
     slot = act[j]
-    pxy = predicted_xy(st, slot, det.stamp[i], cfg.coast_time)  # at each detection's stamp
+    kx_j, last_seen_j, stamp_i = kx[j], last_seen[j], det.stamp[i]
+    pxy = _predicted(kx_j, last_seen_j, t_state[j], stamp_i, cfg.coast_time)  # at each stamp
     # the nearer of the prediction and the last fused position: an object that turned
     # round while unseen is behind its prediction, within its grown ray of where it was
-    last = st.kx[slot, :, 0]
+    last = kx_j[:, :, 0]
+    x_i, y_i = det.xy[i, 0], det.xy[i, 1]
     dist = np.minimum(
-        np.hypot(det.xy[i, 0] - pxy[:, 0], det.xy[i, 1] - pxy[:, 1]),
-        np.hypot(det.xy[i, 0] - last[:, 0], det.xy[i, 1] - last[:, 1]),
+        np.hypot(x_i - pxy[:, 0], y_i - pxy[:, 1]), np.hypot(x_i - last[:, 0], y_i - last[:, 1])
     )
     post = posterior_of(st, slot, det.cls[i])
-    lost_p = (det.stamp[i] - st.last_seen[slot]) > cfg.reid_timeout
+    lost_p = (stamp_i - last_seen_j) > cfg.reid_timeout
     gate = acfg.gate_scale * np.maximum(ray[i], grown[j])
     ok = (dist <= gate) & (~lost_p | (post >= acfg.reid_min_probability))
     ok &= slot != robot_slots[det.frame[i]]  # a robot does not detect itself
@@ -295,6 +298,16 @@ def match(
     r_all, s_all = _assign(i, slot, cost, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
+
+
+def _predicted(
+    kx: np.ndarray, last_seen: np.ndarray, t_state: np.ndarray, t: np.ndarray | float, coast: float
+) -> np.ndarray:
+    """(M, 2) :func:`~coopmap.mapping.estimation.predicted_xy` from gathered columns:
+    filters ``kx`` (M, 2, 2), ``last_seen`` and ``t_state`` (M,) s, at ``t`` s."""
+    dt = np.maximum(np.minimum(t, last_seen + coast) - t_state, 0.0)
+    xy: np.ndarray = kx[:, :, 0] + dt[:, None] * kx[:, :, 1]
+    return xy
 
 
 def _assign(
@@ -309,15 +322,16 @@ def _assign(
     row_dup = np.bincount(i)[i] > 1
     key = src * capacity + slot
     col_dup = np.bincount(key)[key] > 1
-    contested = np.zeros(int(src.max()) + 1, bool)
-    contested[src[row_dup | col_dup]] = True
-    if not contested.any():
+    dup = row_dup | col_dup
+    if not np.count_nonzero(dup):
         return i, slot
+    contested = np.zeros(int(src.max()) + 1, bool)
+    contested[src[dup]] = True
     keep = ~contested[src]
     rows_out, slots_out = [i[keep]], [slot[keep]]
     finite = bool(np.isfinite(cost).all())  # (gated costs are finite, far below 1e9)
-    for k in np.flatnonzero(contested).tolist():
-        sel = np.flatnonzero(src == k)
+    for k in contested.nonzero()[0].tolist():
+        sel = (src == k).nonzero()[0]
         ur, ri = unique_slots(i[sel], rows)
         uc, ci = unique_slots(slot[sel], capacity)
         if finite:  # unpaired entries cost 1e9: never a real pair's cost

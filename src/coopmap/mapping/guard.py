@@ -9,6 +9,7 @@ many were suppressed since the last message.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
@@ -101,12 +102,14 @@ def sane_arrays(
     cls = np.asarray(cls)
     w, length = p[:, 3], p[:, 4]
     lo, hi = limits.min_box_size, limits.max_box_size
-    with np.errstate(invalid="ignore"):  # NaN compares False: counted as non_finite first
-        numbers = np.isfinite(p).all(axis=1) & np.isfinite(score)
+    numbers = np.isfinite(p).all(axis=1) & np.isfinite(score)
+    all_finite = np.count_nonzero(numbers) == n  # the usual case: no NaN to compare
+    with np.errstate(invalid="ignore") if not all_finite else contextlib.nullcontext():
+        # NaN compares False: counted as non_finite first
         known = (cls >= 0) & (cls < NUM_CLASSES)
         sized = (w >= lo) & (w <= hi) & (length >= lo) & (length <= hi)
         near = np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance
-    if (numbers & known & sized & near).all() and not (cap and n > limits.max_detections):
+    if np.count_nonzero(numbers & known & sized & near) == n and not (cap and n > limits.max_detections):
         return keep, reasons  # the usual case: nothing to drop or count
     drop(~numbers, "non_finite")
     drop(~known, "bad_class")

@@ -110,6 +110,8 @@ class Occupancy:
         self._cycle = 0
         self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
         self._stacked = np.zeros((0, 0, 0), np.uint8)
+        self._poses_of: list[RobotFrame] | None = None  # the frames of self._pose_rows
+        self._pose_rows = np.zeros((0, 3))
 
     # patches ----------------------------------------------------------------------------
     def crop(self, frames: list[RobotFrame], det: Detections, pairs: Pairs) -> None:
@@ -193,7 +195,7 @@ class Occupancy:
         geo = frames[0].geometry
         res = float(self.patch_axis[1] - self.patch_axis[0])
         # the instance's pose in the source's sensor frame, at the source's stamp
-        pose = np.array([f.pose.as_tuple() for f in frames])[src]  # (S, 3)
+        pose = self._poses(frames)[src]  # (S, 3)
         xy = predicted_xy(st, slots, stamp, self.config.coast_time)
         dx, dy = xy[:, 0] - pose[:, 0], xy[:, 1] - pose[:, 1]
         cr, sr = np.cos(pose[:, 2]), np.sin(pose[:, 2])
@@ -268,13 +270,13 @@ class Occupancy:
         hit = (val > 0) if pcfg.class_agnostic else (val == (st.cls[slots] + 1)[:, None, None])
         hit &= obs
         # the batch's slots are distinct: a dense read-modify-write of their windows;
-        # observed cells decay, the others are kept (x 1 + 0 is exact)
+        # observed cells decay, the others are kept (+ 0 is exact)
         win = (slots, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
-        keep = np.where(obs, np.float32(pcfg.decay), np.float32(1))
+        decay = np.float32(pcfg.decay)
         hits, seen = st.patch_hits[win], st.patch_obs[win]  # (copies)
-        hits *= keep
+        np.multiply(hits, decay, out=hits, where=obs)
         hits += hit
-        seen *= keep
+        np.multiply(seen, decay, out=seen, where=obs)
         seen += obs
         st.patch_hits[win], st.patch_obs[win] = hits, seen
         st.has_patch[slots[hit.any(axis=(1, 2))]] = True
@@ -363,7 +365,7 @@ class Occupancy:
         xy = predicted_xy(st, act, now, self.config.coast_time)
         yaw = heading(st, act, now, self.config.coast_time)
         radius = np.hypot(st.w[act], st.l[act]) / 2
-        pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
+        pose = self._poses(frames)  # (F, 3)
         # every instance in every frame's sensor frame (F, M)
         dx = xy[None, :, 0] - pose[:, None, 0]
         dy = xy[None, :, 1] - pose[:, None, 1]
@@ -433,6 +435,14 @@ class Occupancy:
         src = fk.reshape(fk.shape + (1,) * (px.ndim - 1))
         return _grid_values(geo, self._maps(frames), src, px, py)
 
+    def _poses(self, frames: list[RobotFrame]) -> np.ndarray:
+        """(F, 3) float64 the sensor poses (x m, y m, yaw rad; map frame) of ``frames``,
+        built once per cycle."""
+        if self._poses_of is not frames:
+            self._poses_of = frames
+            self._pose_rows = np.array([f.pose.as_tuple() for f in frames]).reshape(-1, 3)
+        return self._pose_rows
+
     def _maps(self, frames: list[RobotFrame]) -> np.ndarray:
         """(F, rows, cols) the class maps of this cycle's ``frames`` (one grid), stacked
         once per cycle."""
@@ -471,7 +481,7 @@ class Occupancy:
         # segmented pixels (something the LiDAR saw) between sensor and footprint
         blocked = (self._class_map_values(frames, fk, px, py) > 0) & valid
         # the static map (walls, racks)
-        pose = np.array([fr.pose.as_tuple() for fr in frames])[fk]
+        pose = self._poses(frames)[fk]
         c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
         wx = pose[:, 0, None] + c * px - s * py
         wy = pose[:, 1, None] + s * px + c * py
