@@ -28,7 +28,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from coopmap.mapping.config import MappingConfig
-from coopmap.mapping.estimation import predicted_xy
 from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
 from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.static_map import StaticMap

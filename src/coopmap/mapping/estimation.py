@@ -200,7 +200,7 @@ class StateEstimator:
         cfg, st = self.config, self.store
         cls = st.cls[slots]
         w, l, yaw, swapped = self.unswap(cls, w, l, yaw)  # noqa: E741
-        stats["swaps_fixed"] += np.count_nonzero(swapped)
+        stats["swaps_fixed"] += int(np.count_nonzero(swapped))
         axis = predicted_axis(st, slots, t, cfg.coast_time)
         sym = _SYMMETRIC[cls]
         ahead = np.where(st.dir_vote[slots] < 0, -1.0, 1.0)  # heading = axis (+1) or + pi
@@ -213,7 +213,7 @@ class StateEstimator:
         flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
         rel = np.where(flip, _fold(d), d)  # the detection's axis relative to the prediction
         direction = np.where(flip, -ahead, ahead)  # its vote for the direction of the axis
-        stats["flips_fixed"] += np.count_nonzero(flip)
+        stats["flips_fixed"] += int(np.count_nonzero(flip))
 
         uslots, inv = unique_slots(slots, st.capacity)
         n = len(uslots)
@@ -340,17 +340,18 @@ class StateEstimator:
         st.yaw_r[s] = yaw_r
         r_yaw = np.maximum(k.yaw_sigma**2 / np.maximum(m.weight, 1e-3), yaw_r)
         yaw = m.yaw
-        shaped = 0 if m.shape_ok is None else np.count_nonzero(m.shape_ok)
-        if shaped:
+        shape_ok = m.shape_ok
+        shaped = 0 if shape_ok is None else int(np.count_nonzero(shape_ok))
+        if shape_ok is not None and shaped:
             pred = ky[:, 0, 0]
-            yaw = np.where(m.shape_ok, pred + _fold(m.shape - pred), yaw)
-            r_yaw = np.where(m.shape_ok, ycfg.shape_sigma**2, r_yaw)
+            yaw = np.where(shape_ok, pred + _fold(m.shape - pred), yaw)
+            r_yaw = np.where(shape_ok, ycfg.shape_sigma**2, r_yaw)
             stats["shape_heading"] += shaped
         vel_std = np.sqrt(np.maximum(vel_var, 0.0))
         moving = self.motion[cls] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
         # the motion heading is used where the detections' axis is the noisier of the two
         moving &= yaw_r > ycfg.motion_sigma**2
-        n_moving = np.count_nonzero(moving)
+        n_moving = int(np.count_nonzero(moving))
         if n_moving:
             yaw, r_yaw = self._motion_heading(s, moving, ky, yp, v, yaw, r_yaw, m)
             stats["motion_heading"] += n_moving

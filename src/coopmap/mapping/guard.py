@@ -109,7 +109,9 @@ def sane_arrays(
         known = (cls >= 0) & (cls < NUM_CLASSES)
         sized = (w >= lo) & (w <= hi) & (length >= lo) & (length <= hi)
         near = np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance
-    if np.count_nonzero(numbers & known & sized & near) == n and not (cap and n > limits.max_detections):
+    if np.count_nonzero(numbers & known & sized & near) == n and not (
+        cap and n > limits.max_detections
+    ):
         return keep, reasons  # the usual case: nothing to drop or count
     drop(~numbers, "non_finite")
     drop(~known, "bad_class")
