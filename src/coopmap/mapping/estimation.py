@@ -168,6 +168,8 @@ class StateEstimator:
         )
         if not self.config.yaw.fix_swaps:
             swapped[:] = False
+        if not np.count_nonzero(swapped):  # the usual case (yaw + 0 is yaw)
+            return w.copy(), l.copy(), _wrap(yaw), swapped
         return (
             np.where(swapped, l, w),
             np.where(swapped, w, l),

@@ -44,7 +44,8 @@ def cv_predict(
     out = state.copy()
     out[..., 0] += dt[:, None] * state[..., 1]
     p00, p01, p11 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
-    dt2, dt3 = dt * dt, dt * dt * dt
+    dt2 = dt * dt
+    dt3 = dt2 * dt
     new = np.empty_like(cov)
     new[:, 0, 0] = p00 + 2 * dt * p01 + dt2 * p11 + q * dt3 / 3
     new[:, 0, 1] = new[:, 1, 0] = p01 + dt * p11 + q * dt2 / 2

@@ -161,7 +161,7 @@ class Occupancy:
 
     def _follow_heading(self, slots: np.ndarray, stamp: np.ndarray, moving: np.ndarray) -> None:
         """The patches of ``moving`` instances turn with their headings (at ``stamp``)."""
-        if moving.any():
+        if np.count_nonzero(moving):
             s = slots[moving]
             self.store.patch_yaw[s] = heading(self.store, s, stamp[moving], self.config.coast_time)
 
@@ -244,12 +244,13 @@ class Occupancy:
         colf = (c0[:, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
         r2 = self._r2[None, mid - hi : mid + hi + 1, mid - hj : mid + hj + 1]  # (1, ni, nj)
         hl, hw = half_l[:, None, None], half_w[:, None, None]
-        if disc.all():
+        discs = np.count_nonzero(disc)
+        if discs == len(disc):
             obs = r2 <= hl**2
         else:
             au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
             box = (au <= hl) & (av <= hw)
-            obs = box if not disc.any() else np.where(disc[:, None, None], r2 <= hl**2, box)
+            obs = np.where(disc[:, None, None], r2 <= hl**2, box) if discs else box
         # the window's reach in pixels: a window wholly inside the class map needs no test
         u_end, v_end = axis[mid + min(ri + 1, mid)], axis[mid + min(rj + 1, mid)]
         reach_r = (np.abs(cy) * u_end + np.abs(sy) * v_end) / geo.res_x
