@@ -106,6 +106,7 @@ class Occupancy:
         res = static_map.resolution
         cells = max(3, math.ceil(config.patch.size / res))
         self.patch_axis = (np.arange(cells) - (cells - 1) / 2) * res  # (P,) m
+        self._patch_res = float(self.patch_axis[1] - self.patch_axis[0])  # m (~ res)
         self._r2 = self.patch_axis[:, None] ** 2 + self.patch_axis[None, :] ** 2  # (P, P) m^2
         self._cycle = 0
         self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
@@ -193,7 +194,6 @@ class Occupancy:
         :meth:`_crop_extent` gives it."""
         st = self.store
         geo = frames[0].geometry
-        res = float(self.patch_axis[1] - self.patch_axis[0])
         # the instance's pose in the source's sensor frame, at the source's stamp
         pose = self._poses(frames)[src]  # (S, 3)
         xy = predicted_xy(st, slots, stamp, self.config.coast_time)
@@ -205,7 +205,11 @@ class Occupancy:
         cy, sy = np.cos(yaw), np.sin(yaw)
         half_l, half_w, disc = extent
         flat_maps = maps.reshape(-1)
-        for k in _crop_batches(half_l, half_w, res):  # one dense batch: S x ni x nj cells
+        batches = _crop_batches(half_l, half_w, self._patch_res)
+        if len(batches) == 1:  # one dense batch: S x ni x nj cells
+            self._crop_window(geo, flat_maps, src, slots, r0, c0, cy, sy, half_l, half_w, disc)
+            return
+        for k in batches:
             self._crop_window(
                 geo, flat_maps, src[k], slots[k], r0[k], c0[k], cy[k], sy[k],
                 half_l[k], half_w[k], disc[k],
@@ -231,7 +235,7 @@ class Occupancy:
         ``half_l`` / ``half_w`` (m; a circle of radius ``half_l`` where ``disc``)."""
         st, pcfg = self.store, self.config.patch
         axis, p = self.patch_axis, len(self.patch_axis)
-        res, mid = float(axis[1] - axis[0]), (p - 1) // 2
+        res, mid = self._patch_res, (p - 1) // 2
         # the batch's largest extent: cells beyond it are never observed (|u| > half_l:
         # ceil(half_l / res) + 1 cells is one cell more than needed, kept as the reach of
         # the border test below, the window itself is the cells up to ceil(half_l / res))
@@ -305,14 +309,15 @@ class Occupancy:
         """:meth:`shape_axes` of distinct ``slots``."""
         st, pcfg, ycfg = self.store, self.config.patch, self.config.yaw
         out, ok = np.zeros(len(slots)), np.zeros(len(slots), bool)
-        long, short = np.maximum(st.w[slots], st.l[slots]), np.minimum(st.w[slots], st.l[slots])
+        w, length = st.w[slots], st.l[slots]
+        long, short = np.maximum(w, length), np.minimum(w, length)
         cand = (long >= ycfg.shape_elongation * short) & st.has_patch[slots]
         cand[cand] = ~self._moving(slots[cand])
-        if not cand.any():
+        if not np.count_nonzero(cand):
             return out, ok
         c = slots[cand]
         axis, mid = self.patch_axis, (len(self.patch_axis) - 1) // 2
-        res = float(axis[1] - axis[0])
+        res = self._patch_res
         reach = long[cand] / 2 + pcfg.margin
         h = min(int(np.ceil(reach.max() / res)), mid)
         win = slice(mid - h, mid + h + 1)
@@ -323,7 +328,8 @@ class Occupancy:
         wt = painted.astype(np.float64)
         rows, cols = wt.sum(axis=2), wt.sum(axis=1)  # (K, n) marginals
         n = rows.sum(axis=1)
-        su, sv, suu, svv = rows @ u, cols @ u, rows @ u**2, cols @ u**2
+        u2 = u**2
+        su, sv, suu, svv = rows @ u, cols @ u, rows @ u2, cols @ u2
         suv = (wt @ u) @ u
         nn = np.maximum(n, 1.0)
         cuu, cvv = suu / nn - (su / nn) ** 2, svv / nn - (sv / nn) ** 2
@@ -333,7 +339,7 @@ class Occupancy:
         l1, l2 = (cuu + cvv) / 2 + spread, (cuu + cvv) / 2 - spread
         elongated = l1 >= ycfg.shape_elongation**2 * np.maximum(l2, 1e-12)
         good = (n >= 8) & elongated
-        across = st.w[c] > st.l[c]  # the long side is w: the heading is across it
+        across = w[cand] > length[cand]  # the long side is w: the heading is across it
         out[cand] = _fold(st.patch_yaw[c] + phi + np.pi / 2 * across)
         ok[cand] = good
         return out, ok
