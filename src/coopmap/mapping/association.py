@@ -174,7 +174,7 @@ def to_world(
     keep, _ = sane_arrays(c, p, s, cfg.limits, cap=False)
     if max(counts) > cfg.limits.max_detections:  # the most confident per frame
         keep &= ranks(fr, -np.nan_to_num(s)) < cfg.limits.max_detections
-    if not keep.all():
+    if np.count_nonzero(keep) < len(keep):
         for k in np.unique(fr[~keep]).tolist():
             f = frames[k]
             _, why = sane_detections(f.detections, cfg.limits)
@@ -202,8 +202,9 @@ def to_world(
     det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr)
     if cfg.drop_in_static and len(det):
         inside = _in_static(static_map, det.xy)
-        if inside.any():
-            stats["in_static_map"] += int(inside.sum())
+        n_inside = int(np.count_nonzero(inside))
+        if n_inside:
+            stats["in_static_map"] += n_inside
             det = _subset(det, ~inside)
     return det
 
@@ -382,7 +383,7 @@ def new_detection_groups(
         cand &= np.hypot(*(det.xy[ua] - st.kx[s, :, 0]).T) <= np.maximum(
             ray[ua], (st.w[s] + st.l[s]) / 2
         )
-        if cand.any():
+        if np.count_nonzero(cand):
             s, ac = s[cand], a[cand]
             old = np.column_stack([st.kx[s, :, 0], st.w[s], st.l[s], st.ky[s, 0, 0]])
             dbl = new_area_fraction(det.box(u[ac]), old) <= cfg.double_new_fraction

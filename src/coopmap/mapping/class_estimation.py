@@ -62,7 +62,7 @@ class ClassEstimator:
         changed = new_cls != st.cls[uslots]
         was_set = st.hits[uslots] > 0  # a new instance takes its first vote's class quietly
         st.cls[uslots] = new_cls
-        stats["class_switches"] += int((changed & was_set).sum())
+        stats["class_switches"] += int(np.count_nonzero(changed & was_set))
         switched: np.ndarray = uslots[changed]
         return switched
 

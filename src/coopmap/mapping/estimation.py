@@ -380,7 +380,7 @@ class StateEstimator:
         st.dir_vote[s[turn]] = -st.dir_vote[s[turn]]
         h = np.arctan2(v[:, 1], v[:, 0])
         about = moving & (np.abs(_wrap(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
-        if about.any():  # restart the heading filter on the motion
+        if np.count_nonzero(about):  # restart the heading filter on the motion
             ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
             yp[about] = cv_init(int(about.sum()), ycfg.motion_sigma**2, 1.0)
         pred = ky[:, 0, 0]

@@ -259,12 +259,9 @@ class Occupancy:
         u_end, v_end = axis[mid + min(ri + 1, mid)], axis[mid + min(rj + 1, mid)]
         reach_r = (np.abs(cy) * u_end + np.abs(sy) * v_end) / geo.res_x
         reach_c = (np.abs(sy) * u_end + np.abs(cy) * v_end) / geo.res_y
-        if not (
-            (r0 - reach_r >= 0).all()
-            and (r0 + reach_r < geo.rows).all()
-            and (c0 - reach_c >= 0).all()
-            and (c0 + reach_c < geo.cols).all()
-        ):
+        inside = (r0 - reach_r >= 0) & (r0 + reach_r < geo.rows)
+        inside &= (c0 - reach_c >= 0) & (c0 + reach_c < geo.cols)
+        if np.count_nonzero(inside) < len(inside):
             obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
         # in the grid, truncation is the floor (integer arithmetic, in place)
         lin = rowf.astype(np.int32)

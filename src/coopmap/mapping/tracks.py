@@ -180,15 +180,16 @@ class TrackManager:
             loss = ecfg.miss + ecfg.free * ~sightings.support
             np.subtract.at(st.exist, sightings.slot, loss)
             self.stats["misses"] += len(sightings)
-            self.stats["free_space"] += int((~sightings.support).sum())
+            self.stats["free_space"] += len(sightings) - int(np.count_nonzero(sightings.support))
         touched = slot_set(
             np.concatenate([slots, sightings.slot]), st.capacity, st.alive & ~st.is_robot
         )
-        st.exist[touched] = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
-        st.confirmed[touched] |= st.exist[touched] >= ecfg.confirm
-        gone = touched[st.exist[touched] <= ecfg.delete]
+        exist = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
+        st.exist[touched] = exist
+        st.confirmed[touched] |= exist >= ecfg.confirm
+        gone = touched[exist <= ecfg.delete]
         if len(gone):
-            self.stats["removed_free_space"] += int(st.confirmed[gone].sum())
+            self.stats["removed_free_space"] += int(np.count_nonzero(st.confirmed[gone]))
             self.stats["removed"] += len(gone)
             st.remove(gone)
 
@@ -207,7 +208,11 @@ class TrackManager:
         ray = (st.w + st.l) / 2
         a, b = close_pairs(st.kx[touched, :, 0], st.kx[act, :, 0], float(ray[act].max()))
         a, b = touched[a], act[b]
-        cand = (a != b) & ~(st.is_robot[a] & st.is_robot[b])
+        other = a != b  # (an instance is always near itself)
+        a, b = a[other], b[other]
+        if not len(a):
+            return
+        cand = ~(st.is_robot[a] & st.is_robot[b])
         cand &= np.abs(st.last_seen[a] - st.last_seen[b]) <= cfg.double_detection_dt
         # half of a box inside another needs the centres within half the longer side
         longest = np.maximum(st.l, st.w)  # (capacity,)
@@ -267,9 +272,10 @@ class TrackManager:
             old |= unseen > cfg.max_age
         if cfg.lost_dynamic_max_age is not None:
             old |= (unseen > cfg.lost_dynamic_max_age) & self.was_moving(act)
-        if old.any():
+        n_old = int(np.count_nonzero(old))
+        if n_old:
             st.remove(act[old])
-            self.stats["removed"] += int(old.sum())
+            self.stats["removed"] += n_old
 
     # states ---------------------------------------------------------------------------
     def state_of(self, slot: int, now: float, last_received: dict[str, float]) -> InstanceState:
