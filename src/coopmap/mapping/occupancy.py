@@ -367,7 +367,6 @@ class Occupancy:
         if not len(act):
             return Sightings.empty()
         xy = predicted_xy(st, act, now, self.config.coast_time)
-        yaw = heading(st, act, now, self.config.coast_time)
         radius = np.hypot(st.w[act], st.l[act]) / 2
         pose = self._poses(frames)  # (F, 3)
         # every instance in every frame's sensor frame (F, M)
@@ -395,7 +394,8 @@ class Occupancy:
         if not len(fk):
             return Sightings.empty()
         slots = act[mk]
-        support = self._support(frames, fk, lx[fk, mk], ly[fk, mk], yaw[mk] - pose[fk, 2], slots)
+        yaw = heading(st, slots, now, self.config.coast_time)  # (only where needed)
+        support = self._support(frames, fk, lx[fk, mk], ly[fk, mk], yaw - pose[fk, 2], slots)
         visible = ~self._occluded(frames, fk, lx[fk, mk], ly[fk, mk], radius[mk], slots, xy, act)
         return Sightings(fk[visible], slots[visible], support[visible])
 
