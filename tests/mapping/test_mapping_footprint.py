@@ -203,3 +203,84 @@ def test_standing_person_keeps_its_heading_through_noise_and_flips(builder: MapB
         errors.append(abs(math.remainder(person.yaw - 0.8, 2 * math.pi)))
     assert max(errors[4:]) < 0.25  # (the class group's q and 3 pi / 4: up to 0.41)
     assert np.mean(errors[4:]) < 0.16  # (0.21)
+
+
+def test_unswap_without_a_swap_is_the_general_formula() -> None:
+    """``StateEstimator.unswap``'s fast path (no box turned) returns, bit for bit, what
+    the general formula gives; boxes that are turned still go the general way."""
+    from coopmap.mapping.estimation import _ELONG, _SWAPPABLE, _wrap
+
+    est = MapBuilder(StaticMap.empty(10.0, 10.0)).estimator
+    rng = np.random.default_rng(11)
+    for n in (1, 7, 300):
+        cls = rng.integers(0, 14, n)
+        w, length = rng.uniform(0.1, 3.0, n), rng.uniform(0.1, 3.0, n)
+        yaw = rng.uniform(-10.0, 10.0, n)
+        yaw[0] = -0.0
+        d = length - w
+        turned = _SWAPPABLE[cls] & (np.abs(d) > 0.05) & (np.sign(d) != np.sign(_ELONG[cls]))
+        for rows in (np.arange(n), np.flatnonzero(~turned)):  # general path, fast path
+            c, wr, lr, yr, tr = cls[rows], w[rows], length[rows], yaw[rows], turned[rows]
+            ref = (np.where(tr, lr, wr), np.where(tr, wr, lr), _wrap(yr + np.pi / 2 * tr), tr)
+            out = est.unswap(c, wr, lr, yr)
+            for a, b in zip(out, ref, strict=True):
+                assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
+            assert out[0] is not wr and out[1] is not lr  # new arrays either way
+
+
+def test_match_prediction_is_predicted_xy() -> None:
+    """The gating's prediction from gathered columns equals ``predicted_xy``, bit for bit."""
+    from coopmap.mapping.association import _predicted
+    from coopmap.mapping.estimation import predicted_xy
+    from coopmap.mapping.instances import InstanceStore
+
+    rng = np.random.default_rng(12)
+    st = InstanceStore(5, capacity=32)
+    st.kx[:] = rng.normal(0.0, 3.0, st.kx.shape)
+    st.last_seen[:] = rng.uniform(0.0, 5.0, 32)
+    st.t_state[:] = st.last_seen - rng.uniform(0.0, 0.5, 32)
+    slots = rng.permutation(32)[:20]
+    for t in (4.0, rng.uniform(0.0, 8.0, 20)):
+        ref = predicted_xy(st, slots, t, 1.0)
+        got = _predicted(st.kx[slots], st.last_seen[slots], st.t_state[slots], t, 1.0)
+        assert got.tobytes() == ref.tobytes()
+
+
+def test_crop_in_one_batch_equals_the_crop_in_batches(
+    hall: StaticMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A crop batch is the whole set of instances passed as it is (no index gathers);
+    the same cycles cropped in two index batches give the same patches, bit for bit."""
+    from coopmap.mapping import occupancy
+
+    def world(t: float) -> Boxes:
+        return Boxes(
+            [4, 0, 3, 7],
+            [
+                [3.0, 3.0, 0.5, 0.8, 1.4, 1.0, 0.4],
+                [5.0 + 0.5 * t, 1.5, 0.5, 0.5, 0.35, 1.0, 0.0],  # a walking person
+                [7.0, 5.0, 0.5, 0.6, 1.0, 1.0, -1.0],
+                [9.3, 3.5, 0.5, 1.2, 2.4, 1.0, 1.2],  # near the border of r2's view
+            ],
+            ids=[1, 2, 3, 4],
+            frame="map",
+        )
+
+    def patches() -> tuple[np.ndarray, np.ndarray]:
+        b = MapBuilder(hall)
+        feed(b, world, t1=2.0, sigma_xy=0.05, sigma_yaw=0.05, seed=3)
+        st = b._store
+        assert st.has_patch[st.active()].sum() >= 4
+        return st.patch_hits.copy(), st.patch_obs.copy()
+
+    one = patches()
+    whole = occupancy._crop_batches
+
+    def halves(half_l: np.ndarray, half_w: np.ndarray, res: float) -> list[np.ndarray]:
+        (k,) = whole(half_l, half_w, res)
+        return [k[::2], k[1::2]] if len(k) > 1 else [k]
+
+    monkeypatch.setattr(occupancy, "_crop_batches", halves)
+    split = patches()
+    for a, b in zip(one, split, strict=True):
+        assert a.tobytes() == b.tobytes()
