@@ -284,3 +284,22 @@ def test_crop_in_one_batch_equals_the_crop_in_batches(
     split = patches()
     for a, b in zip(one, split, strict=True):
         assert a.tobytes() == b.tobytes()
+
+
+def test_few_robots_update_is_the_vectorised_update(
+    hall: StaticMap, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The reporting robots' filters updated one by one in Python floats (a few robots)
+    end exactly where the vectorised update takes them."""
+    from coopmap.mapping import estimation
+
+    def run() -> list[np.ndarray]:
+        b = MapBuilder(hall)
+        feed(b, lambda t: box(3, 5.0 + 0.3 * t, 3.0), t1=1.5, sigma_xy=0.05, sigma_yaw=0.05)
+        st = b._store
+        return [st.kx.copy(), st.kP.copy(), st.ky.copy(), st.yP.copy(), st.t_state.copy()]
+
+    few = run()
+    monkeypatch.setattr(estimation, "_FEW_ROBOTS", 0)
+    for a, b in zip(few, run(), strict=True):
+        assert a.tobytes() == b.tobytes()

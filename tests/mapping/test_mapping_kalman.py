@@ -7,7 +7,7 @@ import pytest
 
 from coopmap.errors import ConfigError
 from coopmap.mapping import MappingConfig, load_mapping_config
-from coopmap.mapping.kalman import cv_init, cv_predict, cv_update
+from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
 
 
 def _reference(
@@ -51,6 +51,28 @@ def test_angle_update_wraps() -> None:
     assert (
         abs(np.angle(np.exp(1j * (out[0, 0, 0] - np.pi)))) < 0.05
     )  # moved across pi, not through 0
+
+
+@pytest.mark.parametrize("axes, wrap", [(2, False), (1, True)])
+def test_scalar_step_is_the_vectorised_filter_bit_for_bit(axes: int, wrap: bool) -> None:
+    """``cv_step`` (one filter in Python floats, the few reporting robots) gives exactly
+    ``cv_predict`` then ``cv_update``, angles included."""
+    rng = np.random.default_rng(7 + axes)
+    n = 200
+    state = rng.normal(0.0, 4.0, (n, axes, 2))
+    a = rng.normal(size=(n, 2, 2))
+    cov = a @ a.transpose(0, 2, 1) + 0.01 * np.eye(2)
+    dt = np.where(rng.random(n) < 0.1, 0.0, rng.uniform(0.0, 0.3, n))
+    q, r = rng.uniform(0.0, 4.0, n), float(rng.uniform(1e-4, 0.1))
+    z = rng.uniform(-np.pi, np.pi, (n, axes)) if wrap else rng.normal(0.0, 4.0, (n, axes))
+    s1, p1 = cv_predict(state, cov, dt, q)
+    s2, p2 = cv_update(s1, p1, z, r, wrap=wrap)
+    for i in range(n):
+        x, p = cv_step(
+            state[i].tolist(), cov[i].tolist(), float(dt[i]), float(q[i]), z[i].tolist(), r, wrap
+        )
+        assert np.array(x).tobytes() == s2[i].tobytes()
+        assert np.array(p).tobytes() == p2[i].tobytes()
 
 
 def test_default_preset_equals_model_defaults() -> None:

@@ -35,7 +35,7 @@ import numpy as np
 from coopmap.classes import CLASS_NAMES, CLASSES, yaw_symmetric_mask
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.instances import InstanceStore, unique_slots
-from coopmap.mapping.kalman import cv_init, cv_predict, cv_update
+from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
 
 __all__ = ["StateEstimator", "heading", "predicted_axis", "predicted_xy"]
 
@@ -45,6 +45,7 @@ _NOMINAL = np.array([c.dims[:2] for c in CLASSES])  # (14, 2) nominal (w, l), m
 _ELONG = _NOMINAL[:, 1] - _NOMINAL[:, 0]  # (14,) nominal l - w, m
 _SWAPPABLE = np.abs(_ELONG) > 0.32 * _NOMINAL.max(axis=1)  # clearly elongated classes
 _SUM_COLUMNS = np.arange(8)  # the columns of the per-instance sums in StateEstimator.update
+_FEW_ROBOTS = 8  # robot_update filters this many robots one by one in Python floats
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -141,11 +142,31 @@ class StateEstimator:
         """Fuse robots' own poses (F, 3) at stamps ``t`` (distinct slots)."""
         st, k = self.store, self.config.kalman
         t_state = st.t_state[slots]
+        if len(slots) <= _FEW_ROBOTS:
+            self._robot_update_few(slots, t, pose, t_state)
+            return
         dt = np.maximum(t - t_state, 0.0)
         kx, kp = cv_predict(st.kx[slots], st.kP[slots], dt, st.q[slots])
         st.kx[slots], st.kP[slots] = cv_update(kx, kp, pose[:, :2], k.robot_pos_sigma**2)
         ky, yp = cv_predict(st.ky[slots], st.yP[slots], dt, st.q_yaw[slots])
         st.ky[slots], st.yP[slots] = cv_update(ky, yp, pose[:, 2:], k.robot_yaw_sigma**2, wrap=True)
+        st.t_state[slots] = st.last_seen[slots] = np.maximum(t_state, t)
+
+    def _robot_update_few(
+        self, slots: np.ndarray, t: np.ndarray, pose: np.ndarray, t_state: np.ndarray
+    ) -> None:
+        """:meth:`robot_update` of a few robots, filter by filter (:func:`cv_step`)."""
+        st, k = self.store, self.config.kalman
+        r_pos, r_yaw = k.robot_pos_sigma**2, k.robot_yaw_sigma**2
+        kx, kp, ky, yp = (a[slots].tolist() for a in (st.kx, st.kP, st.ky, st.yP))
+        q, q_yaw = st.q[slots].tolist(), st.q_yaw[slots].tolist()
+        for i, (ti, t0, (x, y, yaw)) in enumerate(
+            zip(t.tolist(), t_state.tolist(), pose.tolist(), strict=True)
+        ):
+            dt = max(ti - t0, 0.0)
+            kx[i], kp[i] = cv_step(kx[i], kp[i], dt, q[i], [x, y], r_pos)
+            ky[i], yp[i] = cv_step(ky[i], yp[i], dt, q_yaw[i], [yaw], r_yaw, wrap=True)
+        st.kx[slots], st.kP[slots], st.ky[slots], st.yP[slots] = kx, kp, ky, yp
         st.t_state[slots] = st.last_seen[slots] = np.maximum(t_state, t)
 
     # ---------------------------------------------------------------------------------

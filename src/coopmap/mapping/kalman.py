@@ -9,13 +9,19 @@ state ``(p, v)`` with the white-noise-acceleration model::
 The x and y axes have the same model and the same (isotropic) measurement noise, so they
 share one 2 x 2 covariance: ``state`` is (N, A, 2) for A axes and ``cov`` is (N, 2, 2).
 The heading filter wraps its innovation and its state to [-pi, pi).
+
+:func:`cv_step` is :func:`cv_predict` then :func:`cv_update` of one filter in Python
+floats, for the few filters of a cycle's reporting robots (numpy's per-call cost exceeds
+the arithmetic there): the same operations in the same order, so the same results.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["cv_init", "cv_predict", "cv_update"]
+__all__ = ["cv_init", "cv_predict", "cv_step", "cv_update"]
 
 
 def cv_init(n: int, pos_var: np.ndarray | float, vel_var: np.ndarray | float) -> np.ndarray:
@@ -84,3 +90,47 @@ def cv_update(
     new[:, 0, 1] = new[:, 1, 0] = (1 - k0) * p01
     new[:, 1, 1] = p11 - k1 * p01
     return out, new
+
+
+def cv_step(
+    state: list[list[float]],
+    cov: list[list[float]],
+    dt: float,
+    q: float,
+    z: list[float],
+    r: float,
+    wrap: bool = False,
+) -> tuple[list[list[float]], list[list[float]]]:
+    """Predict one filter ``dt`` s ahead and fuse a measurement, in Python floats:
+    :func:`cv_predict` then :func:`cv_update` of one row, bit for bit.
+
+    Args:
+        state: (A, 2) per-axis (position, velocity) as nested lists.
+        cov: (2, 2) symmetric covariance as nested lists.
+        dt: seconds (>= 0). q: acceleration noise spectral density.
+        z: (A,) measured positions (m, or rad for the heading). r: measurement variance.
+        wrap: treat positions as angles (innovation and result wrapped to [-pi, pi)).
+
+    Returns:
+        The updated (state, cov), new nested lists.
+    """
+    (p00, p01), (_, p11) = cov
+    dt2 = dt * dt
+    dt3 = dt2 * dt
+    c00 = p00 + 2 * dt * p01 + dt2 * p11 + q * dt3 / 3  # the prediction
+    c01 = p01 + dt * p11 + q * dt2 / 2
+    c11 = p11 + q * dt
+    s = c00 + r
+    k0, k1 = c00 / s, c01 / s
+    out = []
+    for (p, v), measured in zip(state, z, strict=True):
+        p = p + dt * v
+        innov = measured - p
+        if wrap:
+            innov = (innov + math.pi) % (2 * math.pi) - math.pi
+        p, v = p + k0 * innov, v + k1 * innov
+        if wrap:
+            p = (p + math.pi) % (2 * math.pi) - math.pi
+        out.append([p, v])
+    g = 1 - k0
+    return out, [[g * c00, g * c01], [g * c01, c11 - k1 * c01]]
