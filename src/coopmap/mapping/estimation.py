@@ -223,20 +223,24 @@ class StateEstimator:
         cfg, st = self.config, self.store
         cls = st.cls[slots]
         w, l, yaw, swapped = self.unswap(cls, w, l, yaw)  # noqa: E741
-        stats["swaps_fixed"] += int(np.count_nonzero(swapped))
+        swaps = int(np.count_nonzero(swapped))
+        stats["swaps_fixed"] += swaps
         axis = predicted_axis(st, slots, t, cfg.coast_time)
         sym = _SYMMETRIC[cls]
-        ahead = np.where(st.dir_vote[slots] < 0, -1.0, 1.0)  # heading = axis (+1) or + pi
-        d = _wrap(yaw - axis - np.pi * (ahead < 0) * ~sym)  # against the heading
+        behind = st.dir_vote[slots] < 0
+        ahead = np.where(behind, -1.0, 1.0)  # heading = axis (+1) or + pi
+        d = _wrap(yaw - axis - np.pi * behind * ~sym)  # against the heading
         # a jump beyond flip_threshold is the network's 180-degree flip (always modulo pi
         # for symmetric classes); smaller ones are real turns, taken as they are
         v = st.kx[slots, :, 1]
         still = np.hypot(v[:, 0], v[:, 1]) <= cfg.patch.follow_speed  # standing: turns slowly
         threshold = np.where(still, cfg.yaw.still_flip_threshold, cfg.yaw.flip_threshold)
         flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
-        rel = np.where(flip, _fold(d), d)  # the detection's axis relative to the prediction
-        direction = np.where(flip, -ahead, ahead)  # its vote for the direction of the axis
-        stats["flips_fixed"] += int(np.count_nonzero(flip))
+        flips = int(np.count_nonzero(flip))
+        stats["flips_fixed"] += flips
+        rel, direction = d, ahead  # the detection's axis relative to the prediction, its vote
+        if flips:  # for the direction of the axis
+            rel, direction = np.where(flip, _fold(d), d), np.where(flip, -ahead, ahead)
 
         uslots, inv = unique_slots(slots, st.capacity)
         n = len(uslots)
@@ -258,7 +262,11 @@ class StateEstimator:
             l=mean[:, 4],
             score=mean[:, 5],
             # a box turned back by pi/2 could have been turned either way: no direction vote
-            vote=np.bincount(inv, weights=score * direction * ~swapped, minlength=n),
+            vote=np.bincount(
+                inv,
+                weights=score * direction * ~swapped if swaps else score * direction,
+                minlength=n,
+            ),
             weight=wsum,
         )
         first = np.zeros(len(uslots), np.int64)
