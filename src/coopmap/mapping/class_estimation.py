@@ -45,7 +45,8 @@ class ClassEstimator:
         """
         st = self.store
         keep = ~st.is_robot[slots]
-        slots, cls, score, t = slots[keep], cls[keep], score[keep], t[keep]
+        if np.count_nonzero(keep) < len(keep):
+            slots, cls, score, t = slots[keep], cls[keep], score[keep], t[keep]
         if not len(slots):
             return np.zeros(0, np.int64)
         uslots, inv = unique_slots(slots, st.capacity)

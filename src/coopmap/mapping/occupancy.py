@@ -253,8 +253,9 @@ class Occupancy:
             obs = r2 <= hl**2
         else:
             au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
-            box = (au <= hl) & (av <= hw)
-            obs = np.where(disc[:, None, None], r2 <= hl**2, box) if discs else box
+            obs = (au <= hl) & (av <= hw)  # boxes, then the circles
+            if discs:
+                obs[disc] = r2 <= hl[disc] ** 2
         # the window's reach in pixels: a window wholly inside the class map needs no test
         u_end, v_end = axis[mid + min(ri + 1, mid)], axis[mid + min(rj + 1, mid)]
         reach_r = (np.abs(cy) * u_end + np.abs(sy) * v_end) / geo.res_x
