@@ -369,7 +369,7 @@ def new_detection_groups(
     st = store
     free = np.ones(len(det), bool)
     free[pairs.rows] = False
-    u = np.flatnonzero(free)
+    u = free.nonzero()[0]
     if not len(u):
         return EMPTY, EMPTY
     # doubles of recently seen instances

@@ -302,10 +302,10 @@ class InstanceStore:
 
     def new_slots(self, n: int) -> np.ndarray:
         """(n,) int64 free slots (growing the arrays if needed), cleared and alive."""
-        free = np.flatnonzero(~self.alive)
+        free = (~self.alive).nonzero()[0]
         if len(free) < n:
             self._alloc(max(2 * self.capacity, self.capacity + n))
-            free = np.flatnonzero(~self.alive)
+            free = (~self.alive).nonzero()[0]
         slots = free[:n]
         for name in (*self._FLOAT, *self._INT, *self._BOOL):
             getattr(self, name)[slots] = 0
@@ -326,6 +326,6 @@ class InstanceStore:
     def active(self) -> np.ndarray:
         """(M,) int64 slots in use, in id order (cached; do not modify)."""
         if self._active is None:
-            slots = np.flatnonzero(self.alive)
+            slots = self.alive.nonzero()[0]
             self._active = slots[np.argsort(self.ids[slots], kind="stable")]
         return self._active
