@@ -269,7 +269,7 @@ class Occupancy:
         lin *= np.int32(geo.cols)
         lin += colf.astype(np.int32)
         lin += (src * (geo.rows * geo.cols)).astype(np.int32)[:, None, None]
-        val = np.take(flat_maps, lin, mode="clip")  # (unobserved cells: masked below)
+        val = flat_maps.take(lin, mode="clip")  # (unobserved cells: masked below)
         hit = (val > 0) if pcfg.class_agnostic else (val == (st.cls[slots] + 1)[:, None, None])
         hit &= obs
         # the batch's slots are distinct: a dense read-modify-write of their windows;
