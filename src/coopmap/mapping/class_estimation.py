@@ -45,7 +45,8 @@ class ClassEstimator:
         """
         st = self.store
         keep = ~st.is_robot[slots]
-        slots, cls, score, t = slots[keep], cls[keep], score[keep], t[keep]
+        if np.count_nonzero(keep) < len(keep):
+            slots, cls, score, t = slots[keep], cls[keep], score[keep], t[keep]
         if not len(slots):
             return np.zeros(0, np.int64)
         uslots, inv = unique_slots(slots, st.capacity)
@@ -62,7 +63,7 @@ class ClassEstimator:
         changed = new_cls != st.cls[uslots]
         was_set = st.hits[uslots] > 0  # a new instance takes its first vote's class quietly
         st.cls[uslots] = new_cls
-        stats["class_switches"] += int((changed & was_set).sum())
+        stats["class_switches"] += int(np.count_nonzero(changed & was_set))
         switched: np.ndarray = uslots[changed]
         return switched
 

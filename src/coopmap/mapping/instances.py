@@ -41,8 +41,9 @@ def unique_slots(slots: np.ndarray, capacity: int) -> tuple[np.ndarray, np.ndarr
     sorted distinct (U,) int64 slots and (K,) int64 inverse, through a mask (no sort)."""
     mask = np.zeros(capacity, bool)
     mask[slots] = True
-    uniq = np.flatnonzero(mask)
-    pos = np.cumsum(mask) - 1
+    uniq = mask.nonzero()[0]
+    pos = np.zeros(capacity, np.int64)
+    pos[uniq] = np.arange(len(uniq))
     inv: np.ndarray = pos[slots]
     return uniq, inv
 
@@ -54,7 +55,8 @@ def slot_set(slots: np.ndarray, capacity: int, among: np.ndarray | None = None) 
     mask[slots] = True
     if among is not None:
         mask &= among
-    return np.flatnonzero(mask)
+    uniq: np.ndarray = mask.nonzero()[0]
+    return uniq
 
 
 @dataclass(eq=False)
@@ -300,10 +302,10 @@ class InstanceStore:
 
     def new_slots(self, n: int) -> np.ndarray:
         """(n,) int64 free slots (growing the arrays if needed), cleared and alive."""
-        free = np.flatnonzero(~self.alive)
+        free = (~self.alive).nonzero()[0]
         if len(free) < n:
             self._alloc(max(2 * self.capacity, self.capacity + n))
-            free = np.flatnonzero(~self.alive)
+            free = (~self.alive).nonzero()[0]
         slots = free[:n]
         for name in (*self._FLOAT, *self._INT, *self._BOOL):
             getattr(self, name)[slots] = 0
@@ -324,6 +326,6 @@ class InstanceStore:
     def active(self) -> np.ndarray:
         """(M,) int64 slots in use, in id order (cached; do not modify)."""
         if self._active is None:
-            slots = np.flatnonzero(self.alive)
+            slots = self.alive.nonzero()[0]
             self._active = slots[np.argsort(self.ids[slots], kind="stable")]
         return self._active

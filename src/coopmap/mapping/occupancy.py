@@ -106,10 +106,13 @@ class Occupancy:
         res = static_map.resolution
         cells = max(3, math.ceil(config.patch.size / res))
         self.patch_axis = (np.arange(cells) - (cells - 1) / 2) * res  # (P,) m
+        self._patch_res = float(self.patch_axis[1] - self.patch_axis[0])  # m (~ res)
         self._r2 = self.patch_axis[:, None] ** 2 + self.patch_axis[None, :] ** 2  # (P, P) m^2
         self._cycle = 0
         self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
         self._stacked = np.zeros((0, 0, 0), np.uint8)
+        self._poses_of: list[RobotFrame] | None = None  # the frames of self._pose_rows
+        self._pose_rows = np.zeros((0, 3))
 
     # patches ----------------------------------------------------------------------------
     def crop(self, frames: list[RobotFrame], det: Detections, pairs: Pairs) -> None:
@@ -159,7 +162,7 @@ class Occupancy:
 
     def _follow_heading(self, slots: np.ndarray, stamp: np.ndarray, moving: np.ndarray) -> None:
         """The patches of ``moving`` instances turn with their headings (at ``stamp``)."""
-        if moving.any():
+        if np.count_nonzero(moving):
             s = slots[moving]
             self.store.patch_yaw[s] = heading(self.store, s, stamp[moving], self.config.coast_time)
 
@@ -191,9 +194,8 @@ class Occupancy:
         :meth:`_crop_extent` gives it."""
         st = self.store
         geo = frames[0].geometry
-        res = float(self.patch_axis[1] - self.patch_axis[0])
         # the instance's pose in the source's sensor frame, at the source's stamp
-        pose = np.array([f.pose.as_tuple() for f in frames])[src]  # (S, 3)
+        pose = self._poses(frames)[src]  # (S, 3)
         xy = predicted_xy(st, slots, stamp, self.config.coast_time)
         dx, dy = xy[:, 0] - pose[:, 0], xy[:, 1] - pose[:, 1]
         cr, sr = np.cos(pose[:, 2]), np.sin(pose[:, 2])
@@ -203,7 +205,11 @@ class Occupancy:
         cy, sy = np.cos(yaw), np.sin(yaw)
         half_l, half_w, disc = extent
         flat_maps = maps.reshape(-1)
-        for k in _crop_batches(half_l, half_w, res):  # one dense batch: S x ni x nj cells
+        batches = _crop_batches(half_l, half_w, self._patch_res)
+        if len(batches) == 1:  # one dense batch: S x ni x nj cells
+            self._crop_window(geo, flat_maps, src, slots, r0, c0, cy, sy, half_l, half_w, disc)
+            return
+        for k in batches:
             self._crop_window(
                 geo, flat_maps, src[k], slots[k], r0[k], c0[k], cy[k], sy[k],
                 half_l[k], half_w[k], disc[k],
@@ -229,7 +235,7 @@ class Occupancy:
         ``half_l`` / ``half_w`` (m; a circle of radius ``half_l`` where ``disc``)."""
         st, pcfg = self.store, self.config.patch
         axis, p = self.patch_axis, len(self.patch_axis)
-        res, mid = float(axis[1] - axis[0]), (p - 1) // 2
+        res, mid = self._patch_res, (p - 1) // 2
         # the batch's largest extent: cells beyond it are never observed (|u| > half_l:
         # ceil(half_l / res) + 1 cells is one cell more than needed, kept as the reach of
         # the border test below, the window itself is the cells up to ceil(half_l / res))
@@ -242,39 +248,38 @@ class Occupancy:
         colf = (c0[:, None] + s * u / geo.res_y)[:, :, None] + (c * v / geo.res_y)[:, None, :]
         r2 = self._r2[None, mid - hi : mid + hi + 1, mid - hj : mid + hj + 1]  # (1, ni, nj)
         hl, hw = half_l[:, None, None], half_w[:, None, None]
-        if disc.all():
+        discs = np.count_nonzero(disc)
+        if discs == len(disc):
             obs = r2 <= hl**2
         else:
             au, av = np.abs(u)[None, :, None], np.abs(v)[None, None, :]
-            box = (au <= hl) & (av <= hw)
-            obs = box if not disc.any() else np.where(disc[:, None, None], r2 <= hl**2, box)
+            obs = (au <= hl) & (av <= hw)  # boxes, then the circles
+            if discs:
+                obs[disc] = r2 <= hl[disc] ** 2
         # the window's reach in pixels: a window wholly inside the class map needs no test
         u_end, v_end = axis[mid + min(ri + 1, mid)], axis[mid + min(rj + 1, mid)]
         reach_r = (np.abs(cy) * u_end + np.abs(sy) * v_end) / geo.res_x
         reach_c = (np.abs(sy) * u_end + np.abs(cy) * v_end) / geo.res_y
-        if not (
-            (r0 - reach_r >= 0).all()
-            and (r0 + reach_r < geo.rows).all()
-            and (c0 - reach_c >= 0).all()
-            and (c0 + reach_c < geo.cols).all()
-        ):
+        inside = (r0 - reach_r >= 0) & (r0 + reach_r < geo.rows)
+        inside &= (c0 - reach_c >= 0) & (c0 + reach_c < geo.cols)
+        if np.count_nonzero(inside) < len(inside):
             obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
         # in the grid, truncation is the floor (integer arithmetic, in place)
         lin = rowf.astype(np.int32)
         lin *= np.int32(geo.cols)
         lin += colf.astype(np.int32)
         lin += (src * (geo.rows * geo.cols)).astype(np.int32)[:, None, None]
-        val = np.take(flat_maps, lin, mode="clip")  # (unobserved cells: masked below)
+        val = flat_maps.take(lin, mode="clip")  # (unobserved cells: masked below)
         hit = (val > 0) if pcfg.class_agnostic else (val == (st.cls[slots] + 1)[:, None, None])
         hit &= obs
         # the batch's slots are distinct: a dense read-modify-write of their windows;
-        # observed cells decay, the others are kept (x 1 + 0 is exact)
+        # observed cells decay, the others are kept (+ 0 is exact)
         win = (slots, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
-        keep = np.where(obs, np.float32(pcfg.decay), np.float32(1))
+        decay = np.float32(pcfg.decay)
         hits, seen = st.patch_hits[win], st.patch_obs[win]  # (copies)
-        hits *= keep
+        np.multiply(hits, decay, out=hits, where=obs)
         hits += hit
-        seen *= keep
+        np.multiply(seen, decay, out=seen, where=obs)
         seen += obs
         st.patch_hits[win], st.patch_obs[win] = hits, seen
         st.has_patch[slots[hit.any(axis=(1, 2))]] = True
@@ -302,14 +307,15 @@ class Occupancy:
         """:meth:`shape_axes` of distinct ``slots``."""
         st, pcfg, ycfg = self.store, self.config.patch, self.config.yaw
         out, ok = np.zeros(len(slots)), np.zeros(len(slots), bool)
-        long, short = np.maximum(st.w[slots], st.l[slots]), np.minimum(st.w[slots], st.l[slots])
+        w, length = st.w[slots], st.l[slots]
+        long, short = np.maximum(w, length), np.minimum(w, length)
         cand = (long >= ycfg.shape_elongation * short) & st.has_patch[slots]
         cand[cand] = ~self._moving(slots[cand])
-        if not cand.any():
+        if not np.count_nonzero(cand):
             return out, ok
         c = slots[cand]
         axis, mid = self.patch_axis, (len(self.patch_axis) - 1) // 2
-        res = float(axis[1] - axis[0])
+        res = self._patch_res
         reach = long[cand] / 2 + pcfg.margin
         h = min(int(np.ceil(reach.max() / res)), mid)
         win = slice(mid - h, mid + h + 1)
@@ -320,7 +326,8 @@ class Occupancy:
         wt = painted.astype(np.float64)
         rows, cols = wt.sum(axis=2), wt.sum(axis=1)  # (K, n) marginals
         n = rows.sum(axis=1)
-        su, sv, suu, svv = rows @ u, cols @ u, rows @ u**2, cols @ u**2
+        u2 = u**2
+        su, sv, suu, svv = rows @ u, cols @ u, rows @ u2, cols @ u2
         suv = (wt @ u) @ u
         nn = np.maximum(n, 1.0)
         cuu, cvv = suu / nn - (su / nn) ** 2, svv / nn - (sv / nn) ** 2
@@ -330,7 +337,7 @@ class Occupancy:
         l1, l2 = (cuu + cvv) / 2 + spread, (cuu + cvv) / 2 - spread
         elongated = l1 >= ycfg.shape_elongation**2 * np.maximum(l2, 1e-12)
         good = (n >= 8) & elongated
-        across = st.w[c] > st.l[c]  # the long side is w: the heading is across it
+        across = w[cand] > length[cand]  # the long side is w: the heading is across it
         out[cand] = _fold(st.patch_yaw[c] + phi + np.pi / 2 * across)
         ok[cand] = good
         return out, ok
@@ -361,9 +368,8 @@ class Occupancy:
         if not len(act):
             return Sightings.empty()
         xy = predicted_xy(st, act, now, self.config.coast_time)
-        yaw = heading(st, act, now, self.config.coast_time)
         radius = np.hypot(st.w[act], st.l[act]) / 2
-        pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
+        pose = self._poses(frames)  # (F, 3)
         # every instance in every frame's sensor frame (F, M)
         dx = xy[None, :, 0] - pose[:, None, 0]
         dy = xy[None, :, 1] - pose[:, None, 1]
@@ -389,7 +395,8 @@ class Occupancy:
         if not len(fk):
             return Sightings.empty()
         slots = act[mk]
-        support = self._support(frames, fk, lx[fk, mk], ly[fk, mk], yaw[mk] - pose[fk, 2], slots)
+        yaw = heading(st, slots, now, self.config.coast_time)  # (only where needed)
+        support = self._support(frames, fk, lx[fk, mk], ly[fk, mk], yaw - pose[fk, 2], slots)
         visible = ~self._occluded(frames, fk, lx[fk, mk], ly[fk, mk], radius[mk], slots, xy, act)
         return Sightings(fk[visible], slots[visible], support[visible])
 
@@ -433,6 +440,14 @@ class Occupancy:
         src = fk.reshape(fk.shape + (1,) * (px.ndim - 1))
         return _grid_values(geo, self._maps(frames), src, px, py)
 
+    def _poses(self, frames: list[RobotFrame]) -> np.ndarray:
+        """(F, 3) float64 the sensor poses (x m, y m, yaw rad; map frame) of ``frames``,
+        built once per cycle."""
+        if self._poses_of is not frames:
+            self._poses_of = frames
+            self._pose_rows = np.array([f.pose.as_tuple() for f in frames]).reshape(-1, 3)
+        return self._pose_rows
+
     def _maps(self, frames: list[RobotFrame]) -> np.ndarray:
         """(F, rows, cols) the class maps of this cycle's ``frames`` (one grid), stacked
         once per cycle."""
@@ -471,7 +486,7 @@ class Occupancy:
         # segmented pixels (something the LiDAR saw) between sensor and footprint
         blocked = (self._class_map_values(frames, fk, px, py) > 0) & valid
         # the static map (walls, racks)
-        pose = np.array([fr.pose.as_tuple() for fr in frames])[fk]
+        pose = self._poses(frames)[fk]
         c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
         wx = pose[:, 0, None] + c * px - s * py
         wy = pose[:, 1, None] + s * px + c * py
