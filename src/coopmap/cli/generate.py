@@ -20,7 +20,7 @@ EPILOG = """Examples:
 Without --split the samples are divided 75.52 / 5.93 / 18.9 % into train / val / test;
 each split draws its scenes and hall layouts from its own seed stream, so test scenes never
 occur in training. The same arguments give byte-identical files whatever --workers or
---shard; an interrupted run resumes where it stopped (complete samples are skipped).
+--shard (on one kind of CPU; another may differ in the last bit of a float); an interrupted run resumes where it stopped (complete samples are skipped).
 Layout per split: lidar/NNNNNN.bin, label/NNNNNN.txt, seg_labels/NNNNNN.png,
 instances/NNNNNN.png, meta.json (see coopmap.dataset).
 """

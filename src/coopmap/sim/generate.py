@@ -2,7 +2,8 @@
 
 One sample = sample a scene -> scan it -> label it -> write four files. Every sample is a
 pure function of ``(seed, split, index)``, so the output is byte-identical whatever the
-number of workers or shards, and a run can be resumed (samples whose four files exist are
+number of workers or shards (on one kind of CPU: numpy's SIMD sin / cos may differ in the
+last bit on another), and a run can be resumed (samples whose four files exist are
 skipped; each file is written to a temporary name and renamed).
 
 Seeds (numpy ``SeedSequence``, entropy = ``seed``):
