@@ -248,7 +248,7 @@ def test_time_budget_stops_cleanly_and_workers_run(tmp_path: Path) -> None:
 def test_schedule_fits_a_budget_shorter_than_one_epoch(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A slow machine (1 s per step on a fake clock), 60 steps an epoch, a 40 s budget: the
+    """A slow machine (1 s per step on a fake clock), 30 steps an epoch, a 20 s budget: the
     cosine is fitted within the first epoch and reaches its floor when the budget ends."""
     clock = [0.0]
     monkeypatch.setattr(loop, "time", SimpleNamespace(perf_counter=lambda: clock[0]))
@@ -261,23 +261,22 @@ def test_schedule_fits_a_budget_shorter_than_one_epoch(
     monkeypatch.setattr(loop.Trainer, "_optimizer_step", slow_step)
     cfg = _cfg(
         epochs=3,
-        time_budget_min=40 / 60,
+        time_budget_min=20 / 60,
         fit_epochs_to_budget=True,
         data={"batch_size": 1, "effective_batch": 1},
         optim={"lr": 1e-3, "min_lr_factor": 0.1, "schedule": "iteration"},
     )
-    s = train_model(
-        cfg, None, tmp_path / "fit", train_source=FakeSplit(60), val_source=FakeSplit(2)
-    )
+    train, val = FakeSplit(30), FakeSplit(1, seed=1)
+    s = train_model(cfg, None, tmp_path / "fit", train_source=train, val_source=val)
     assert s.stopped_by == "time_budget" and s.epochs_done == 0
-    assert 38 <= s.steps <= 42
+    assert 18 <= s.steps <= 22
     lrs = [float(r["lr"]) for r in _rows(tmp_path / "fit" / "log.csv") if r["phase"] == "train"]
     assert lrs[-1] == pytest.approx(1e-4, rel=0.05)  # the floor: 1e-3 x 0.1
     assert lrs[3 * len(lrs) // 4] < 5e-4  # 3/4 of the budget: well down (E = 3: 0.98e-3)
     # without the fit the same run ends near the top of a 3-epoch cosine
     cfg2 = cfg.model_copy(update={"fit_epochs_to_budget": False})
     clock[0] = 0.0
-    train_model(cfg2, None, tmp_path / "nofit", train_source=FakeSplit(60), val_source=FakeSplit(2))
+    train_model(cfg2, None, tmp_path / "nofit", train_source=train, val_source=val)
     lrs2 = [float(r["lr"]) for r in _rows(tmp_path / "nofit" / "log.csv") if r["phase"] == "train"]
     assert lrs2[-1] > 8e-4
 

@@ -109,7 +109,7 @@ class TrainConfig(StrictModel):
         default=False,
         description="with a time budget: shrink the schedule's E so the cosine decay ends "
         "when the budget does (after every epoch; with the per-iteration schedule also within "
-        "the first epoch, after its 20th optimizer step and every 200th)",
+        "the first epoch, after its 10th optimizer step and every 100th)",
     )
     max_iterations: int | None = Field(
         default=None,

@@ -529,7 +529,7 @@ class Trainer:
 
     def _fit_schedule_within_epoch(self) -> None:
         """With ``fit_epochs_to_budget`` and a per-iteration schedule, before this
-        invocation has finished an epoch: after its 20th optimizer step and every 200th
+        invocation has finished an epoch: after its 10th optimizer step and every 100th
         after, set the schedule's E (fractional) to the steps the budget allows at this
         invocation's pace, so the cosine reaches its floor when the budget runs out even
         when one epoch takes longer than the budget (a slow CPU)."""
@@ -539,7 +539,7 @@ class Trainer:
         if self._epoch_s or not self.schedule.per_iteration or self._t_first_step is None:
             return
         n = self.scheduler.last_epoch - self._first_step  # steps of this invocation
-        if n != 20 and (n < 200 or n % 200):
+        if n != 10 and (n < 100 or n % 100):
             return
         elapsed = time.perf_counter() - self._t_first_step
         remaining = self._budget_s - (time.perf_counter() - self._t0)
