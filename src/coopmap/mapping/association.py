@@ -28,6 +28,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from coopmap.mapping.config import MappingConfig
+from coopmap.mapping.estimation import coast_dt
 from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
 from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.static_map import StaticMap
@@ -305,7 +306,7 @@ def _predicted(
 ) -> np.ndarray:
     """(M, 2) :func:`~coopmap.mapping.estimation.predicted_xy` from gathered columns:
     filters ``kx`` (M, 2, 2), ``last_seen`` and ``t_state`` (M,) s, at ``t`` s."""
-    dt = np.maximum(np.minimum(t, last_seen + coast) - t_state, 0.0)
+    dt = coast_dt(last_seen, t_state, t, coast)
     xy: np.ndarray = kx[:, :, 0] + dt[:, None] * kx[:, :, 1]
     return xy
 

@@ -37,7 +37,7 @@ from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.instances import InstanceStore, unique_slots
 from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
 
-__all__ = ["StateEstimator", "heading", "predicted_axis", "predicted_xy"]
+__all__ = ["StateEstimator", "coast_dt", "heading", "predicted_axis", "predicted_xy"]
 
 _GROUPS = np.array([c.group for c in CLASSES])
 _SYMMETRIC = yaw_symmetric_mask()
@@ -57,12 +57,20 @@ def _fold(a: np.ndarray) -> np.ndarray:
     return (a + np.pi / 2) % np.pi - np.pi / 2
 
 
+def coast_dt(
+    last_seen: np.ndarray, t_state: np.ndarray, t: np.ndarray | float, coast: float
+) -> np.ndarray:
+    """(M,) s the filters of instances last seen at ``last_seen`` and fused up to
+    ``t_state`` (M,) s are predicted ahead to reach ``t``: never beyond ``coast`` s after
+    their last sighting, never back."""
+    dt: np.ndarray = np.maximum(np.minimum(t, last_seen + coast) - t_state, 0.0)
+    return dt
+
+
 def _horizon(
     st: InstanceStore, slots: np.ndarray, t: np.ndarray | float, coast: float
 ) -> np.ndarray:
-    horizon = np.minimum(t, st.last_seen[slots] + coast)
-    dt: np.ndarray = np.maximum(horizon - st.t_state[slots], 0.0)
-    return dt
+    return coast_dt(st.last_seen[slots], st.t_state[slots], t, coast)
 
 
 def predicted_xy(
@@ -285,7 +293,7 @@ class StateEstimator:
         if np.count_nonzero(lost):
             self._restart_lost(s, lost, m, stats)
         t_state = st.t_state[s]  # (after the restarts)
-        dt = np.maximum(np.minimum(m.t, last_seen + cfg.coast_time) - t_state, 0.0)  # _horizon
+        dt = coast_dt(last_seen, t_state, m.t, cfg.coast_time)  # (restarts keep last_seen)
         velocity, vel_var = self._fuse_position(s, dt, m)
         cls = st.cls[s]
         self._fuse_heading(s, cls, dt, velocity, vel_var, m, stats)
