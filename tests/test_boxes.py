@@ -114,6 +114,19 @@ def test_rows_round_trip_indexing_and_concat() -> None:
         Boxes.concat([b, b.with_(frame="map")])
 
 
+def test_direction_confidence_defaults_to_sure_and_follows_every_selection() -> None:
+    b = sample_boxes(5)
+    assert b.yaw_conf.dtype == np.float32 and (b.yaw_conf == 1).all()  # ground truth: sure
+    conf = np.array([0.1, 0.9, 0.5, 0.0, 1.0], np.float32)
+    b = b.with_(yaw_conf=conf)
+    np.testing.assert_array_equal(b[np.array([4, 0])].yaw_conf, conf[[4, 0]])
+    np.testing.assert_array_equal(b[1:3].yaw_conf, conf[1:3])
+    np.testing.assert_array_equal(Boxes.concat([b, sample_boxes(2)]).yaw_conf, [*conf, 1, 1])
+    moved = b.transform(Pose2D(1.0, 2.0, 0.7), "map")
+    np.testing.assert_array_equal(moved.yaw_conf, conf)
+    np.testing.assert_array_equal(b.with_(score=b.score / 2).yaw_conf, conf)
+
+
 def test_invalid_boxes_raise() -> None:
     with pytest.raises(ValueError, match=r"Boxes\.cls must lie in 0\.\.13, got \[14\]"):
         Boxes([14], np.zeros((1, 7)))
@@ -121,6 +134,12 @@ def test_invalid_boxes_raise() -> None:
         Boxes([0, 1], [[0] * 7, [0, np.nan, 0, 0, 0, 0, 0]])
     with pytest.raises(ValueError, match=r"Boxes\.score has 2 entries, params has 1"):
         Boxes([0], np.zeros((1, 7)), score=[0.5, 0.6])
+    with pytest.raises(
+        ValueError, match=r"yaw_conf must lie in \[0, 1\], got \[1\.5\] in rows \[1\]"
+    ):
+        Boxes([0, 1], np.zeros((2, 7)), yaw_conf=[0.5, 1.5])
+    with pytest.raises(ValueError, match=r"Boxes\.yaw_conf has 1 entries, params has 2"):
+        Boxes([0, 1], np.zeros((2, 7)), yaw_conf=[0.5])
 
 
 # footprints ---------------------------------------------------------------------------

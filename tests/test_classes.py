@@ -66,6 +66,7 @@ def test_yaw_symmetric_classes() -> None:
     assert mask.shape == (14,) and mask.dtype == bool
     assert {CLASS_NAMES[i] for i in np.flatnonzero(mask)} == {
         "trash_bin",
+        "pallet_box",  # ours, beside DESIGN.md's four: a pallet's load has no front
         "trash_can",
         "cart",
         "lift",

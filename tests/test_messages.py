@@ -35,7 +35,7 @@ def _boxes() -> Boxes:
         [6.5, -3.0, 0.1, 1.2, 0.8, 0.4, -3.0],  # pallet box
         [9.0, 4.5, 0.0, 0.67, 0.76, 0.7, math.pi - 0.01],  # rbkairos
     ]
-    return Boxes([0, 3, 9], params, [0.9, 0.35, 0.61], frame="sensor")
+    return Boxes([0, 3, 9], params, [0.9, 0.35, 0.61], frame="sensor", yaw_conf=[0.8, 0.0, 1.0])
 
 
 def _class_map() -> np.ndarray:
@@ -68,7 +68,22 @@ def test_boxes_and_class_map_survive_the_messages(msg_type: Any) -> None:
     np.testing.assert_allclose(got.params[:, [0, 1, 3, 4]], boxes.params[:, [0, 1, 3, 4]])
     np.testing.assert_allclose(got.params[:, 6], boxes.params[:, 6])  # already in (-pi, pi]
     assert (got.params[:, 2] == 0).all()  # z is not carried; h is the class's nominal one
+    np.testing.assert_allclose(got.yaw_conf, boxes.yaw_conf, atol=1e-6)
     frame.validate()  # what the builder checks
+
+
+def test_direction_confidence_rides_in_position_z_and_old_readers_still_get_the_class() -> None:
+    boxes = _boxes().with_(yaw_conf=np.array([0.0, 0.37, 1.0], np.float32))
+    det, seg = encode_detection(POSE, boxes, _class_map(), 1.0, "r1/sensor", "rosbags")
+    z = [p.position.z for p in det.poses[1:]]
+    assert z == pytest.approx([0.25, 3 + 0.25 * 0.63, 9.0])
+    assert [round(v) for v in z] == [int(v) for v in z] == [0, 3, 9]  # the paper's reader
+    for p in det.poses[1:]:  # the paper's encoding (integer class ids): a sure direction
+        p.position.z = float(round(p.position.z))
+    np.testing.assert_array_equal(frame_from_messages("r1", det, seg).detections.yaw_conf, 1.0)
+    det.poses[2].position.z = 3.3  # a fraction no encoder writes
+    with pytest.raises(MessageError, match=r"class id \+ 0\.25 x direction doubt .*3\.3"):
+        frame_from_messages("r1", det, seg)
 
 
 def test_rosbags_messages_read_back_as_rclpy_ones_decode_alike() -> None:

@@ -43,6 +43,10 @@ class Boxes:
         score: (N,) float32 confidence in [0, 1] (1 for ground truth).
         ids: (N,) int64 instance ids (-1 where unknown).
         frame: name of the frame the boxes are expressed in (e.g. "sensor", "map").
+        yaw_conf: (N,) float32 in [0, 1], how sure the detector is of the direction
+            along the box's axis (which way it faces), apart from the axis itself: the
+            length of the network's (sin, cos) output; 1 for ground truth and for
+            sources that do not report it.
     """
 
     cls: np.ndarray
@@ -50,6 +54,7 @@ class Boxes:
     score: np.ndarray = field(default=None)  # type: ignore[arg-type]  # None -> ones
     ids: np.ndarray = field(default=None)  # type: ignore[arg-type]  # None -> -1
     frame: str = "sensor"
+    yaw_conf: np.ndarray = field(default=None)  # type: ignore[arg-type]  # None -> ones
 
     def __post_init__(self) -> None:
         self.params = np.asarray(self.params, dtype=np.float64).reshape(-1, 7)
@@ -65,7 +70,12 @@ class Boxes:
             if self.ids is None
             else np.asarray(self.ids, dtype=np.int64).reshape(-1)
         )
-        for name in ("cls", "score", "ids"):
+        self.yaw_conf = (
+            np.ones(n, np.float32)
+            if self.yaw_conf is None
+            else np.asarray(self.yaw_conf, dtype=np.float32).reshape(-1)
+        )
+        for name in ("cls", "score", "ids", "yaw_conf"):
             if len(getattr(self, name)) != n:
                 raise InputError(
                     f"Boxes.{name} has {len(getattr(self, name))} entries, params has {n}"
@@ -77,6 +87,12 @@ class Boxes:
         if not np.isfinite(self.params).all():
             bad = np.flatnonzero(~np.isfinite(self.params).all(axis=1))
             raise InputError(f"Boxes.params has non-finite values in rows {bad.tolist()}")
+        if n and not ((self.yaw_conf >= 0) & (self.yaw_conf <= 1)).all():
+            bad = np.flatnonzero(~((self.yaw_conf >= 0) & (self.yaw_conf <= 1)))
+            raise InputError(
+                f"Boxes.yaw_conf must lie in [0, 1], got {self.yaw_conf[bad].tolist()} "
+                f"in rows {bad.tolist()}"
+            )
 
     # construction ---------------------------------------------------------------------
     @classmethod
@@ -109,6 +125,7 @@ class Boxes:
             np.concatenate([b.score for b in items]),
             np.concatenate([b.ids for b in items]),
             frame=items[0].frame,
+            yaw_conf=np.concatenate([b.yaw_conf for b in items]),
         )
 
     # access ---------------------------------------------------------------------------
@@ -119,7 +136,12 @@ class Boxes:
         if isinstance(idx, int | np.integer):
             idx = [int(idx)]
         return Boxes(
-            self.cls[idx], self.params[idx], self.score[idx], self.ids[idx], frame=self.frame
+            self.cls[idx],
+            self.params[idx],
+            self.score[idx],
+            self.ids[idx],
+            frame=self.frame,
+            yaw_conf=self.yaw_conf[idx],
         )
 
     def __repr__(self) -> str:
@@ -153,6 +175,7 @@ class Boxes:
             "score": self.score,
             "ids": self.ids,
             "frame": self.frame,
+            "yaw_conf": self.yaw_conf,
         }
         kw.update(changes)
         return Boxes(**kw)  # type: ignore[arg-type]
@@ -210,7 +233,7 @@ class Boxes:
     def transform(self, pose: Pose2D, frame: str) -> Boxes:
         """Boxes expressed in the parent frame of ``pose`` (pose = child frame in parent).
 
-        z, dimensions, class, score and ids are unchanged; yaw is wrapped to [-pi, pi).
+        z, dimensions, class, score, ids and yaw_conf are unchanged; yaw is wrapped to [-pi, pi).
         """
         params = self.params.copy()
         params[:, :2] = pose.apply(self.params[:, :2])

@@ -43,7 +43,10 @@ class ClassInfo:
         dims: nominal (w, l, h) in metres.
         dims_min: smallest (w, l, h) an instance may have, metres.
         dims_max: largest (w, l, h) an instance may have, metres.
-        yaw_symmetric: yaw is ambiguous by pi from one side (scored modulo pi).
+        yaw_symmetric: yaw is ambiguous by pi (scored modulo pi): trash bin, trash can,
+            cart and lift (DESIGN.md), and the pallet box: a EUR pallet is symmetric
+            under a half turn and its load sits anywhere on it, so nothing tells its
+            front from its back (a forklift needs the axis, not a front).
         color: display colour, RGB uint8.
         group: "person", "robot" or "object" (the scene sampler's caps).
     """
@@ -105,7 +108,7 @@ CLASSES: tuple[ClassInfo, ...] = (
         (0.80, 1.20, 1.10),
         (0.78, 1.18, 0.80),
         (1.02, 1.22, 1.40),
-        False,
+        True,  # a load on a EUR pallet has no front a LiDAR can see (see yaw_symmetric)
         (139, 69, 19),
         "object",
     ),

@@ -26,6 +26,10 @@ Encodings (DESIGN.md §2):
   ``position.z`` = class id, ``orientation.x`` = confidence, ``orientation.y`` = width
   (m), ``orientation.z`` = length (m), ``orientation.w`` = yaw (rad). The header carries
   the stamp and the frame id of the point cloud the detections come from.
+  Our one extension: ``position.z`` = class id + ``DOUBT_SCALE`` x (1 - the direction
+  confidence ``Boxes.yaw_conf``), a fraction in [0, 0.25]; a reader that truncates or
+  rounds ``position.z`` (the paper's node) still reads the class, and an integer
+  ``position.z`` (the paper's encoding, older bags) reads as a sure direction.
 * ``sensor_msgs/Image`` ``mono8`` of a class map: (h, w) uint8 segmentation values
   (class id + 1, 0 background), row 0 = the BEV row nearest the sensor (+x grows with
   the row index, +y with the column), i.e. the array exactly as the core holds it.
@@ -63,6 +67,7 @@ if TYPE_CHECKING:
     from coopmap.mapping.instances import RobotFrame
 
 __all__ = [
+    "DOUBT_SCALE",
     "MessageError",
     "MsgType",
     "Passage",
@@ -183,6 +188,11 @@ def pose_to_pose2d(pose: Any) -> Pose2D:
 
 
 # detections: the paper's PoseArray encoding -------------------------------------------
+DOUBT_SCALE = 0.25
+"""``position.z`` = class id + DOUBT_SCALE x (1 - yaw_conf): below 0.5, so that rounding
+or truncating it gives the class."""
+
+
 def detections_to_pose_array(
     robot_pose: Pose2D, boxes: Boxes, stamp: Any, frame_id: str, msg_type: MsgType = "rclpy"
 ) -> Any:
@@ -190,32 +200,49 @@ def detections_to_pose_array(
 
     Args:
         robot_pose: the sensor's planar pose in the world frame, m / rad.
-        boxes: N detections in the sensor frame (z and h are not carried).
+        boxes: N detections in the sensor frame (z and h are not carried; ``yaw_conf``
+            is, in ``position.z``'s fraction).
         stamp: the stamp of the point cloud, s or Time.
         frame_id: the frame id of the point cloud.
         msg_type: the message classes (module docstring).
     """
     m = message_classes(msg_type)
     poses = [pose2d_to_pose(robot_pose, msg_type=msg_type)]
-    for c, s, (x, y, _z, w, l, _h, yaw) in zip(boxes.cls, boxes.score, boxes.params, strict=True):  # noqa: E741
+    doubt = DOUBT_SCALE * (1.0 - boxes.yaw_conf.astype(np.float64))
+    rows = zip(boxes.cls, boxes.score, boxes.params, doubt, strict=True)
+    for c, s, (x, y, _z, w, l, _h, yaw), d in rows:  # noqa: E741
         poses.append(
             m.Pose(
-                position=m.Point(x=float(x), y=float(y), z=float(c)),
+                position=m.Point(x=float(x), y=float(y), z=float(c) + float(d)),
                 orientation=m.Quaternion(x=float(s), y=float(w), z=float(l), w=float(yaw)),
             )
         )
     return m.PoseArray(header=make_header(stamp, frame_id, msg_type), poses=poses)
 
 
+def _split_class(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``position.z`` (D,) -> (class id, direction doubt in [0, 1] when well formed)."""
+    cls = np.floor(z + 1e-6)  # an integer given as 2.9999999 is class 3
+    return cls, np.maximum(z - cls, 0.0) / DOUBT_SCALE
+
+
 def _check_detections(rows: np.ndarray) -> None:
-    """Raise MessageError for a non-finite value, a bad class id, confidence or size."""
-    cls, _x, _y, w, l, _yaw, conf = rows.T  # noqa: E741
+    """Raise MessageError for a non-finite value, a bad class id, direction doubt,
+    confidence or size."""
+    z, _x, _y, w, l, _yaw, conf = rows.T  # noqa: E741
+    cls, doubt = _split_class(z)
     if not np.isfinite(rows).all():
         bad = rows[~np.isfinite(rows).all(1)].tolist()
         raise MessageError(f"PoseArray detections contain non-finite values: {bad}")
     if ((cls != np.round(cls)) | (cls < 0) | (cls >= NUM_CLASSES)).any():
         raise MessageError(
             f"PoseArray class ids (position.z) must be integers in 0..{NUM_CLASSES - 1}, got {cls.tolist()}"
+        )
+    if ((doubt < 0) | (doubt > 1)).any():
+        z = (cls + DOUBT_SCALE * doubt).tolist()
+        raise MessageError(
+            f"PoseArray position.z must be a class id + {DOUBT_SCALE:g} x direction doubt "
+            f"(a fraction 0..{DOUBT_SCALE:g}), got {z}"
         )
     if ((conf < 0) | (conf > 1)).any():
         raise MessageError(
@@ -231,11 +258,12 @@ def pose_array_to_detections(msg: Any) -> tuple[float, Pose2D, Boxes]:
     """Decode the paper's PoseArray -> (stamp s, robot pose in the world, Boxes).
 
     The boxes are in the sensor frame (``frame`` = the header's frame id); z is 0 and h
-    the class's nominal height, since the encoding does not carry them.
+    the class's nominal height, since the encoding does not carry them; ``yaw_conf``
+    from ``position.z``'s fraction (1 for an integer ``position.z``).
 
     Raises:
-        MessageError: no robot pose, a class id that is not an integer in 0..13, a
-            confidence outside [0, 1], a non-positive size or a non-finite value.
+        MessageError: no robot pose, a class id that is not an integer in 0..13 (or a
+            ``position.z`` fraction above ``DOUBT_SCALE``), a confidence outside [0, 1], a non-positive size or a non-finite value.
     """
     if len(msg.poses) == 0:
         raise MessageError("PoseArray has no poses; poses[0] must be the robot's own pose")
@@ -250,11 +278,22 @@ def pose_array_to_detections(msg: Any) -> tuple[float, Pose2D, Boxes]:
         dtype=np.float64,
     ).reshape(-1, 7)  # fmt: skip
     _check_detections(rows)
-    cls, x, y, w, l, yaw, conf = rows.T  # noqa: E741
+    z, x, y, w, l, yaw, conf = rows.T  # noqa: E741
+    cls, doubt = _split_class(z)
     cls_i = cls.astype(np.int64)
     h = np.array([CLASSES[c].dims[2] for c in cls_i], dtype=np.float64)
     params = np.stack([x, y, np.zeros_like(x), w, l, h, wrap_angle(yaw)], axis=1)
-    return stamp, robot, Boxes(cls_i, params, conf.astype(np.float32), frame=msg.header.frame_id)
+    return (
+        stamp,
+        robot,
+        Boxes(
+            cls_i,
+            params,
+            conf.astype(np.float32),
+            frame=msg.header.frame_id,
+            yaw_conf=np.clip(1.0 - doubt, 0.0, 1.0),
+        ),
+    )
 
 
 # images -------------------------------------------------------------------------------

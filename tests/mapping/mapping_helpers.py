@@ -23,9 +23,10 @@ def box(
     w: float = 0.6,
     l: float = 1.0,  # noqa: E741
     gid: int = 1,
+    yaw_conf: float = 1.0,
 ) -> Boxes:
-    """One map-frame box (ground-truth id ``gid``)."""
-    return Boxes([cls], [[x, y, 0.5, w, l, 1.0, yaw]], ids=[gid], frame="map")
+    """One map-frame box (ground-truth id ``gid``, direction confidence ``yaw_conf``)."""
+    return Boxes([cls], [[x, y, 0.5, w, l, 1.0, yaw]], ids=[gid], frame="map", yaw_conf=[yaw_conf])
 
 
 def feed(

@@ -112,8 +112,8 @@ def test_symmetric_class_yaw_flips_do_not_flip_the_track(builder: MapBuilder) ->
 
 def test_non_symmetric_flips_are_outvoted_then_a_real_turn_is_accepted(hall: StaticMap) -> None:
     b = MapBuilder(hall)
-    feed(b, lambda t: box(3, 5.0, 3.0, yaw=0.2, w=0.8, l=1.2), t1=1.0, robots=("r1",))
-    flipped = lambda t: box(3, 5.0, 3.0, yaw=0.2 + math.pi, w=0.8, l=1.2)  # noqa: E731
+    feed(b, lambda t: box(7, 5.0, 3.0, yaw=0.2, w=0.56, l=1.6), t1=1.0, robots=("r1",))
+    flipped = lambda t: box(7, 5.0, 3.0, yaw=0.2 + math.pi, w=0.56, l=1.6)  # noqa: E731
     feed(b, flipped, t0=1.0, t1=1.3, robots=("r1",))
     (p,) = objects(b)
     assert abs(math.remainder(p.yaw - 0.2, 2 * math.pi)) < 0.05  # three flips outvoted
@@ -121,6 +121,27 @@ def test_non_symmetric_flips_are_outvoted_then_a_real_turn_is_accepted(hall: Sta
     (p,) = objects(b)
     assert abs(math.remainder(p.yaw - 0.2 - math.pi, 2 * math.pi)) < 0.1  # it really turned
     assert b.stats["new"] == 1
+
+
+@pytest.mark.parametrize("power", [1.0, 0.0])
+def test_doubtful_flips_do_not_outvote_a_confident_direction(hall: StaticMap, power: float) -> None:
+    # a pallet jack seen facing 0.2 rad with a sure direction (yaw_conf 0.9), then flipped
+    # for 2 s by detections whose (sin, cos) is short (yaw_conf 0.05): the network's
+    # "I cannot tell front from back"; with direction_confidence_power 0 they would win
+    cfg = MappingConfig()
+    cfg = cfg.model_copy(
+        update={"yaw": cfg.yaw.model_copy(update={"direction_confidence_power": power})}
+    )
+    b = MapBuilder(hall, cfg)
+    sure = lambda t: box(7, 5.0, 3.0, yaw=0.2, w=0.56, l=1.6, yaw_conf=0.9)  # noqa: E731
+    doubtful = lambda t: box(7, 5.0, 3.0, yaw=0.2 + math.pi, w=0.56, l=1.6, yaw_conf=0.05)  # noqa: E731
+    feed(b, sure, t1=1.0, robots=("r1",))
+    feed(b, doubtful, t0=1.0, t1=3.0, robots=("r1",))
+    (p,) = objects(b)
+    turned = abs(math.remainder(p.yaw - 0.2 - math.pi, 2 * math.pi)) < 0.1
+    kept = abs(math.remainder(p.yaw - 0.2, 2 * math.pi)) < 0.1
+    assert (kept, turned) == ((True, False) if power else (False, True))
+    assert b.stats["flips_fixed"] == (20 if power else 5) and b.stats["new"] == 1
 
 
 def test_double_detections_from_two_robots_give_one_instance(builder: MapBuilder) -> None:

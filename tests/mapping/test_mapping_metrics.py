@@ -59,20 +59,20 @@ def test_map_scores_average_over_samples_and_bad_shapes() -> None:
 
 def test_localization_errors_symmetric_mod_pi_and_robots_left_out() -> None:
     gt = Boxes(
-        [6, 3, 9],
-        [[1, 1, 0, 0.6, 1, 1, 0.1], [4, 4, 0, 0.8, 1.2, 1, 0.2], [7, 7, 0, 0.7, 0.8, 1, 0]],
+        [6, 7, 9],
+        [[1, 1, 0, 0.6, 1, 1, 0.1], [4, 4, 0, 0.56, 1.6, 1, 0.2], [7, 7, 0, 0.7, 0.8, 1, 0]],
         ids=[1, 2, 3],
         frame="map",
     )
     pred = [
         _inst(10, 6, 1.02, 0.97, 0.1 + math.pi),
-        _inst(11, 3, 4.0, 4.04, 0.2 + math.pi),
+        _inst(11, 7, 4.0, 4.04, 0.2 + math.pi),
         _inst(12, 9, 9, 9, 3),
     ]
     e = localization_errors(pred, gt)
     assert e["matched"] == 2 and e["missed"] == 0
     assert e["per_class"]["cart"]["yaw_err"] == pytest.approx(0.0, abs=1e-9)  # symmetric
-    assert e["per_class"]["pallet_box"]["yaw_err"] == pytest.approx(math.pi)
+    assert e["per_class"]["pallet_jack"]["yaw_err"] == pytest.approx(math.pi)
     assert e["x_err"] == pytest.approx(0.01) and e["y_err"] == pytest.approx(0.035)
     assert "rbkairos" not in e["per_class"]
 

@@ -74,6 +74,22 @@ def test_encode_decode_round_trip(geometry: BEVGeometry) -> None:
     assert class_map.shape == out_geo.shape and class_map.dtype == np.uint8
 
 
+def test_decoded_direction_confidence_is_the_length_of_the_sin_cos_vector() -> None:
+    boxes = spread_boxes(4, seed=5)
+    t = encode_targets(boxes, None, FAST)
+    out = targets_as_outputs(t)
+    assert (t["obj_mask"] > 0).sum() == 4
+    scale = torch.tensor([0.25, 0.6, 1.0, 1.7])  # 1.7: more than a unit vector
+    rows, cols = np.divmod(t["indices"][:4], out["direction"].shape[-1])
+    for k in range(4):
+        out["direction"][0, :, rows[k], cols[k]] *= scale[k]
+    ((got, _),) = decode(out, FAST, score_threshold=0.3)
+    for k in range(4):
+        j = int(np.linalg.norm(got.xy - boxes.xy[k], axis=1).argmin())
+        assert got.yaw_conf[j] == pytest.approx(min(float(scale[k]), 1.0), abs=1e-5)
+        assert abs(angle_diff(got.yaw[j], np.arctan2(*t["direction"][k]))) < 1e-4  # yaw kept
+
+
 def test_heatmap_peaks_and_minimum_radius() -> None:
     # CenterNet's radius of a 0.1 m box on the paper's 152 grid is 0; ours is at least 1
     small = Boxes([11], [[5.03, 0.03, -0.36, 0.10, 0.10, 0.28, 0.0]])

@@ -54,7 +54,7 @@ def test_pose_array_round_trip_in_the_papers_encoding() -> None:
     ("field", "value", "match"),
     [
         ("z", 14.0, "class ids"),
-        ("z", 2.5, "class ids"),
+        ("z", 2.5, "class id \\+ 0\\.25 x direction doubt"),  # a fraction above 0.25
         ("ox", 1.5, "confidences"),
         ("oy", 0.0, "sizes"),
         ("x", math.nan, "non-finite"),

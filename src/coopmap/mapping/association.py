@@ -130,6 +130,7 @@ class Detections:
     score: np.ndarray
     stamp: np.ndarray
     frame: np.ndarray  # index into the cycle's frames
+    yaw_conf: np.ndarray  # (D,) direction confidence in [0, 1] (Boxes.yaw_conf)
 
     @cached_property
     def ray(self) -> np.ndarray:
@@ -171,6 +172,7 @@ def to_world(
     p = np.concatenate([np.asarray(f.detections.params, np.float64) for f in frames])
     s = np.concatenate([np.asarray(f.detections.score, np.float64) for f in frames])
     c = np.concatenate([np.asarray(f.detections.cls, np.int64) for f in frames])
+    q = np.concatenate([np.asarray(f.detections.yaw_conf, np.float64) for f in frames])
     stats["detections"] += len(s)
     keep, _ = sane_arrays(c, p, s, cfg.limits, cap=False)
     if max(counts) > cfg.limits.max_detections:  # the most confident per frame
@@ -187,12 +189,12 @@ def to_world(
                     f"{reason.replace('_', ' ')} (limits: box {cfg.limits.min_box_size:g}.."
                     f"{cfg.limits.max_box_size:g} m, distance {cfg.limits.max_distance:g} m)",
                 )
-        p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
+        p, s, c, q, fr = p[keep], s[keep], c[keep], q[keep], fr[keep]
     keep = s >= cfg.min_confidence
     low = len(s) - int(np.count_nonzero(keep))
     stats["low_confidence"] += low
     if low:
-        p, s, c, fr = p[keep], s[keep], c[keep], fr[keep]
+        p, s, c, q, fr = p[keep], s[keep], c[keep], q[keep], fr[keep]
     pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
@@ -200,7 +202,7 @@ def to_world(
     xy[:, 0] = pose[:, 0] + cs * x - sn * y
     xy[:, 1] = pose[:, 1] + sn * x + cs * y
     yaw = wrap(p[:, 6] + pose[:, 2])
-    det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr)
+    det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr, q)
     if cfg.drop_in_static and len(det):
         inside = _in_static(static_map, det.xy)
         n_inside = int(np.count_nonzero(inside))
@@ -232,6 +234,7 @@ def _subset(det: Detections, keep: np.ndarray) -> Detections:
         det.score[keep],
         det.stamp[keep],
         det.frame[keep],
+        det.yaw_conf[keep],
     )
 
 

@@ -158,7 +158,7 @@ class MapBuilder:
             u, v = r[upd], s[upd]
             self.estimator.update(
                 v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.score[u], stats,
-                self.occupancy_model.shape_axes(v),
+                self.occupancy_model.shape_axes(v), det.yaw_conf[u],
             )  # fmt: skip
             self.occupancy_model.crop(frames, det, pairs)  # update the id's occupancy
             seen = (det.frame[r], s)

@@ -220,8 +220,10 @@ class YawConfig(StrictModel):
     The heading filter tracks the box's axis: a detection whose yaw is more than
     ``flip_threshold`` from the heading (pi/2 for yaw-symmetric classes) is a flip and is
     folded back by pi, smaller differences are real turns. For classes that are not
-    yaw-symmetric, the direction along the axis is a separate score-weighted vote with
-    time constant ``direction_memory`` (a flip votes against, the others for); an instance of a class in ``motion_classes`` (they drive or
+    yaw-symmetric, the direction along the axis is a separate vote with time constant
+    ``direction_memory`` (a flip votes against, the others for), each detection weighted
+    by its score and by its direction confidence to the power
+    ``direction_confidence_power`` (how sure the network is of front and back); an instance of a class in ``motion_classes`` (they drive or
     walk forwards) moving faster than ``motion_speed`` takes its heading from the
     Kalman velocity as well (measurement std ``motion_sigma``, fused with the detections'
     axis by precision) and its direction vote gets ``motion_vote`` per update. The
@@ -270,6 +272,12 @@ class YawConfig(StrictModel):
     )
     motion_vote: float = Field(
         default=2.0, ge=0, description="direction vote of the motion per update"
+    )
+    direction_confidence_power: float = Field(
+        default=1.0,
+        ge=0,
+        description="a detection's direction vote is its score x its direction confidence "
+        "(Boxes.yaw_conf, the length of the network's (sin, cos)) to this power; 0 ignores it",
     )
     fix_swaps: bool = Field(default=True, description="undo w / l swaps (boxes turned by pi/2)")
     shape_elongation: float = Field(

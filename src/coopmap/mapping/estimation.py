@@ -8,7 +8,9 @@ the network's weakest output (180-degree flips), so it is kept apart:
 * every detection's yaw is folded to within pi/2 of the predicted axis, so a flip never
   moves the filter;
 * for classes that are not yaw-symmetric (``classes.py``) the direction along the axis
-  is a score-weighted vote with forgetting (``dir_vote``: > 0 the axis as filtered);
+  is a vote with forgetting (``dir_vote``: > 0 the axis as filtered), each detection
+  weighted by its score and by the network's direction confidence (``Boxes.yaw_conf``,
+  the length of its (sin, cos) output: short where it cannot tell front from back);
 * an instance of a class that drives or walks forwards (``yaw.motion_classes``) and
   moves faster than ``yaw.motion_speed`` takes its heading from its Kalman velocity,
   which also votes for the direction;
@@ -217,9 +219,14 @@ class StateEstimator:
         score: np.ndarray,
         stats: Counter[str],
         shape_axis: tuple[np.ndarray, np.ndarray] | None = None,
+        yaw_conf: np.ndarray | None = None,
     ) -> None:
         """Fuse K detections (map frame) into instances ``slots`` (K,), several per slot
         allowed: one score-weighted measurement per instance.
+
+        ``yaw_conf``: (K,) the detector's direction confidence in [0, 1]
+        (``Boxes.yaw_conf``; None: 1); a detection's direction vote is its score times
+        ``yaw_conf ** yaw.direction_confidence_power``.
 
         ``shape_axis``: (K,) axis (rad, modulo pi) and (K,) validity per row, from the
         instances' patch shapes (:meth:`~coopmap.mapping.occupancy.Occupancy.shape_axes`);
@@ -249,6 +256,9 @@ class StateEstimator:
         rel, direction = d, ahead  # the detection's axis relative to the prediction, its vote
         if flips:  # for the direction of the axis
             rel, direction = np.where(flip, _fold(d), d), np.where(flip, -ahead, ahead)
+        power = cfg.yaw.direction_confidence_power
+        if yaw_conf is not None and power:
+            direction = direction * (yaw_conf if power == 1 else yaw_conf**power)
 
         uslots, inv = unique_slots(slots, st.capacity)
         n = len(uslots)

@@ -34,7 +34,8 @@ def synthetic_frame(
     """The frame robot ``robot`` at ``pose`` would send seeing ``objects`` (map frame).
 
     Objects whose centre lies in the BEV region are detected, with N(0, sigma_xy) and
-    N(0, sigma_yaw) noise on centre and yaw; the class map holds the exact footprints.
+    N(0, sigma_yaw) noise on centre and yaw (their ids and ``yaw_conf`` kept); the class
+    map holds the exact footprints.
     """
     local = objects.transform(pose.inverse(), "sensor")
     seen = (
@@ -49,7 +50,5 @@ def synthetic_frame(
     if rng is not None and len(local):
         params[:, :2] += rng.normal(0.0, sigma_xy, (len(local), 2))
         params[:, 6] += rng.normal(0.0, sigma_yaw, len(local))
-    det = Boxes(
-        local.cls, params, np.full(len(local), score, np.float32), local.ids, frame="sensor"
-    )
+    det = local.with_(params=params, score=np.full(len(local), score, np.float32))
     return RobotFrame(robot, stamp, pose, det, class_map, geometry)

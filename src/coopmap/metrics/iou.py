@@ -86,8 +86,8 @@ def rotated_iou(a: BoxesLike, b: BoxesLike) -> np.ndarray:
 def yaw_error(yaw_pred: np.ndarray, yaw_gt: np.ndarray, cls: np.ndarray) -> np.ndarray:
     """(N,) float64 absolute heading error, rad, in [0, pi] (in [0, pi/2] for symmetric classes).
 
-    ``cls`` (N,) int class ids: classes with ``yaw_symmetric`` (trash_bin, trash_can,
-    cart, lift) are compared modulo pi, the others modulo 2 pi.
+    ``cls`` (N,) int class ids: classes with ``yaw_symmetric`` (trash_bin, pallet_box,
+    trash_can, cart, lift) are compared modulo pi, the others modulo 2 pi.
     """
     yaw_pred = np.asarray(yaw_pred, dtype=np.float64)
     yaw_gt = np.asarray(yaw_gt, dtype=np.float64)

@@ -3,7 +3,8 @@
 Per sample: sigmoid of the heatmap logits; a cell is a peak if it equals the maximum
 of its 3x3 neighbourhood; the K best peaks over all classes are kept if their score
 exceeds the threshold; at each peak the centre is (row + offset_row, col + offset_col)
-output cells, yaw = atan2(sin, cos), dims = exp(log dims) in metres, z read directly.
+output cells, yaw = atan2(sin, cos) and its direction confidence = min(1, |(sin, cos)|)
+(the network shortens the vector where it cannot tell front from back), dims = exp(log dims) in metres, z read directly.
 
 :func:`fuse_class_map` refines the segmentation head's class map with the decoded boxes
 (instance-aware: inside a confident box, the box's class).
@@ -31,7 +32,8 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
 
     Returns ``score`` (B, K), ``cls`` (B, K) int64, ``rc`` (B, K, 2) continuous
     (row, col) output cells, ``z`` (B, K), ``dims`` (B, K, 3) metres (w, l, h),
-    ``yaw`` (B, K) rad, ``class_map`` (B, h, w) uint8 argmax of ``seg``.
+    ``yaw`` (B, K) rad, ``yaw_conf`` (B, K) in [0, 1] the length of the (sin, cos)
+    vector (clamped to 1), ``class_map`` (B, h, w) uint8 argmax of ``seg``.
     """
     hm = torch.sigmoid(outputs["hm_cen"].float())  # [B, C, h, w]
     b, c, h, w = hm.shape
@@ -48,6 +50,7 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
     dims = gather_at(outputs["dim"].float(), cell).clamp(max=5.0).exp()  # [B, K, 3]
     rc = torch.stack([row.float(), col.float()], dim=-1) + offset
     yaw = torch.atan2(direction[..., 0], direction[..., 1])
+    yaw_conf = torch.hypot(direction[..., 0], direction[..., 1]).clamp(max=1.0)
     class_map = outputs["seg"].argmax(dim=1).to(torch.uint8)
     return {
         "score": score,
@@ -56,6 +59,7 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
         "z": z,
         "dims": dims,
         "yaw": yaw,
+        "yaw_conf": yaw_conf,
         "class_map": class_map,
     }
 
@@ -79,7 +83,7 @@ def decode(
 
     Returns:
         Per sample ``(boxes, class_map)``: boxes in the sensor frame (metres, radians,
-        sorted by descending score) and the (h, w) uint8 argmax seg values.
+        sorted by descending score, with their ``yaw_conf``) and the (h, w) uint8 argmax seg values.
     """
     tensors = {
         name: torch.as_tensor(v)
@@ -98,7 +102,13 @@ def decode(
         xy = out_geo.pixels_to_metres(d["rc"][i][keep])
         dims = d["dims"][i][keep]
         params = np.column_stack([xy, d["z"][i][keep], dims, d["yaw"][i][keep]])
-        boxes = Boxes(d["cls"][i][keep], params, d["score"][i][keep], frame="sensor")
+        boxes = Boxes(
+            d["cls"][i][keep],
+            params,
+            d["score"][i][keep],
+            frame="sensor",
+            yaw_conf=d["yaw_conf"][i][keep],
+        )
         results.append((boxes, d["class_map"][i]))
     return results
 
