@@ -6,6 +6,7 @@ network (latency does not depend on the weights) runs on a synthetic XT-32-sized
 
     .venv/bin/python benchmarks/bench_model.py                 # 2 threads, both presets
     .venv/bin/python benchmarks/bench_model.py --presets fast --repeats 30
+    .venv/bin/python benchmarks/bench_model.py --presets fast --backends onnx onnx-spin
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
-from coopmap.detect import Detector
+from coopmap.detect import Detector, DetectorConfig
 from coopmap.model import build_model, save_checkpoint
 
 STEPS = ("filter", "bev", "network", "decode")
@@ -59,7 +60,13 @@ def bench(detector: Detector, scan: np.ndarray, repeats: int) -> dict[str, list[
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", nargs="+", default=["fast", "paper"])
-    ap.add_argument("--backends", nargs="+", default=["torch", "onnx"], choices=["torch", "onnx"])
+    ap.add_argument(
+        "--backends",
+        nargs="+",
+        default=["torch", "onnx"],
+        choices=["torch", "onnx", "onnx-spin"],
+        help="onnx-spin: onnxruntime with its threads spinning after each run (its default)",
+    )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=10)
     args = ap.parse_args()
@@ -79,7 +86,13 @@ def main() -> None:
             save_checkpoint(ckpt, model)
             grid = "x".join(map(str, model.config.geometry.shape))
             for backend in args.backends:
-                det = Detector(ckpt, backend=backend, threads=args.threads)
+                cfg = DetectorConfig(
+                    weights=ckpt,
+                    backend="torch" if backend == "torch" else "onnx",
+                    threads=args.threads,
+                    onnx_spinning=backend == "onnx-spin",
+                )
+                det = Detector(config=cfg)
                 reps = args.repeats if preset != "paper" else max(3, args.repeats // 3)
                 t = bench(det, scan, reps)
                 med = {k: 1000 * statistics.median(v) for k, v in t.items()}

@@ -80,6 +80,9 @@ class DetectorConfig(StrictModel):
     threads: int | None = Field(default=None, ge=1, le=256)
     """onnxruntime threads (None: 2). The torch backend uses torch's global setting, which
     the entry point (CLI, node) sets; the Detector never changes it."""
+    onnx_spinning: bool = False
+    """Let onnxruntime's threads busy-wait after each run (its default). Off: on a 2-core
+    machine the spinning threads take the CPU from the decoding and the map builder."""
     floor_smoothing: float = Field(default=0.0, ge=0.0, lt=1.0)
     """``auto`` on a stream: weight of the past in the exponential smoothing of the floor
     (:class:`coopmap.ground.FloorSmoother`; 0 = every scan on its own). The ROS node
@@ -230,7 +233,7 @@ class Detector:
         from coopmap.model import OnnxModel
 
         self.backend = "onnx"
-        self._onnx = OnnxModel(path, threads=self.cfg.threads or 2)
+        self._onnx = OnnxModel(path, threads=self.cfg.threads or 2, spinning=self.cfg.onnx_spinning)
         if self._onnx.config is None:
             raise ModelError(
                 f"{path} has no coopmap config metadata; export it with `coopmap export`"
@@ -250,7 +253,9 @@ class Detector:
         onnx_path = export_onnx(
             copy.deepcopy(model).cpu().eval(), Path(self._tmp.name) / "model.onnx"
         )
-        self._onnx = OnnxModel(onnx_path, threads=self.cfg.threads or 2)
+        self._onnx = OnnxModel(
+            onnx_path, threads=self.cfg.threads or 2, spinning=self.cfg.onnx_spinning
+        )
 
     @classmethod
     def from_model(cls, model: Any, **kw: Any) -> Detector:

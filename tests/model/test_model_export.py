@@ -169,6 +169,14 @@ def test_cli_export(model, tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert "max |onnx - torch|" in res.output and (tmp_path / "m.onnx").is_file()
     assert OnnxModel(tmp_path / "m.onnx").config == model.config
+    for spinning, entry in ((False, "0"), (True, "1")):  # off by default: 2 cores shared
+        om = (
+            OnnxModel(tmp_path / "m.onnx", spinning=spinning)
+            if spinning
+            else OnnxModel(tmp_path / "m.onnx")
+        )
+        opts = om.session.get_session_options()
+        assert opts.get_session_config_entry("session.intra_op.allow_spinning") == entry
     res = runner.invoke(app, ["export", "--weights", str(tmp_path / "none.pt")])
     assert isinstance(res.exception, ModelError) and "does not exist" in str(res.exception)
     res = runner.invoke(

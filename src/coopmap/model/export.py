@@ -80,7 +80,13 @@ class OnnxModel:
     with the same names and meaning as :meth:`CoopNet.forward`.
     """
 
-    def __init__(self, path: str | Path, threads: int = 2) -> None:
+    def __init__(self, path: str | Path, threads: int = 2, spinning: bool = False) -> None:
+        """Load ``path`` for ``threads`` intra-op threads.
+
+        ``spinning``: onnxruntime's default keeps its worker threads busy-waiting for a
+        while after each run; on a 2-core machine they then compete with the decoding and
+        the map builder that follow the network, so it is off unless asked for.
+        """
         import onnxruntime as ort
 
         from coopmap.errors import file_problem
@@ -95,6 +101,7 @@ class OnnxModel:
         opts.intra_op_num_threads = threads
         opts.inter_op_num_threads = 1
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spinning else "0")
         try:
             self.session = ort.InferenceSession(str(p), opts, providers=["CPUExecutionProvider"])
         except Exception as err:  # onnxruntime: InvalidProtobuf, InvalidGraph, Fail ...
