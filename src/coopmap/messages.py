@@ -263,7 +263,8 @@ def pose_array_to_detections(msg: Any) -> tuple[float, Pose2D, Boxes]:
 
     Raises:
         MessageError: no robot pose, a class id that is not an integer in 0..13 (or a
-            ``position.z`` fraction above ``DOUBT_SCALE``), a confidence outside [0, 1], a non-positive size or a non-finite value.
+            ``position.z`` fraction above ``DOUBT_SCALE``), a confidence outside [0, 1], a
+            non-positive size or a non-finite value.
     """
     if len(msg.poses) == 0:
         raise MessageError("PoseArray has no poses; poses[0] must be the robot's own pose")

@@ -223,13 +223,14 @@ class YawConfig(StrictModel):
     yaw-symmetric, the direction along the axis is a separate vote with time constant
     ``direction_memory`` (a flip votes against, the others for), each detection weighted
     by its score and by its direction confidence to the power
-    ``direction_confidence_power`` (how sure the network is of front and back); an instance of a class in ``motion_classes`` (they drive or
-    walk forwards) moving faster than ``motion_speed`` takes its heading from the
-    Kalman velocity as well (measurement std ``motion_sigma``, fused with the detections'
-    axis by precision) and its direction vote gets ``motion_vote`` per update. The
-    detections' axis noise is learnt per instance (running mean of the squared
-    innovations, weight ``noise_alpha``; at least ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order
-    disagrees with its class's (a box turned by pi/2) is turned back and its w, l swapped.
+    ``direction_confidence_power`` (how sure the network is of front and back); an
+    instance of a class in ``motion_classes`` (they drive or walk forwards) moving faster
+    than ``motion_speed`` takes its heading from the Kalman velocity as well (measurement
+    std ``motion_sigma``, fused with the detections' axis by precision) and its direction
+    vote gets ``motion_vote`` per update. The detections' axis noise is learnt per
+    instance (running mean of the squared innovations, weight ``noise_alpha``; at least
+    ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order disagrees
+    with its class's (a box turned by pi/2) is turned back and its w, l swapped.
     A standing instance (slower than ``patch.follow_speed``) whose painted patch and box
     are both at least ``shape_elongation`` times longer than wide takes its axis from
     the patch's second moments (std ``shape_sigma``) instead of the detections' yaw: the

@@ -4,7 +4,8 @@ Per sample: sigmoid of the heatmap logits; a cell is a peak if it equals the max
 of its 3x3 neighbourhood; the K best peaks over all classes are kept if their score
 exceeds the threshold; at each peak the centre is (row + offset_row, col + offset_col)
 output cells, yaw = atan2(sin, cos) and its direction confidence = min(1, |(sin, cos)|)
-(the network shortens the vector where it cannot tell front from back), dims = exp(log dims) in metres, z read directly.
+(the network shortens the vector where it cannot tell front from back), dims =
+exp(log dims) in metres, z read directly.
 
 :func:`fuse_class_map` refines the segmentation head's class map with the decoded boxes
 (instance-aware: inside a confident box, the box's class).
