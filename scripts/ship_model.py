@@ -1,10 +1,22 @@
-"""Turn a training run's best checkpoint into the shipped model and its model card.
+"""Ship a training run's best checkpoint as the default model and write its model card.
 
-    python scripts/ship_model.py --run runs/ship --eval eval_ship --out models/coopmap_fast.pt
+    python scripts/ship_model.py --run runs/rand6 --recipe cpu_rand6 \\
+        --dataset "coopmap generate --out data/rand --num 9000 --seed 0 --split train \\
+                   --config randomised" \\
+        --eval "paper's mount (seed 1001)" eval/new_nom eval/old_nom \\
+        --eval "randomised mounts, true floor (seed 3003)" eval/new_rand eval/old_rand \\
+        --eval "randomised mounts, --ground auto" eval/new_auto eval/old_auto \\
+        --limits limits.md --out src/coopmap/models/coopmap_fast.pt
 
-Writes ``--out`` (float16 weights, gzip-compressed, < 25 MB) with the run's facts in its
-meta, and ``models/README.md`` (the model card) from the run's log and the metrics.json
-that ``coopmap evaluate`` wrote into ``--eval`` on a freshly generated test split.
+Each ``--eval LABEL NEW OLD`` names two ``coopmap evaluate`` output folders of the same
+test split, same code: NEW for the run's ``best.pt``, OLD for the model shipped now.
+The first split decides (issue 12's rule): the run ships only when its standard
+mAP@0.5 there is higher than the shipped model's; otherwise nothing is written and the
+script exits with 1. ``--card-only`` writes the card (``--card``) and leaves the weights
+alone, e.g. to document a run that did not ship.
+
+Writes ``--out`` (float16 weights, gzip-compressed; the run's facts in its meta) and
+``--card`` (default: README.md beside ``--out``).
 """
 
 from __future__ import annotations
@@ -12,127 +24,298 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import yaml
 
 from coopmap.classes import CLASS_NAMES
-from coopmap.model import load_checkpoint, save_checkpoint
+
+GOALS = {"map@0.5": 0.85, "map@0.5:0.95": 0.45, "seg": 0.55, "class_ap": 0.70}
 
 
-def _log_facts(run: Path) -> dict[str, float]:
-    rows = list(csv.DictReader((run / "log.csv").open()))
+@dataclass(frozen=True)
+class RunFacts:
+    """What a training run's ``log.csv`` and ``config.yaml`` say about it."""
+
+    config: dict[str, Any]
+    iterations: int
+    optimizer_steps: int
+    samples: int  # training samples seen (iterations x batch size)
+    wall_min: float  # wall time to the last log row, minutes
+    samples_per_s: float  # mean over the logged training windows
+    val_totals: list[float]  # validation loss after each validation
+
+
+def run_facts(run: Path) -> RunFacts:
+    """Read ``run/log.csv`` and ``run/config.yaml`` of a ``coopmap train`` run."""
+    log, cfg_path = run / "log.csv", run / "config.yaml"
+    for p in (log, cfg_path):
+        if not p.is_file():
+            raise FileNotFoundError(f"{p}: not found (is {run} a coopmap train output folder?)")
+    rows = list(csv.DictReader(log.open()))
     train = [r for r in rows if r["phase"] == "train"]
     val = [r for r in rows if r["phase"] == "val"]
-    return {
-        "epochs": int(val[-1]["epoch"]) + 1 if val else 0,
-        "iterations": int(train[-1]["iteration"]) if train else 0,
-        "optimizer_steps": int(train[-1]["step"]) if train else 0,
-        "best_val_total": min(float(r["total"]) for r in val) if val else float("nan"),
-    }
-
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--run", type=Path, required=True)
-    ap.add_argument("--eval", type=Path, required=True, help="coopmap evaluate output folder")
-    ap.add_argument("--out", type=Path, default=Path("models/coopmap_fast.pt"))
-    ap.add_argument("--wall-min", type=float, required=True, help="training wall time, minutes")
-    ap.add_argument("--dataset", default="coopmap generate --out data/sim --num 5300 --seed 0")
-    ap.add_argument("--train-samples", type=int, required=True, help="scans in the train split")
-    ap.add_argument("--val-samples", type=int, required=True, help="scans used per validation")
-    ap.add_argument(
-        "--test-set", default="coopmap generate --out data/fresh --num 300 --seed 1001 --split test"
+    if not train:
+        raise ValueError(f"{log}: no training rows")
+    config = yaml.safe_load(cfg_path.read_text())
+    iterations = int(train[-1]["iteration"])
+    speeds = [float(r["samples_per_s"]) for r in train if r.get("samples_per_s")]
+    return RunFacts(
+        config=config,
+        iterations=iterations,
+        optimizer_steps=int(train[-1]["step"]),
+        samples=iterations * int(config["data"]["batch_size"]),
+        wall_min=max(float(r["wall_s"]) for r in rows) / 60.0,
+        samples_per_s=sum(speeds) / len(speeds) if speeds else float("nan"),
+        val_totals=[float(r["total"]) for r in val],
     )
-    args = ap.parse_args()
 
-    model, meta = load_checkpoint(args.run / "best.pt")
-    facts = _log_facts(args.run)
-    train_cfg = yaml.safe_load((args.run / "config.yaml").read_text())
-    metrics = json.loads((args.eval / "metrics.json").read_text())
-    card_meta = {
-        "dataset": args.dataset,
-        "train_samples": args.train_samples,
-        "val_samples": args.val_samples,
-        "epochs": facts["epochs"],
-        "best_epoch": meta.get("epoch"),
-        "wall_time_min": args.wall_min,
-        "train_config": train_cfg,
-        "test_set": args.test_set,
-        "test_metrics": {
-            "standard_map@0.5": metrics["detection"]["standard"]["map@0.5"],
-            "paper_map@0.5": metrics["detection"]["paper"]["map@0.5"],
-            "miou_without_background": metrics["segmentation"]["miou_without_background"],
-        },
+
+def scores(metrics: dict[str, Any]) -> dict[str, float | None]:
+    """The card's figures from one ``coopmap evaluate`` metrics.json."""
+    std, pap = metrics["detection"]["standard"], metrics["detection"]["paper"]
+    fused = metrics.get("segmentation_fused") or {}
+    return {
+        "map@0.5": std["map@0.5"],
+        "map@0.1:0.9": std["map@0.1:0.9"],
+        "map@0.5:0.95": std["map@0.5:0.95"],
+        "paper map@0.5": pap["map@0.5"],
+        "seg": metrics["segmentation"]["miou_without_background"],
+        "seg fused": fused.get("miou_without_background"),
     }
-    save_checkpoint(args.out, model, half=True, compress=True, **card_meta)
-    size_mb = args.out.stat().st_size / 1e6
 
-    det_std, det_pap = metrics["detection"]["standard"], metrics["detection"]["paper"]
-    seg = metrics["segmentation"]["per_class"]
+
+def beats(new: dict[str, Any], old: dict[str, Any]) -> bool:
+    """The ship rule: a higher standard mAP@0.5 on the deciding split."""
+    return bool(new["detection"]["standard"]["map@0.5"] > old["detection"]["standard"]["map@0.5"])
+
+
+def _f(v: float | None, digits: int = 3) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{100 * v:.1f}"
+
+
+def card(
+    facts: RunFacts,
+    evals: list[tuple[str, dict[str, Any], dict[str, Any]]],
+    *,
+    recipe: str,
+    dataset: str,
+    train_samples: int,
+    parts: dict[str, int],
+    size_mb: float,
+    shipped: bool,
+    limits: str = "",
+    reproduce: str = "",
+) -> str:
+    """The model card (Markdown) of a run, before / after on every ``evals`` split.
+
+    ``evals``: (label, metrics.json of the run, metrics.json of the shipped model) per
+    split, the deciding split first; ``parts``: parameter count per top-level module.
+    """
+    cfg = facts.config
+    d, optim = cfg["data"], cfg["optim"]
+    epochs = facts.samples / train_samples
+    amp = "bf16 autocast" if cfg.get("amp") and cfg.get("amp_cpu", True) else "fp32"
+    warm = cfg.get("init_weights")
+    provenance = (
+        f"a warm restart of the previous shipped model (`init_weights: {warm}`)"
+        if warm
+        else "trained from scratch"
+    )
+    vals = ", ".join(f"{v:.3f}" for v in facts.val_totals) or "-"
+    total = sum(parts.values())
+    part_text = ", ".join(f"{k} {v:,}" for k, v in parts.items())
+    title = "`coopmap_fast.pt`" if shipped else f"the `{recipe}` run (not shipped)"
     lines = [
-        "# Model card: `coopmap_fast.pt`",
+        f"# Model card: {title}",
         "",
         "The network every coopmap command loads by default (`coopmap evaluate`, `detect`,",
-        "`map --detector cnn`, `demo`, the ROS detector node).",
+        "`map --detector cnn`, `demo`, the ROS detector node)."
+        if shipped
+        else "A candidate that did not beat the shipped model on the deciding split.",
         "",
         "| | |",
         "|---|---|",
-        "| architecture | `fast` preset: ResNet-18 keypoint FPN + FCN segmentation, BEV 320 x 320"
-        f" over 10 x 10 m, outputs 80 x 80, {sum(p.numel() for p in model.parameters()):,}"
-        " parameters |",
+        f"| architecture | `{cfg['preset']}` preset, {total:,} parameters ({part_text}) |",
         f"| file | float16 weights, gzip-compressed torch archive, {size_mb:.1f} MB |",
-        f"| training data | `{args.dataset}` (4,003 train / 314 val samples) |",
-        f"| training | {facts['epochs']} epochs ({facts['iterations']:,} iterations of batch 8,"
-        f" {facts['optimizer_steps']:,} Adam steps of effective batch 16), bf16 autocast,"
-        f" 1 thread + 1 loader worker, on the 2-core development CPU, {args.wall_min:.0f} min"
-        " wall time |",
-        "| recipe | `configs/train/cpu_ship.yaml`: Adam 1e-3, cosine to 1e-4 fitted to the time"
-        " budget, flip + x-shift + z-rotation; epochs 1-2 Lovasz-softmax only, epochs 3-4"
-        " Lovasz + cross-entropy |",
-        f"| best epoch | {meta.get('epoch')} (lowest validation loss"
-        f" {facts['best_val_total']:.3f}) |",
-        f"| test set | `{args.test_set}`: seeds never used in training, scenes and hall layouts"
-        " disjoint |",
+        f"| provenance | {provenance} |",
+        f"| training data | `{dataset}` ({train_samples:,} scans); validation: "
+        f"{d.get('max_val_samples') or 'all'} scans of the val split |",
+        f"| training | {facts.iterations:,} iterations of batch {d['batch_size']} = "
+        f"{facts.samples:,} samples ({epochs:.2f} epochs), {facts.optimizer_steps:,} Adam steps "
+        f"of effective batch {d['effective_batch']}, {facts.wall_min:.0f} min wall, "
+        f"{facts.samples_per_s:.2f} samples/s mean, {amp}, {cfg.get('threads')} compute "
+        f"thread(s) + {d.get('workers')} loader worker(s) |",
+        f"| recipe | `configs/train/{recipe}.yaml`: Adam {optim['lr']:g}, cosine to "
+        f"{optim['lr'] * optim['min_lr_factor']:g} fitted to the time budget, "
+        f"segmentation loss `{cfg.get('seg_loss')}`, seed {cfg.get('seed')} |",
+        f"| validation loss | {vals} |",
         "",
-        "## Metrics on the fresh test split",
+        "## Metrics (`coopmap evaluate --data DIR/test`; before = the model shipped before, "
+        "same split, same code)",
         "",
-        f"- standard (VOC/DOTA) mAP@0.5 **{det_std['map@0.5']:.3f}** (goal 0.80), "
-        f"mAP@0.1:0.9 {det_std['map@0.1:0.9']:.3f}, mAP@0.5:0.95 {det_std['map@0.5:0.95']:.3f}",
-        f"- paper protocol mAP@0.5 {det_pap['map@0.5']:.3f}, mAP@0.1:0.9 "
-        f"{det_pap['map@0.1:0.9']:.3f}, mAP@0.5:0.95 {det_pap['map@0.5:0.95']:.3f}",
-        "- segmentation mIoU without background (paper protocol, 80 x 80 grid) "
-        f"**{metrics['segmentation']['miou_without_background']:.3f}** (goal 0.55)",
-        "",
-        "| class | precision | recall | IoU | AP@0.5 (standard) | AP@0.5 (paper) |",
-        "|---|---|---|---|---|---|",
+        "| split | model | mAP@0.5 std | mAP@0.1:0.9 | mAP@0.5:0.95 | mAP@0.5 paper "
+        "| seg mIoU raw | seg mIoU fused |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-
-    def pct(v: float | None) -> str:
-        return "-" if v is None else f"{100 * v:.1f}"
-
-    for name in CLASS_NAMES:
-        s = seg.get(name, {})
-        lines.append(
-            f"| {name} | {pct(s.get('precision'))} | {pct(s.get('recall'))} | {pct(s.get('iou'))}"
-            f" | {pct(det_std['ap@0.5'].get(name))} | {pct(det_pap['ap@0.5'].get(name))} |"
-        )
+    name = "this" if shipped else "candidate"
+    for label, new, old in evals:
+        for who, m in (("before", old), (name, new)):
+            s = scores(m)
+            lines.append(
+                f"| {label} | {who} | {_f(s['map@0.5'])} | {_f(s['map@0.1:0.9'])} "
+                f"| {_f(s['map@0.5:0.95'])} | {_f(s['paper map@0.5'])} | {_f(s['seg'])} "
+                f"| {_f(s['seg fused'])} |"
+            )
+    first = scores(evals[0][1])
+    ap = evals[0][1]["detection"]["standard"]["ap@0.5"]
+    low = [
+        f"{c} {_pct(ap[c])}"
+        for c in CLASS_NAMES
+        if ap.get(c) is not None and ap[c] < GOALS["class_ap"]
+    ]
+    reached = (
+        (first["map@0.5"] or 0) >= GOALS["map@0.5"]
+        and (first["map@0.5:0.95"] or 0) >= GOALS["map@0.5:0.95"]
+        and (first["seg"] or 0) >= GOALS["seg"]
+        and not low
+    )
     lines += [
         "",
-        "## Limits",
+        f"Goals (issue 12, {evals[0][0]}): mAP@0.5 >= {GOALS['map@0.5']}, mAP@0.5:0.95 >= "
+        f"{GOALS['map@0.5:0.95']}, raw seg mIoU >= {GOALS['seg']}, every class AP@0.5 >= "
+        f"{GOALS['class_ap']}: **{'reached' if reached else 'not reached'}** "
+        f"({_f(first['map@0.5'])} / {_f(first['map@0.5:0.95'])} / {_f(first['seg'])}"
+        f"{'; below 0.70: ' + ', '.join(low) if low else ''}).",
         "",
-        "- Trained for 4 epochs of 4,003 samples on a CPU (the paper: 300+ epochs of 8,000"
-        " on a GPU with ResNet-50): it is CPU-time bound; the loss was still falling.",
-        "- Segmentation is the weak task: thin and small footprints (pallet jack, youBot,"
-        " Robotino, cart) are under-segmented on the 12.5 cm output grid.",
-        "- Trained on simulated XT-32 scans only; on real scans (see the README) it finds"
-        " furniture-like objects but confuses classes.",
-        "",
-        "Reproduce: see `README.md`, section Train; then `python scripts/ship_model.py`.",
     ]
-    (args.out.parent / "README.md").write_text("\n".join(lines) + "\n")
-    print(f"wrote {args.out} ({size_mb:.1f} MB) and {args.out.parent / 'README.md'}")
+    head = "| class | AP@0.5 " + evals[0][0] + " (before -> after) | seg IoU (before -> after)"
+    second = evals[1] if len(evals) > 1 else None
+    if second:
+        head += f" | AP@0.5 {second[0]} (before -> after)"
+    lines += [head + " |", "|---|---|---|" + ("---|" if second else "")]
+
+    def pair(new: dict[str, Any], old: dict[str, Any], key: str, c: str) -> str:
+        if key == "ap":
+            a, b = old["detection"]["standard"]["ap@0.5"], new["detection"]["standard"]["ap@0.5"]
+        else:
+            a, b = old["segmentation"]["per_class"], new["segmentation"]["per_class"]
+            a, b = {k: v["iou"] for k, v in a.items()}, {k: v["iou"] for k, v in b.items()}
+        return f"{_pct(a.get(c))} -> {_pct(b.get(c))}"
+
+    _, new0, old0 = evals[0]
+    for c in CLASS_NAMES:
+        row = f"| {c} | {pair(new0, old0, 'ap', c)} | {pair(new0, old0, 'seg', c)}"
+        if second:
+            row += f" | {pair(second[1], second[2], 'ap', c)}"
+        lines.append(row + " |")
+    counts = new0.get("detection_counts", {}).get("counts", {})
+    if counts:
+        sizes = ", ".join(f"{c} {counts[c]['gt']}" for c in CLASS_NAMES if c in counts)
+        lines += ["", f"{evals[0][0]}, ground-truth boxes per class: {sizes}."]
+    if limits.strip():
+        lines += ["", "## Limits", "", limits.strip()]
+    if reproduce:
+        lines += ["", f"Reproduce: {reproduce}"]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", type=Path, required=True, help="coopmap train output folder")
+    ap.add_argument("--recipe", required=True, help="configs/train/<recipe>.yaml of the run")
+    ap.add_argument("--dataset", required=True, help="the command that made the train split")
+    ap.add_argument(
+        "--eval",
+        nargs=3,
+        action="append",
+        required=True,
+        metavar=("LABEL", "NEW", "OLD"),
+        help="a split's label and the evaluate folders of the run and of the shipped model",
+    )
+    ap.add_argument("--out", type=Path, default=Path("src/coopmap/models/coopmap_fast.pt"))
+    ap.add_argument("--card", type=Path, help="default: README.md beside --out")
+    ap.add_argument("--limits", type=Path, help="Markdown for the card's Limits section")
+    ap.add_argument("--card-only", action="store_true", help="write the card, not the weights")
+    args = ap.parse_args(argv)
+
+    train_samples = _samples(args.dataset)
+    facts = run_facts(args.run)
+    evals = []
+    for label, new_dir, old_dir in args.eval:
+        pair = []
+        for d in (new_dir, old_dir):
+            p = Path(d) / "metrics.json"
+            if not p.is_file():
+                raise FileNotFoundError(f"--eval {label!r}: {p} not found")
+            pair.append(json.loads(p.read_text()))
+        evals.append((label, pair[0], pair[1]))
+    better = beats(evals[0][1], evals[0][2])
+    if not better and not args.card_only:
+        new = evals[0][1]["detection"]["standard"]["map@0.5"]
+        old = evals[0][2]["detection"]["standard"]["map@0.5"]
+        print(
+            f"not shipped: {args.run} has mAP@0.5 {new:.4f} on {evals[0][0]!r}, the shipped "
+            f"model {old:.4f}; nothing written (--card-only documents the run)",
+            file=sys.stderr,
+        )
+        return 1
+    from coopmap.model import load_checkpoint, save_checkpoint  # torch: after the checks
+
+    model, _ = load_checkpoint(args.run / "best.pt")
+    parts = {n: sum(p.numel() for p in c.parameters()) for n, c in model.named_children()}
+    shipped = not args.card_only
+    if shipped:
+        meta = {
+            "dataset": args.dataset,
+            "train_samples": train_samples,
+            "recipe": args.recipe,
+            "iterations": facts.iterations,
+            "samples_seen": facts.samples,
+            "wall_time_min": round(facts.wall_min, 1),
+            "train_config": facts.config,
+            "test_metrics": {label: scores(new) for label, new, _ in evals},
+        }
+        save_checkpoint(args.out, model, half=True, compress=True, **meta)
+    size_mb = args.out.stat().st_size / 1e6 if args.out.is_file() else float("nan")
+    text = card(
+        facts,
+        evals,
+        recipe=args.recipe,
+        dataset=args.dataset,
+        train_samples=train_samples,
+        parts=parts,
+        size_mb=size_mb,
+        shipped=shipped,
+        limits=args.limits.read_text() if args.limits else "",
+        reproduce="README, section Train; then `python scripts/ship_model.py` with the "
+        "arguments of this run (its docstring shows them).",
+    )
+    card_path = args.card or args.out.parent / "README.md"
+    card_path.write_text(text)
+    print(f"wrote {card_path}" + (f" and {args.out} ({size_mb:.1f} MB)" if shipped else ""))
+    return 0
+
+
+def _samples(dataset: str) -> int:
+    """The train split's size: the ``--num`` of the ``coopmap generate`` command."""
+    words = dataset.split()
+    k = words.index("--num") + 1 if "--num" in words else len(words)
+    if k >= len(words) or not words[k].isdigit():
+        raise ValueError(f"--dataset {dataset!r}: no --num N to read the train split's size from")
+    return int(words[k])
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        sys.exit(main())
+    except (FileNotFoundError, ValueError) as e:
+        print(f"ship_model: {e}", file=sys.stderr)
+        sys.exit(2)
