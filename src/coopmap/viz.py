@@ -455,7 +455,7 @@ def _panel_axes(
 
 
 _MAP_TITLES = {
-    "instance": "fused map, instance mode: ids on the instances, robots by name",
+    "instance": "fused map, instance mode: ids beside the instances, robots by name",
     "semantic": "fused map, semantic mode: class colours",
     "truth": "ground truth, semantic",
     "occupancy": "occupancy: the OccupancyGrid of /map",

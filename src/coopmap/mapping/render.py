@@ -227,8 +227,10 @@ def draw_labels(
     texts: list[str],
     scale: int = 1,
 ) -> np.ndarray:
-    """Write ``texts`` at map-frame points ``xy`` (M, 2) on a display image.
+    """Write ``texts`` beside map-frame points ``xy`` (M, 2) on a display image.
 
+    Each text sits above and to the right of its point (its lower-left corner a few
+    pixels off it), so that a small instance under the point stays visible.
     ``image`` is (rows*scale, cols*scale, 3) uint8 in display orientation (see
     :func:`for_display`, upscaled by ``scale``); returns a new array.
     """
@@ -241,8 +243,9 @@ def draw_labels(
     rc = static_map.world_to_cell(np.asarray(xy, np.float64).reshape(-1, 2))
     rows = static_map.shape[0]
     f = font(max(14, 9 * scale))  # readable at 3/4 size on a report page
+    off = 2 * scale + 3  # px from the point to the text's lower-left corner
     for (r, c), text in zip(rc, texts, strict=True):
         px, py = c * scale, (rows - r) * scale
-        draw.text((px, py), text, fill=(255, 255, 255), anchor="mm", font=f,
+        draw.text((px + off, py - off), text, fill=(255, 255, 255), anchor="ls", font=f,
                   stroke_width=2, stroke_fill=(0, 0, 0))  # fmt: skip
     return np.asarray(pil)

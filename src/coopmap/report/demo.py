@@ -54,7 +54,7 @@ def _glance(result: Any, m: ScenarioMetrics) -> Section:
         Figure(f, caption, MAP_WIDTH if f == "run.gif" else 860)
         for f, caption in (
             ("errors.png", "localisation errors over the run (the paper's Figure 5)"),
-            ("run.gif", "the run: the fused instance map, ids on the instances"),
+            ("run.gif", "the run: the fused instance map, ids beside the instances"),
         )
         if f in result.files
     ]

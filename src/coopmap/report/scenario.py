@@ -22,7 +22,7 @@ MAP_WIDTH = 640
 about 0.75 of its pixel size."""
 
 MAP_FIGURES: tuple[tuple[str, str], ...] = (
-    ("map_instance.png", "instance mode: instance colours, ids on the instances"),
+    ("map_instance.png", "instance mode: instance colours, ids beside the instances"),
     ("map_semantic.png", "semantic mode: class colours"),
     ("map_semantic_gt.png", "ground truth, semantic"),
     ("map_occupancy.png", "occupancy: the OccupancyGrid of /map"),

@@ -69,7 +69,7 @@ class RunObserver(Protocol):
 
 def instance_picture(builder: MapBuilder, static_map: StaticMap) -> np.ndarray:
     """The fused instance map in display orientation, :data:`GIF_SCALE` pixels per cell,
-    each instance's id (a robot's name) written on it: (H, W, 3) uint8."""
+    each instance's id (a robot's name) written beside it: (H, W, 3) uint8."""
     img = for_display(builder.render("instance"))
     img = np.repeat(np.repeat(img, GIF_SCALE, axis=0), GIF_SCALE, axis=1)
     inst = builder.instances
