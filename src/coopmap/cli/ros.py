@@ -50,6 +50,10 @@ LaunchDetector = Annotated[
 LaunchWeights = Annotated[
     str, typer.Option(help="Checkpoint for --detector cnn ('' = the shipped model).")
 ]
+LaunchBackend = Annotated[
+    str,
+    typer.Option(help="Network runtime for --detector cnn: torch, or onnx (onnxruntime)."),
+]
 Rate = Annotated[float, typer.Option(help="Playback speed factor of the scenario.")]
 StaticMap = Annotated[
     str, typer.Option(help="map_server yaml of the static map ('' = an empty hall).")
@@ -75,6 +79,7 @@ def launch(
     duration: LaunchDuration = 0.0,
     detector: LaunchDetector = "oracle",
     weights: LaunchWeights = "",
+    backend: LaunchBackend = "torch",
     rate: Rate = 1.0,
     static_map: StaticMap = "",
     log_dir: LogDir = None,
@@ -89,6 +94,7 @@ def launch(
     Example: coopmap ros launch --scenario paper1 --duration 30 --detector oracle
     """
     _check_launch(detector, duration, rate, weights)
+    _check_backend(backend)
     import tempfile
 
     from rich.console import Console
@@ -106,6 +112,7 @@ def launch(
         weights=weights,
         static_map=static_map or _hall_map(scenario, work),
         segmentation_size=seg_size if detector == "oracle" else (0, 0),
+        extra_detector={"backend": backend},
     )
     env = {"ROS_DOMAIN_ID": str(domain_id)} if domain_id is not None else {}
     console = Console()
@@ -127,6 +134,11 @@ def launch(
         if bridge is not None:
             bridge()
     _print_codes(console, codes)
+
+
+def _check_backend(backend: str) -> None:
+    if backend not in ("torch", "onnx"):
+        raise CoopmapError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
 
 
 def _check_launch(detector: str, duration: float, rate: float, weights: str) -> None:
@@ -244,6 +256,9 @@ def detector_cmd(
         "", help="Checkpoint ('' = the shipped model, 'random' = untrained --preset)."
     ),
     preset: str = typer.Option("fast", help="Model preset for --weights random."),
+    backend: str = typer.Option(
+        "torch", help="torch, or onnx (onnxruntime: the checkpoint exported at start)."
+    ),
     score_threshold: float = typer.Option(0.3, help="Drop detections below this score."),
     ground_relative: bool = typer.Option(
         False, help="Take the cloud's lowest point as the ground."
@@ -253,9 +268,10 @@ def detector_cmd(
     """Run one robot's detector node: /ROBOT/points + /ROBOT/pose in, detections out."""
     if source not in ("cnn", "oracle"):
         raise CoopmapError(f"--source must be 'cnn' or 'oracle', got {source!r}")
+    _check_backend(backend)
     _run_node(
         "detector_node", robot, source=source, weights=weights, preset=preset,
-        score_threshold=score_threshold, ground_relative=ground_relative,
+        backend=backend, score_threshold=score_threshold, ground_relative=ground_relative,
         use_sim_time=use_sim_time,
     )  # fmt: skip
 

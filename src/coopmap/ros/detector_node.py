@@ -29,9 +29,10 @@ see :class:`coopmap.detect.DetectorConfig`; ``auto`` fits the floor per cloud an
 it over the stream), ``sensor_height`` (m, for ``fixed`` and the ``auto`` fallback; 0 =
 0.5 m), ``tilt_deg`` ([roll, pitch] for the same, degrees), ``floor_smoothing`` (0.8: the
 weight of the past in the floor's exponential smoothing; jumps over 0.15 m or 2 degrees
-restart it), ``ground_relative`` (former switch: true = ``ground: lowest``), ``device``
-(cpu), ``threads`` (CPU threads of the network: 1; 0 = torch's default; the node sets
-torch's global count), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR
+restart it), ``ground_relative`` (former switch: true = ``ground: lowest``), ``backend``
+(torch | onnx: onnxruntime on the CPU, the checkpoint exported at start; an ``.onnx``
+``weights`` file always runs on it), ``device`` (cpu, torch), ``threads`` (CPU threads of
+the network: 1; 0 = torch's default, 2 for onnxruntime; the node sets torch's global count), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR
 on the robot when ``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's),
 ``log_every`` (frames between timing logs). Boxes and markers are in the levelled frame
 (the floor at z = -0.5 m under the sensor, x/y the sensor's projected onto the floor).
@@ -134,6 +135,7 @@ def detector_config_from_parameters(params: dict[str, Any]) -> DetectorConfig:
     try:
         return DetectorConfig(
             weights=Path(str(params["weights"])) if params.get("weights") else None,
+            backend=str(params.get("backend", "torch")),  # type: ignore[arg-type]
             device=str(params.get("device", "cpu")),
             score_threshold=float(params.get("score_threshold", SCORE_THRESHOLD)),
             ground=ground,  # type: ignore[arg-type]
@@ -174,6 +176,7 @@ class DetectorNode(Node):
             "floor_smoothing": float(self.declare_parameter("floor_smoothing", 0.8).value),
             "ground_relative": bool(self.declare_parameter("ground_relative", False).value),
             "device": str(self.declare_parameter("device", "cpu").value),
+            "backend": str(self.declare_parameter("backend", "torch").value),
         }
         pose_slop = float(self.declare_parameter("pose_slop", 0.05).value)
         threads = int(self.declare_parameter("threads", 1).value)
