@@ -48,10 +48,10 @@ def test_the_valid_probe_scenario_loads(tmp_path: Path) -> None:
 def test_alias_bomb_fails_fast(tmp_path: Path, key: str) -> None:
     (tmp_path / "bomb.yaml").write_text(_bomb(9, key))  # 9^10 leaves once expanded
     assert (tmp_path / "bomb.yaml").stat().st_size < 1024
-    t0 = time.monotonic()
+    t0 = time.process_time()  # CPU time: a loaded machine does not fail it, a blow-up does
     with pytest.raises(ConfigError, match="once YAML aliases are expanded"):
         load_scenario_config(tmp_path / "bomb.yaml")
-    assert time.monotonic() - t0 < 5.0
+    assert time.process_time() - t0 < 5.0
 
 
 def test_recursive_alias_fails_fast(tmp_path: Path) -> None:
@@ -73,9 +73,9 @@ def test_short_repr_is_bounded() -> None:
     big: list = ["x" * 10_000]
     for _ in range(30):
         big = [big] * 9
-    t0 = time.monotonic()
+    t0 = time.process_time()  # CPU time (see above)
     text = short_repr(big)
-    assert len(text) <= 200 and time.monotonic() - t0 < 1.0
+    assert len(text) <= 200 and time.process_time() - t0 < 1.0
     assert short_repr("abc") == "'abc'"
 
 

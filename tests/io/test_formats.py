@@ -207,10 +207,10 @@ def test_huge_files_fail_fast_with_bounded_memory(tmp_path: Path) -> None:
         "huge_points.pcd": r"2000000000 points exceed the limit",
     }
     for name, pattern in cases.items():
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time: a loaded machine does not fail it, a full read does
         with pytest.raises(PointCloudError, match=pattern) as err:
             read_points(tmp_path / name)
-        assert time.perf_counter() - t0 < 2.0, name
+        assert time.process_time() - t0 < 2.0, name
         assert "\n" not in str(err.value), name
     assert _peak_rss_mb() - before < 200  # nothing near 2 GB was allocated
 
