@@ -97,6 +97,11 @@ def _f(v: float | None, digits: int = 3) -> str:
     return "-" if v is None else f"{v:.{digits}f}"
 
 
+def _e(v: float) -> str:
+    """1e-4 rather than 0.0001."""
+    return f"{v:.0e}".replace("e-0", "e-") if v < 1e-2 else f"{v:g}"
+
+
 def _pct(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.1f}"
 
@@ -108,16 +113,19 @@ def card(
     recipe: str,
     dataset: str,
     train_samples: int,
+    arch: str,
     parts: dict[str, int],
     size_mb: float,
     shipped: bool,
     limits: str = "",
     reproduce: str = "",
+    test_sets: str = "",
 ) -> str:
     """The model card (Markdown) of a run, before / after on every ``evals`` split.
 
     ``evals``: (label, metrics.json of the run, metrics.json of the shipped model) per
-    split, the deciding split first; ``parts``: parameter count per top-level module.
+    split, the deciding split first; ``arch``: the model in words; ``parts``: parameter
+    count per top-level module; ``size_mb``: the weights file (NaN: not written).
     """
     cfg = facts.config
     d, optim = cfg["data"], cfg["optim"]
@@ -133,18 +141,25 @@ def card(
     total = sum(parts.values())
     part_text = ", ".join(f"{k} {v:,}" for k, v in parts.items())
     title = "`coopmap_fast.pt`" if shipped else f"the `{recipe}` run (not shipped)"
+    if shipped:
+        intro = (
+            "The network every coopmap command loads by default (`coopmap evaluate`, `detect`,\n"
+            "`map --detector cnn`, `demo`, the ROS detector node)."
+        )
+    elif beats(evals[0][1], evals[0][2]):
+        intro = "A training run's candidate, documented without replacing the shipped model."
+    else:
+        intro = "A training run's candidate that did not beat the shipped model on the first split."
+    size = f"{size_mb:.1f} MB" if size_mb == size_mb else "not written (card only)"
     lines = [
         f"# Model card: {title}",
         "",
-        "The network every coopmap command loads by default (`coopmap evaluate`, `detect`,",
-        "`map --detector cnn`, `demo`, the ROS detector node)."
-        if shipped
-        else "A candidate that did not beat the shipped model on the deciding split.",
+        intro,
         "",
         "| | |",
         "|---|---|",
-        f"| architecture | `{cfg['preset']}` preset, {total:,} parameters ({part_text}) |",
-        f"| file | float16 weights, gzip-compressed torch archive, {size_mb:.1f} MB |",
+        f"| architecture | `{cfg['preset']}` preset: {arch}, {total:,} parameters ({part_text}) |",
+        f"| file | float16 weights, gzip-compressed torch archive, {size} |",
         f"| provenance | {provenance} |",
         f"| training data | `{dataset}` ({train_samples:,} scans); validation: "
         f"{d.get('max_val_samples') or 'all'} scans of the val split |",
@@ -153,10 +168,11 @@ def card(
         f"of effective batch {d['effective_batch']}, {facts.wall_min:.0f} min wall, "
         f"{facts.samples_per_s:.2f} samples/s mean, {amp}, {cfg.get('threads')} compute "
         f"thread(s) + {d.get('workers')} loader worker(s) |",
-        f"| recipe | `configs/train/{recipe}.yaml`: Adam {optim['lr']:g}, cosine to "
-        f"{optim['lr'] * optim['min_lr_factor']:g} fitted to the time budget, "
+        f"| recipe | `configs/train/{recipe}.yaml`: Adam {_e(optim['lr'])}, cosine to "
+        f"{_e(optim['lr'] * optim['min_lr_factor'])} fitted to the time budget, "
         f"segmentation loss `{cfg.get('seg_loss')}`, seed {cfg.get('seed')} |",
         f"| validation loss | {vals} |",
+        *([f"| test sets | {test_sets} |"] if test_sets else []),
         "",
         "## Metrics (`coopmap evaluate --data DIR/test`; before = the model shipped before, "
         "same split, same code)",
@@ -243,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("src/coopmap/models/coopmap_fast.pt"))
     ap.add_argument("--card", type=Path, help="default: README.md beside --out")
     ap.add_argument("--limits", type=Path, help="Markdown for the card's Limits section")
+    ap.add_argument("--test-sets", default="", help="how the test splits were made (Markdown)")
     ap.add_argument("--card-only", action="store_true", help="write the card, not the weights")
     args = ap.parse_args(argv)
 
@@ -271,6 +288,12 @@ def main(argv: list[str] | None = None) -> int:
 
     model, _ = load_checkpoint(args.run / "best.pt")
     parts = {n: sum(p.numel() for p in c.parameters()) for n, c in model.named_children()}
+    mc, g = model.config, model.config.geometry
+    arch = (
+        f"{mc.backbone} backbone, `{mc.seg_head}` segmentation head, BEV {g.rows} x {g.cols} "
+        f"over {g.max_x - g.min_x:g} x {g.max_y - g.min_y:g} m, outputs "
+        f"{g.rows // mc.down_ratio} x {g.cols // mc.down_ratio}"
+    )
     shipped = not args.card_only
     if shipped:
         meta = {
@@ -284,17 +307,19 @@ def main(argv: list[str] | None = None) -> int:
             "test_metrics": {label: scores(new) for label, new, _ in evals},
         }
         save_checkpoint(args.out, model, half=True, compress=True, **meta)
-    size_mb = args.out.stat().st_size / 1e6 if args.out.is_file() else float("nan")
+    size_mb = args.out.stat().st_size / 1e6 if shipped else float("nan")
     text = card(
         facts,
         evals,
         recipe=args.recipe,
         dataset=args.dataset,
         train_samples=train_samples,
+        arch=arch,
         parts=parts,
         size_mb=size_mb,
         shipped=shipped,
         limits=args.limits.read_text() if args.limits else "",
+        test_sets=args.test_sets,
         reproduce="README, section Train; then `python scripts/ship_model.py` with the "
         "arguments of this run (its docstring shows them).",
     )
