@@ -208,7 +208,7 @@ def card(
         f"Goals (issue 12, {evals[0][0]}): mAP@0.5 >= {GOALS['map@0.5']}, mAP@0.5:0.95 >= "
         f"{GOALS['map@0.5:0.95']}, raw seg mIoU >= {GOALS['seg']}, every class AP@0.5 >= "
         f"{GOALS['class_ap']}: **{'reached' if reached else 'not reached'}** "
-        f"({_f(first['map@0.5'])} / {_f(first['map@0.5:0.95'])} / {_f(first['seg'])}"
+        f"({_f(first['map@0.5'], 4)} / {_f(first['map@0.5:0.95'], 4)} / {_f(first['seg'], 4)}"
         f"{'; below 0.70: ' + ', '.join(low) if low else ''}).",
         "",
     ]

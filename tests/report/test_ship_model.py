@@ -112,7 +112,7 @@ def test_the_card_has_before_after_rows_goals_and_per_class_figures(tmp_path: Pa
     assert "160 samples (0.18 epochs)" in text  # 20 x 8 of 900
     assert "fp32" in text and "120 parameters (backbone 100, neck 20)" in text
     assert "Adam 1e-4, cosine to 1e-5" in text and "loads by default" in text
-    assert "**not reached** (0.860 / 0.400 / 0.500; below 0.70: table 50.0)" in text
+    assert "**not reached** (0.8600 / 0.4000 / 0.5000; below 0.70: table 50.0)" in text
     assert "| table | 50.0 -> 50.0 | 47.0 -> 50.0 |" in text
     assert text.rstrip().endswith("- CPU-bound.")
 
