@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from coopmap.errors import InputError
-from coopmap.geometry import Pose2D, angle_diff, wrap_angle
+from coopmap.geometry import Pose2D, angle_diff, fold_angles, wrap_angle, wrap_angles
 
 angles = st.floats(-20 * math.pi, 20 * math.pi, allow_nan=False)
 coords = st.floats(-100, 100, allow_nan=False)
@@ -61,3 +61,14 @@ def test_apply_keeps_dtype_and_from_matrix_checks_shape() -> None:
     np.testing.assert_allclose(out, [[1.0, 1.0]], atol=1e-6)
     with pytest.raises(InputError, match=r"shape \(3, 3\), got \(2, 2\)"):
         Pose2D.from_matrix(np.eye(2))
+
+
+def test_wrap_and_fold_angles_reference_values() -> None:
+    a = np.array([-math.pi, -0.5, 0.0, math.pi / 2, math.pi, 3 * math.pi / 2, 7.0])
+    np.testing.assert_allclose(
+        wrap_angles(a), [-math.pi, -0.5, 0, math.pi / 2, -math.pi, -math.pi / 2, 7 - 2 * math.pi]
+    )
+    np.testing.assert_allclose(
+        fold_angles(a), [0, -0.5, 0, -math.pi / 2, 0, -math.pi / 2, 7 - 2 * math.pi]
+    )
+    np.testing.assert_array_equal(wrap_angles(a), wrap_angle(a))

@@ -14,7 +14,7 @@ import numpy as np
 
 from coopmap.errors import InputError
 
-__all__ = ["Pose2D", "angle_diff", "wrap_angle"]
+__all__ = ["Pose2D", "angle_diff", "fold_angles", "wrap_angle", "wrap_angles"]
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
@@ -24,6 +24,18 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
         if isinstance(a, np.ndarray)
         else (a + math.pi) % (2 * math.pi) - math.pi
     )
+
+
+def wrap_angles(a: np.ndarray) -> np.ndarray:
+    """Angles (rad, an array) to [-pi, pi): :func:`wrap_angle` typed for arrays."""
+    out: np.ndarray = (a + np.pi) % (2 * np.pi) - np.pi
+    return out
+
+
+def fold_angles(a: np.ndarray) -> np.ndarray:
+    """Angles (rad, an array) to [-pi/2, pi/2): modulo pi, an axis rather than a heading."""
+    out: np.ndarray = (a + np.pi / 2) % np.pi - np.pi / 2
+    return out
 
 
 def angle_diff(

@@ -208,7 +208,8 @@ def test_standing_person_keeps_its_heading_through_noise_and_flips(builder: MapB
 def test_unswap_without_a_swap_is_the_general_formula() -> None:
     """``StateEstimator.unswap``'s fast path (no box turned) returns, bit for bit, what
     the general formula gives; boxes that are turned still go the general way."""
-    from coopmap.mapping.estimation import _ELONG, _SWAPPABLE, _wrap
+    from coopmap.geometry import wrap_angles
+    from coopmap.mapping.estimation import _ELONG, _SWAPPABLE
 
     est = MapBuilder(StaticMap.empty(10.0, 10.0)).estimator
     rng = np.random.default_rng(11)
@@ -221,7 +222,7 @@ def test_unswap_without_a_swap_is_the_general_formula() -> None:
         turned = _SWAPPABLE[cls] & (np.abs(d) > 0.05) & (np.sign(d) != np.sign(_ELONG[cls]))
         for rows in (np.arange(n), np.flatnonzero(~turned)):  # general path, fast path
             c, wr, lr, yr, tr = cls[rows], w[rows], length[rows], yaw[rows], turned[rows]
-            ref = (np.where(tr, lr, wr), np.where(tr, wr, lr), _wrap(yr + np.pi / 2 * tr), tr)
+            ref = (np.where(tr, lr, wr), np.where(tr, wr, lr), wrap_angles(yr + np.pi / 2 * tr), tr)
             out = est.unswap(c, wr, lr, yr)
             for a, b in zip(out, ref, strict=True):
                 assert a.dtype == b.dtype and a.tobytes() == b.tobytes()

@@ -6,9 +6,9 @@ import pytest
 
 pytest.importorskip("rclpy", reason="ROS 2 wheels not installed")
 
-import coopmap.cli as cli  # noqa: E402
-from coopmap.errors import ConfigError  # noqa: E402
-from coopmap.ros.detector_node import detector_config_from_parameters  # noqa: E402
+import coopmap.cli as cli
+from coopmap.errors import ConfigError
+from coopmap.ros.detector_node import detector_config_from_parameters
 
 
 def test_backend_parameter_reaches_the_detector_config() -> None:

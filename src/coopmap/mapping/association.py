@@ -27,6 +27,7 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from coopmap.geometry import wrap_angles
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import coast_dt
 from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
@@ -47,11 +48,6 @@ __all__ = [
 
 EMPTY = np.zeros(0, np.int64)
 _DENSE_LIMIT = 4096  # pair searches smaller than this are done densely, larger by KD-tree
-
-
-def wrap(a: np.ndarray) -> np.ndarray:
-    """Angles to [-pi, pi)."""
-    return (a + np.pi) % (2 * np.pi) - np.pi
 
 
 def close_pairs(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -201,7 +197,7 @@ def to_world(
     xy = np.empty((len(p), 2))
     xy[:, 0] = pose[:, 0] + cs * x - sn * y
     xy[:, 1] = pose[:, 1] + sn * x + cs * y
-    yaw = wrap(p[:, 6] + pose[:, 2])
+    yaw = wrap_angles(p[:, 6] + pose[:, 2])
     det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr, q)
     if cfg.drop_in_static and len(det):
         inside = _in_static(static_map, det.xy)

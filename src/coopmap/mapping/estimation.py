@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coopmap.classes import CLASS_NAMES, CLASSES, yaw_symmetric_mask
+from coopmap.geometry import fold_angles, wrap_angles
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.instances import InstanceStore, unique_slots
 from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
@@ -48,15 +49,6 @@ _ELONG = _NOMINAL[:, 1] - _NOMINAL[:, 0]  # (14,) nominal l - w, m
 _SWAPPABLE = np.abs(_ELONG) > 0.32 * _NOMINAL.max(axis=1)  # clearly elongated classes
 _SUM_COLUMNS = np.arange(8)  # the columns of the per-instance sums in StateEstimator.update
 _FEW_ROBOTS = 8  # robot_update filters this many robots one by one in Python floats
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + np.pi) % (2 * np.pi) - np.pi
-
-
-def _fold(a: np.ndarray) -> np.ndarray:
-    """Angles to [-pi/2, pi/2) (modulo pi)."""
-    return (a + np.pi / 2) % np.pi - np.pi / 2
 
 
 def coast_dt(
@@ -89,7 +81,7 @@ def predicted_axis(
 ) -> np.ndarray:
     """(M,) the filtered box axis at ``t`` (held after ``coast_time`` unseen), rad."""
     dt = _horizon(st, slots, t, coast_time)
-    return _wrap(st.ky[slots, 0, 0] + dt * st.ky[slots, 0, 1])
+    return wrap_angles(st.ky[slots, 0, 0] + dt * st.ky[slots, 0, 1])
 
 
 def heading(
@@ -99,7 +91,7 @@ def heading(
     (never for yaw-symmetric classes), rad in [-pi, pi)."""
     axis = predicted_axis(st, slots, t, coast_time)
     turn = (st.dir_vote[slots] < 0) & ~_SYMMETRIC[st.cls[slots]]
-    return _wrap(axis + np.pi * turn)
+    return wrap_angles(axis + np.pi * turn)
 
 
 class StateEstimator:
@@ -200,11 +192,11 @@ class StateEstimator:
         if not self.config.yaw.fix_swaps:
             swapped[:] = False
         if not np.count_nonzero(swapped):  # the usual case (yaw + 0 is yaw)
-            return w.copy(), l.copy(), _wrap(yaw), swapped
+            return w.copy(), l.copy(), wrap_angles(yaw), swapped
         return (
             np.where(swapped, l, w),
             np.where(swapped, w, l),
-            _wrap(yaw + np.pi / 2 * swapped),
+            wrap_angles(yaw + np.pi / 2 * swapped),
             swapped,
         )
 
@@ -244,7 +236,7 @@ class StateEstimator:
         sym = _SYMMETRIC[cls]
         behind = st.dir_vote[slots] < 0
         ahead = np.where(behind, -1.0, 1.0)  # heading = axis (+1) or + pi
-        d = _wrap(yaw - axis - np.pi * behind * ~sym)  # against the heading
+        d = wrap_angles(yaw - axis - np.pi * behind * ~sym)  # against the heading
         # a jump beyond flip_threshold is the network's 180-degree flip (always modulo pi
         # for symmetric classes); smaller ones are real turns, taken as they are
         v = st.kx[slots, :, 1]
@@ -255,7 +247,7 @@ class StateEstimator:
         stats["flips_fixed"] += flips
         rel, direction = d, ahead  # the detection's axis relative to the prediction, its vote
         if flips:  # for the direction of the axis
-            rel, direction = np.where(flip, _fold(d), d), np.where(flip, -ahead, ahead)
+            rel, direction = np.where(flip, fold_angles(d), d), np.where(flip, -ahead, ahead)
         power = cfg.yaw.direction_confidence_power
         if yaw_conf is not None and power:
             direction = direction * (yaw_conf if power == 1 else yaw_conf**power)
@@ -328,8 +320,8 @@ class StateEstimator:
         old = heading(st, r, m.t[lost], cfg.coast_time)
         st.kx[r, :, 0], st.kx[r, :, 1] = m.xy[lost], 0.0
         st.kP[r] = cv_init(len(r), k.pos_sigma**2, k.init_vel_sigma**2)
-        axis = old + _fold(m.yaw[lost] - old)  # keep the direction it had
-        st.ky[r, 0, 0], st.ky[r, 0, 1] = _wrap(axis), 0.0
+        axis = old + fold_angles(m.yaw[lost] - old)  # keep the direction it had
+        st.ky[r, 0, 0], st.ky[r, 0, 1] = wrap_angles(axis), 0.0
         st.yP[r] = cv_init(len(r), k.yaw_sigma**2, 1.0)
         sym = _SYMMETRIC[st.cls[r]]
         st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
@@ -381,7 +373,7 @@ class StateEstimator:
             still = speed <= self.config.patch.follow_speed
             q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
-        res = _fold(m.yaw - ky[:, 0, 0])
+        res = fold_angles(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
         yaw_r = st.yaw_r[s]
         new_r = (1 - ycfg.noise_alpha) * yaw_r + ycfg.noise_alpha * res**2
@@ -393,7 +385,7 @@ class StateEstimator:
         shaped = 0 if shape_ok is None else int(np.count_nonzero(shape_ok))
         if shape_ok is not None and shaped:
             pred = ky[:, 0, 0]
-            yaw = np.where(shape_ok, pred + _fold(m.shape - pred), yaw)
+            yaw = np.where(shape_ok, pred + fold_angles(m.shape - pred), yaw)
             r_yaw = np.where(shape_ok, ycfg.shape_sigma**2, r_yaw)
             stats["shape_heading"] += shaped
         vel_std = np.sqrt(np.maximum(vel_var, 0.0))
@@ -423,18 +415,18 @@ class StateEstimator:
         st, ycfg = self.store, self.config.yaw
         # the axis becomes the heading (direction +), measured unfolded
         turn = moving & (st.dir_vote[s] < 0)
-        ky[turn, 0, 0] = _wrap(ky[turn, 0, 0] + np.pi)
+        ky[turn, 0, 0] = wrap_angles(ky[turn, 0, 0] + np.pi)
         st.dir_vote[s[turn]] = -st.dir_vote[s[turn]]
         h = np.arctan2(v[:, 1], v[:, 0])
-        about = moving & (np.abs(_wrap(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
+        about = moving & (np.abs(wrap_angles(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
         if np.count_nonzero(about):  # restart the heading filter on the motion
             ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
             yp[about] = cv_init(int(about.sum()), ycfg.motion_sigma**2, 1.0)
         pred = ky[:, 0, 0]
         # the detections' axis and the motion heading, fused by their precisions
         w_det, w_mot = 1.0 / r_yaw, 1.0 / ycfg.motion_sigma**2
-        near = h + _fold(yaw - h)  # the detections' axis, the branch nearer the motion
-        both = (w_det * _wrap(near - pred) + w_mot * _wrap(h - pred)) / (w_det + w_mot)
+        near = h + fold_angles(yaw - h)  # the detections' axis, the branch nearer the motion
+        both = (w_det * wrap_angles(near - pred) + w_mot * wrap_angles(h - pred)) / (w_det + w_mot)
         m.vote = np.where(moving, ycfg.motion_vote, m.vote)
         return np.where(moving, pred + both, yaw), np.where(moving, 1.0 / (w_det + w_mot), r_yaw)
 

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
+from coopmap.geometry import fold_angles
 from coopmap.mapping import render as _render
 from coopmap.mapping.association import Detections, Pairs, close_pairs, firsts
 from coopmap.mapping.config import MappingConfig
@@ -32,11 +33,6 @@ from coopmap.mapping.instances import InstanceStore, RobotFrame, unique_slots
 from coopmap.mapping.static_map import StaticMap
 
 __all__ = ["Occupancy", "Sightings"]
-
-
-def _fold(a: np.ndarray) -> np.ndarray:
-    """Angles to [-pi/2, pi/2) (modulo pi)."""
-    return (a + np.pi / 2) % np.pi - np.pi / 2
 
 
 _EMPTY = np.zeros(0, np.int64)
@@ -338,7 +334,7 @@ class Occupancy:
         elongated = l1 >= ycfg.shape_elongation**2 * np.maximum(l2, 1e-12)
         good = (n >= 8) & elongated
         across = w[cand] > length[cand]  # the long side is w: the heading is across it
-        out[cand] = _fold(st.patch_yaw[c] + phi + np.pi / 2 * across)
+        out[cand] = fold_angles(st.patch_yaw[c] + phi + np.pi / 2 * across)
         ok[cand] = good
         return out, ok
 

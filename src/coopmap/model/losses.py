@@ -223,5 +223,6 @@ class CoopLoss(nn.Module):
             )
         losses["seg"] = seg
         w = self.weights
-        losses["total"] = sum(getattr(w, name) * losses[name] for name in LOSS_NAMES)
+        zero = torch.zeros((), device=seg.device, dtype=seg.dtype)  # (0 + x is exact)
+        losses["total"] = sum((getattr(w, name) * losses[name] for name in LOSS_NAMES), zero)
         return losses
