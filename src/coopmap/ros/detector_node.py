@@ -32,8 +32,9 @@ weight of the past in the floor's exponential smoothing; jumps over 0.15 m or 2 
 restart it), ``ground_relative`` (former switch: true = ``ground: lowest``), ``backend``
 (torch | onnx: onnxruntime on the CPU, the checkpoint exported at start; an ``.onnx``
 ``weights`` file always runs on it), ``device`` (cpu, torch), ``threads`` (CPU threads of
-the network: 1; 0 = torch's default, 2 for onnxruntime; the node sets torch's global count), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR
-on the robot when ``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's),
+the network: 1; 0 = torch's default, 2 for onnxruntime; the node sets torch's global
+count), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot
+when ``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's),
 ``log_every`` (frames between timing logs). Boxes and markers are in the levelled frame
 (the floor at z = -0.5 m under the sensor, x/y the sensor's projected onto the floor).
 
