@@ -90,7 +90,15 @@ def scores(metrics: dict[str, Any]) -> dict[str, float | None]:
 
 def beats(new: dict[str, Any], old: dict[str, Any]) -> bool:
     """The ship rule: a higher standard mAP@0.5 on the deciding split."""
-    return bool(new["detection"]["standard"]["map@0.5"] > old["detection"]["standard"]["map@0.5"])
+    return bool(scores(new)["map@0.5"] > scores(old)["map@0.5"])  # type: ignore[operator]
+
+
+def _per_class(metrics: dict[str, Any], what: str) -> dict[str, float | None]:
+    """Per class name: standard AP@0.5 (``what="ap"``) or raw segmentation IoU ("seg")."""
+    if what == "ap":
+        ap: dict[str, float | None] = metrics["detection"]["standard"]["ap@0.5"]
+        return ap
+    return {k: v["iou"] for k, v in metrics["segmentation"]["per_class"].items()}
 
 
 def _f(v: float | None, digits: int = 3) -> str:
@@ -115,7 +123,7 @@ def card(
     train_samples: int,
     arch: str,
     parts: dict[str, int],
-    size_mb: float,
+    size_mb: float | None,
     shipped: bool,
     limits: str = "",
     reproduce: str = "",
@@ -125,7 +133,7 @@ def card(
 
     ``evals``: (label, metrics.json of the run, metrics.json of the shipped model) per
     split, the deciding split first; ``arch``: the model in words; ``parts``: parameter
-    count per top-level module; ``size_mb``: the weights file (NaN: not written).
+    count per top-level module; ``size_mb``: the weights file (None: not written).
     """
     cfg = facts.config
     d, optim = cfg["data"], cfg["optim"]
@@ -150,7 +158,7 @@ def card(
         intro = "A training run's candidate, documented without replacing the shipped model."
     else:
         intro = "A training run's candidate that did not beat the shipped model on the first split."
-    size = f"{size_mb:.1f} MB" if size_mb == size_mb else "not written (card only)"
+    size = "not written (card only)" if size_mb is None else f"{size_mb:.1f} MB"
     lines = [
         f"# Model card: {title}",
         "",
@@ -191,11 +199,11 @@ def card(
                 f"| {_f(s['seg fused'])} |"
             )
     first = scores(evals[0][1])
-    ap = evals[0][1]["detection"]["standard"]["ap@0.5"]
+    ap = _per_class(evals[0][1], "ap")
     low = [
         f"{c} {_pct(ap[c])}"
         for c in CLASS_NAMES
-        if ap.get(c) is not None and ap[c] < GOALS["class_ap"]
+        if (v := ap.get(c)) is not None and v < GOALS["class_ap"]
     ]
     reached = (
         (first["map@0.5"] or 0) >= GOALS["map@0.5"]
@@ -218,13 +226,8 @@ def card(
         head += f" | AP@0.5 {second[0]} (before -> after)"
     lines += [head + " |", "|---|---|---|" + ("---|" if second else "")]
 
-    def pair(new: dict[str, Any], old: dict[str, Any], key: str, c: str) -> str:
-        if key == "ap":
-            a, b = old["detection"]["standard"]["ap@0.5"], new["detection"]["standard"]["ap@0.5"]
-        else:
-            a, b = old["segmentation"]["per_class"], new["segmentation"]["per_class"]
-            a, b = {k: v["iou"] for k, v in a.items()}, {k: v["iou"] for k, v in b.items()}
-        return f"{_pct(a.get(c))} -> {_pct(b.get(c))}"
+    def pair(new: dict[str, Any], old: dict[str, Any], what: str, c: str) -> str:
+        return f"{_pct(_per_class(old, what).get(c))} -> {_pct(_per_class(new, what).get(c))}"
 
     _, new0, old0 = evals[0]
     for c in CLASS_NAMES:
@@ -274,10 +277,8 @@ def main(argv: list[str] | None = None) -> int:
                 raise FileNotFoundError(f"--eval {label!r}: {p} not found")
             pair.append(json.loads(p.read_text()))
         evals.append((label, pair[0], pair[1]))
-    better = beats(evals[0][1], evals[0][2])
-    if not better and not args.card_only:
-        new = evals[0][1]["detection"]["standard"]["map@0.5"]
-        old = evals[0][2]["detection"]["standard"]["map@0.5"]
+    if not beats(evals[0][1], evals[0][2]) and not args.card_only:
+        new, old = scores(evals[0][1])["map@0.5"], scores(evals[0][2])["map@0.5"]
         print(
             f"not shipped: {args.run} has mAP@0.5 {new:.4f} on {evals[0][0]!r}, the shipped "
             f"model {old:.4f}; nothing written (--card-only documents the run)",
@@ -307,7 +308,7 @@ def main(argv: list[str] | None = None) -> int:
             "test_metrics": {label: scores(new) for label, new, _ in evals},
         }
         save_checkpoint(args.out, model, half=True, compress=True, **meta)
-    size_mb = args.out.stat().st_size / 1e6 if shipped else float("nan")
+    size_mb = args.out.stat().st_size / 1e6 if shipped else None
     text = card(
         facts,
         evals,

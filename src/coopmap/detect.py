@@ -58,6 +58,16 @@ GroundMode = Literal["auto", "fixed", "lowest"]
 FloorSource = Literal["estimated", "smoothed", "fallback", "fixed", "lowest", "given"]
 
 
+BACKENDS = ("torch", "onnx")
+"""The network runtimes a :class:`Detector` runs on."""
+
+
+def check_backend(backend: str, name: str = "backend") -> None:
+    """Raise :class:`ModelError` naming ``name`` unless ``backend`` is one of :data:`BACKENDS`."""
+    if backend not in BACKENDS:
+        raise ModelError(f"{name} must be 'torch' or 'onnx', got {backend!r}")
+
+
 class DetectorConfig(StrictModel):
     """How a :class:`Detector` runs (CLI options and ROS parameters map onto it)."""
 
@@ -182,8 +192,7 @@ class Detector:
         ground_relative: bool | None = None,
         _model: Any = None,
     ) -> None:
-        if backend not in ("torch", "onnx"):
-            raise ModelError(f"backend must be 'torch' or 'onnx', got {backend!r}")
+        check_backend(backend)
         if ground_relative is not None:
             ground = "lowest" if ground_relative else "fixed"
         if config is None:

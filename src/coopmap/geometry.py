@@ -19,11 +19,7 @@ __all__ = ["Pose2D", "angle_diff", "fold_angles", "wrap_angle", "wrap_angles"]
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles (rad) to [-pi, pi)."""
-    return (
-        (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
-        if isinstance(a, np.ndarray)
-        else (a + math.pi) % (2 * math.pi) - math.pi
-    )
+    return wrap_angles(a) if isinstance(a, np.ndarray) else (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def wrap_angles(a: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 import typer
 
 from coopmap.cli.options import Device, ScoreThreshold, Weights, check_weights, reflow
-from coopmap.detect import SCORE_THRESHOLD
+from coopmap.detect import SCORE_THRESHOLD, check_backend
 from coopmap.errors import ModelError
 
 if TYPE_CHECKING:
@@ -422,8 +422,7 @@ def _check_inputs(
         raise PointCloudError("give either SCAN_OR_DIR or --bag BAG (one of them)")
     files = scan_files(scan_or_dir) if scan_or_dir is not None else []
     check_weights(weights)
-    if backend not in ("torch", "onnx"):
-        raise ModelError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
+    check_backend(backend, "--backend")
     return files
 
 

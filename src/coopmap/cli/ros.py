@@ -94,7 +94,9 @@ def launch(
     Example: coopmap ros launch --scenario paper1 --duration 30 --detector oracle
     """
     _check_launch(detector, duration, rate, weights)
-    _check_backend(backend)
+    from coopmap.detect import check_backend
+
+    check_backend(backend, "--backend")
     import tempfile
 
     from rich.console import Console
@@ -134,11 +136,6 @@ def launch(
         if bridge is not None:
             bridge()
     _print_codes(console, codes)
-
-
-def _check_backend(backend: str) -> None:
-    if backend not in ("torch", "onnx"):
-        raise CoopmapError(f"--backend must be 'torch' or 'onnx', got {backend!r}")
 
 
 def _check_launch(detector: str, duration: float, rate: float, weights: str) -> None:
@@ -268,7 +265,9 @@ def detector_cmd(
     """Run one robot's detector node: /ROBOT/points + /ROBOT/pose in, detections out."""
     if source not in ("cnn", "oracle"):
         raise CoopmapError(f"--source must be 'cnn' or 'oracle', got {source!r}")
-    _check_backend(backend)
+    from coopmap.detect import check_backend
+
+    check_backend(backend, "--backend")
     _run_node(
         "detector_node", robot, source=source, weights=weights, preset=preset,
         backend=backend, score_threshold=score_threshold, ground_relative=ground_relative,

@@ -21,6 +21,8 @@ import math
 
 import numpy as np
 
+from coopmap.geometry import wrap_angles
+
 __all__ = ["cv_init", "cv_predict", "cv_step", "cv_update"]
 
 
@@ -76,14 +78,14 @@ def cv_update(
     """
     innov = z - state[..., 0]
     if wrap:
-        innov = (innov + np.pi) % (2 * np.pi) - np.pi
+        innov = wrap_angles(innov)
     s = cov[:, 0, 0] + r  # (N,)
     k0, k1 = cov[:, 0, 0] / s, cov[:, 1, 0] / s
     out = state.copy()
     out[..., 0] += k0[:, None] * innov
     out[..., 1] += k1[:, None] * innov
     if wrap:
-        out[..., 0] = (out[..., 0] + np.pi) % (2 * np.pi) - np.pi
+        out[..., 0] = wrap_angles(out[..., 0])
     p00, p01, p11 = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
     new = np.empty_like(cov)
     new[:, 0, 0] = (1 - k0) * p00
