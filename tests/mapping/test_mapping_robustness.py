@@ -110,3 +110,38 @@ def test_person_turning_round_unseen_keeps_its_id(builder: MapBuilder) -> None:
     (person,) = objects(builder)
     assert builder.stats["new"] == 1  # never a second instance
     assert abs(person.x - x_at(4.95)) < 0.3 and person.vx < -0.5
+
+
+def _corner_heading_errors(hall: StaticMap, gate: float) -> np.ndarray:
+    """|heading - truth| (rad) of a person walking +x at 0.9 m/s who turns to +y at
+    t = 3 s, seen with 0.12 rad yaw noise, at every step from 0.2 s to 1.5 s after."""
+    from coopmap.mapping.config import MappingConfig
+
+    cfg = MappingConfig()
+    cfg.yaw.motion_gate = gate
+    b = MapBuilder(hall, cfg)
+
+    def world(t: float) -> Boxes:
+        if t < 3.0:
+            return box(0, 2.0 + 0.9 * t, 2.0, yaw=0.0, w=0.5, l=0.35)
+        return box(0, 4.7, 2.0 + 0.9 * (t - 3.0), yaw=math.pi / 2, w=0.5, l=0.35)
+
+    errors = []
+    for k in range(45):
+        t0 = 0.1 * k
+        feed(b, world, t0=t0, t1=t0 + 0.1, sigma_xy=0.02, sigma_yaw=0.12, seed=k)
+        if 3.2 <= t0 + 0.05 <= 4.5:
+            (person,) = objects(b)
+            errors.append(abs(math.remainder(person.yaw - math.pi / 2, 2 * math.pi)))
+    return np.array(errors)
+
+
+def test_turning_person_heading_follows_the_detections_not_the_lagging_velocity(
+    hall: StaticMap,
+) -> None:
+    # after a sharp corner the Kalman velocity still points the old way for a few
+    # tenths of a second; the detections' axis, 90 degrees off it, leads the heading
+    gated = _corner_heading_errors(hall, gate=3.0)
+    ungated = _corner_heading_errors(hall, gate=1e3)  # the motion heading always used
+    assert ungated.max() > 1.0  # snapped back to the old direction
+    assert gated.max() < 0.6 and gated.mean() < 0.8 * ungated.mean()

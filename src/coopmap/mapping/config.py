@@ -227,7 +227,9 @@ class YawConfig(StrictModel):
     instance of a class in ``motion_classes`` (they drive or walk forwards) moving faster
     than ``motion_speed`` takes its heading from the Kalman velocity as well (measurement
     std ``motion_sigma``, fused with the detections' axis by precision) and its direction
-    vote gets ``motion_vote`` per update. The detections' axis noise is learnt per
+    vote gets ``motion_vote`` per update, unless the two disagree (modulo pi) by more
+    than ``motion_gate`` standard deviations: then the object is turning, its velocity
+    lags the turn, and the detections alone move the heading. The detections' axis noise is learnt per
     instance (running mean of the squared innovations, weight ``noise_alpha``; at least
     ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order disagrees
     with its class's (a box turned by pi/2) is turned back and its w, l swapped.
@@ -273,6 +275,12 @@ class YawConfig(StrictModel):
     )
     motion_vote: float = Field(
         default=2.0, ge=0, description="direction vote of the motion per update"
+    )
+    motion_gate: float = Field(
+        default=3.0,
+        gt=0,
+        description="the motion heading is used only within this many standard deviations "
+        "(sqrt(detection axis variance + motion_sigma**2)) of the detections' axis, modulo pi",
     )
     direction_confidence_power: float = Field(
         default=1.0,

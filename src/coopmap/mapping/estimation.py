@@ -13,7 +13,8 @@ the network's weakest output (180-degree flips), so it is kept apart:
   the length of its (sin, cos) output: short where it cannot tell front from back);
 * an instance of a class that drives or walks forwards (``yaw.motion_classes``) and
   moves faster than ``yaw.motion_speed`` takes its heading from its Kalman velocity,
-  which also votes for the direction;
+  which also votes for the direction, while the two agree modulo pi (``yaw.motion_gate``:
+  during a turn the velocity lags, and the detections lead);
 * a box whose w / l order disagrees with its clearly elongated class's (turned by pi/2) is turned back
   and its w and l swapped before it is used;
 * a standing instance whose painted patch and box are clearly elongated takes its axis
@@ -391,7 +392,11 @@ class StateEstimator:
         vel_std = np.sqrt(np.maximum(vel_var, 0.0))
         moving = self.motion[cls] & (speed > ycfg.motion_speed) & (vel_std < 0.5 * speed)
         # the motion heading is used where the detections' axis is the noisier of the two
+        # and agrees with it (modulo pi): a velocity far off the axis lags a turn
         moving &= yaw_r > ycfg.motion_sigma**2
+        if np.count_nonzero(moving):
+            gap = fold_angles(yaw - np.arctan2(v[:, 1], v[:, 0]))
+            moving &= gap**2 <= ycfg.motion_gate**2 * (r_yaw + ycfg.motion_sigma**2)
         n_moving = int(np.count_nonzero(moving))
         if n_moving:
             yaw, r_yaw = self._motion_heading(s, moving, ky, yp, v, yaw, r_yaw, m)

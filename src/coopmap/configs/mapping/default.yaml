@@ -46,6 +46,7 @@ yaw:
   motion_speed: 0.3          # m/s from which the heading follows the motion
   motion_sigma: 0.08         # rad, std of the motion heading
   motion_vote: 2.0           # direction vote of the motion per update
+  motion_gate: 3.0           # std: a motion heading further off the detections' axis lags a turn
   direction_confidence_power: 1.0  # a detection votes score x yaw_conf ** this (0: ignore yaw_conf)
   fix_swaps: true            # undo boxes turned by pi / 2 (w and l swapped)
   shape_elongation: 1.25     # a standing instance this elongated (patch and box) ...
