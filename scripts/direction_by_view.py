@@ -158,8 +158,7 @@ def main(argv: list[str] | None = None) -> int:
     source = make_source(a.detector, **kw)
     rows = sightings(load_scenario(a.scenario), source, a.every, a.match_distance, a.duration)
     table = Table(title=f"{a.scenario}, {a.detector}: direction right per body and robot view")
-    for col in ("body", "class", "robot", "detections", "right", "yaw_conf right / wrong",
-                "sensor bearing (deg)"):  # fmt: skip
+    for col in ("body", "class", "robot", "n", "right", "conf right/wrong", "bearing deg"):
         table.add_column(col)
     for r in summarise(rows):
         table.add_row(
