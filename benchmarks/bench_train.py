@@ -71,6 +71,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
         "threads": 2,
     },
     "fp32 + 2 threads": {"amp_cpu": False, "threads": 2},
+    "fp32 + compile": {"amp_cpu": False, "compile": True},
 }
 """Name -> dotted TrainConfig overrides applied on top of the base YAML."""
 
