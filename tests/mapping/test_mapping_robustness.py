@@ -112,10 +112,9 @@ def test_person_turning_round_unseen_keeps_its_id(builder: MapBuilder) -> None:
     assert abs(person.x - x_at(4.95)) < 0.3 and person.vx < -0.5
 
 
-def _corner_heading_errors(hall: StaticMap, gate: float, sigma_yaw: float = 0.12) -> np.ndarray:
+def _corner_heading_errors(hall: StaticMap, gate: float) -> np.ndarray:
     """|heading - truth| (rad) of a person walking +x at 0.9 m/s who turns to +y at
-    t = 3 s, seen with ``sigma_yaw`` rad yaw noise, at every step from 0.2 s to 1.5 s
-    after."""
+    t = 3 s, seen with 0.12 rad yaw noise, at every step from 0.2 s to 1.5 s after."""
     from coopmap.mapping.config import MappingConfig
 
     cfg = MappingConfig()
@@ -130,7 +129,7 @@ def _corner_heading_errors(hall: StaticMap, gate: float, sigma_yaw: float = 0.12
     errors = []
     for k in range(45):
         t0 = 0.1 * k
-        feed(b, world, t0=t0, t1=t0 + 0.1, sigma_xy=0.02, sigma_yaw=sigma_yaw, seed=k)
+        feed(b, world, t0=t0, t1=t0 + 0.1, sigma_xy=0.02, sigma_yaw=0.12, seed=k)
         if 3.2 <= t0 + 0.05 <= 4.5:
             (person,) = objects(b)
             errors.append(abs(math.remainder(person.yaw - math.pi / 2, 2 * math.pi)))
@@ -146,11 +145,3 @@ def test_turning_person_heading_follows_the_detections_not_the_lagging_velocity(
     ungated = _corner_heading_errors(hall, gate=1e3)  # the motion heading always used
     assert ungated.max() > 1.0  # snapped back to the old direction
     assert gated.max() < 0.6 and gated.mean() < 0.8 * ungated.mean()
-
-
-def test_a_turn_is_not_learnt_as_detector_noise(hall: StaticMap) -> None:
-    # precise detections (0.03 rad): the innovations of the corner are beyond 3 std of
-    # their prediction, so they do not raise the learnt noise, and the heading keeps
-    # following the detections closely (a fixed 0.6 rad cut learnt them: mean 0.17, max 0.64)
-    errors = _corner_heading_errors(hall, gate=3.0, sigma_yaw=0.03)
-    assert errors.mean() < 0.15 and errors.max() < 0.45

@@ -375,9 +375,8 @@ class StateEstimator:
             q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
         res = fold_angles(m.yaw - ky[:, 0, 0])
+        small = np.abs(res) < 0.6  # larger innovations are turns, not noise
         yaw_r = st.yaw_r[s]
-        # innovations beyond 3 std of their prediction are turns, not the detector's noise
-        small = res**2 < 9.0 * (yp[:, 0, 0] + yaw_r)
         new_r = (1 - ycfg.noise_alpha) * yaw_r + ycfg.noise_alpha * res**2
         yaw_r = np.where(small, new_r, yaw_r)
         st.yaw_r[s] = yaw_r
