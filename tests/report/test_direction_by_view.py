@@ -2,28 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from script_loader import load_script
 
 from coopmap.scenario.sources import OracleConfig, make_source
 from coopmap.scenario.world import load_scenario
 
-SCRIPT = Path(__file__).parents[2] / "scripts" / "direction_by_view.py"
-
 
 @pytest.fixture(scope="module")
 def dbv():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("direction_by_view", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["direction_by_view"] = module  # (its dataclasses look their module up)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("direction_by_view")
 
 
 def test_sensor_bearing_reference_values(dbv) -> None:  # type: ignore[no-untyped-def]

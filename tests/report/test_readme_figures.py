@@ -2,18 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
-SCRIPT = Path(__file__).parents[2] / "scripts" / "readme_figures.py"
-
-
-def _script():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("readme_figures", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from script_loader import load_script
 
 
 def _map(iou: float, yaw: float) -> dict:
@@ -24,7 +13,7 @@ def _map(iou: float, yaw: float) -> dict:
 
 
 def test_cnn_sits_beside_the_papers_cnn_and_the_oracle_is_labelled() -> None:
-    fig = _script()
+    fig = load_script("readme_figures")
     ev = {
         "detection": {
             "standard": {"map@0.5": 0.77},

@@ -3,31 +3,21 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
+from script_loader import load_script
 
 from coopmap.classes import CLASSES
 from coopmap.report import Figure, Figures, Report, Section, Table
 from coopmap.viz import class_legend, map_figure, save_png
 
-SCRIPT = Path(__file__).parents[2] / "scripts" / "screenshot_report.py"
-
-
-def _script():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("screenshot_report", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 @pytest.mark.timeout(180)
 def test_report_page_screenshot_shows_the_map_legend_and_table(tmp_path: Path) -> None:
-    shot = _script()
+    shot = load_script("screenshot_report")
     if shot.find_browser() is None:
         pytest.skip("no Chromium on PATH (apt-get install chromium)")
     grid = np.full((100, 150, 3), 255, np.uint8)

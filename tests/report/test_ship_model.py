@@ -2,27 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+from script_loader import load_script
 
 from coopmap.classes import CLASS_NAMES
 
-SCRIPT = Path(__file__).parents[2] / "scripts" / "ship_model.py"
 DATASET = "coopmap generate --out data/rand --num 900 --seed 0 --split train"
-
-
-def _script():  # type: ignore[no-untyped-def]
-    spec = importlib.util.spec_from_file_location("ship_model", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["ship_model"] = module  # (its dataclass looks its module up)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _metrics(map50: float, seg: float, table_ap: float = 0.5) -> dict[str, Any]:
@@ -71,7 +60,7 @@ def _evals(tmp_path: Path, new: dict[str, Any], old: dict[str, Any]) -> list[str
 
 
 def test_run_facts_read_the_log_and_config(tmp_path: Path) -> None:
-    facts = _script().run_facts(_run(tmp_path))
+    facts = load_script("ship_model").run_facts(_run(tmp_path))
     assert (facts.iterations, facts.optimizer_steps, facts.samples) == (20, 10, 160)
     assert facts.wall_min == pytest.approx(2.5)
     assert facts.samples_per_s == pytest.approx(1.6)
@@ -85,7 +74,9 @@ def test_a_run_that_does_not_beat_the_shipped_model_is_not_shipped(
     out.parent.mkdir()
     out.write_bytes(b"the shipped weights")
     args = ["--run", str(_run(tmp_path)), "--recipe", "r", "--dataset", DATASET, "--out", str(out)]
-    rc = _script().main(args + _evals(tmp_path, _metrics(0.8480, 0.48), _metrics(0.8483, 0.46)))
+    rc = load_script("ship_model").main(
+        args + _evals(tmp_path, _metrics(0.8480, 0.48), _metrics(0.8483, 0.46))
+    )
     assert rc == 1
     assert "mAP@0.5 0.8480 on 'nominal', the shipped model 0.8483" in capsys.readouterr().err
     assert out.read_bytes() == b"the shipped weights"  # nothing written
@@ -93,7 +84,7 @@ def test_a_run_that_does_not_beat_the_shipped_model_is_not_shipped(
 
 
 def test_the_card_has_before_after_rows_goals_and_per_class_figures(tmp_path: Path) -> None:
-    mod = _script()
+    mod = load_script("ship_model")
     facts = mod.run_facts(_run(tmp_path))
     text = mod.card(
         facts,
@@ -118,7 +109,7 @@ def test_the_card_has_before_after_rows_goals_and_per_class_figures(tmp_path: Pa
 
 
 def test_the_train_split_size_comes_from_the_dataset_command() -> None:
-    mod = _script()
+    mod = load_script("ship_model")
     assert mod._samples(DATASET) == 900
     with pytest.raises(ValueError, match="no --num N"):
         mod._samples("coopmap generate --out data/rand")
