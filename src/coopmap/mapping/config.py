@@ -229,9 +229,9 @@ class YawConfig(StrictModel):
     std ``motion_sigma``, fused with the detections' axis by precision) and its direction
     vote gets ``motion_vote`` per update, unless the two disagree (modulo pi) by more
     than ``motion_gate`` standard deviations: then the object is turning, its velocity
-    lags the turn, and the detections alone move the heading. The detections' axis noise is learnt per
-    instance (running mean of the squared innovations, weight ``noise_alpha``; at least
-    ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order disagrees
+    lags the turn, and the detections alone move the heading. The detections' axis
+    noise is learnt per instance (running mean of the squared innovations, weight
+    ``noise_alpha``; at least ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order disagrees
     with its class's (a box turned by pi/2) is turned back and its w, l swapped.
     A standing instance (slower than ``patch.follow_speed``) whose painted patch and box
     are both at least ``shape_elongation`` times longer than wide takes its axis from

@@ -395,11 +395,13 @@ class StateEstimator:
         # and agrees with it (modulo pi): a velocity far off the axis lags a turn
         moving &= yaw_r > ycfg.motion_sigma**2
         if np.count_nonzero(moving):
-            gap = fold_angles(yaw - np.arctan2(v[:, 1], v[:, 0]))
-            moving &= gap**2 <= ycfg.motion_gate**2 * (r_yaw + ycfg.motion_sigma**2)
+            h = np.arctan2(v[:, 1], v[:, 0])  # the motion's heading
+            moving &= fold_angles(yaw - h) ** 2 <= ycfg.motion_gate**2 * (
+                r_yaw + ycfg.motion_sigma**2
+            )
         n_moving = int(np.count_nonzero(moving))
         if n_moving:
-            yaw, r_yaw = self._motion_heading(s, moving, ky, yp, v, yaw, r_yaw, m)
+            yaw, r_yaw = self._motion_heading(s, moving, ky, yp, h, yaw, r_yaw, m)
             stats["motion_heading"] += n_moving
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
 
@@ -409,20 +411,19 @@ class StateEstimator:
         moving: np.ndarray,
         ky: np.ndarray,
         yp: np.ndarray,
-        v: np.ndarray,
+        h: np.ndarray,
         yaw: np.ndarray,
         r_yaw: np.ndarray,
         m: _Measurement,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The heading of ``moving`` instances from their velocity ``v`` (M, 2), fused with
-        the detections' axis by precision; ``ky`` / ``yp`` (predicted) and the direction
+        """The heading of ``moving`` instances from their velocity's direction ``h`` (M,)
+        rad, fused with the detections' axis by precision; ``ky`` / ``yp`` (predicted) and the direction
         votes are turned in place. Returns the measurement (yaw, r_yaw)."""
         st, ycfg = self.store, self.config.yaw
         # the axis becomes the heading (direction +), measured unfolded
         turn = moving & (st.dir_vote[s] < 0)
         ky[turn, 0, 0] = wrap_angles(ky[turn, 0, 0] + np.pi)
         st.dir_vote[s[turn]] = -st.dir_vote[s[turn]]
-        h = np.arctan2(v[:, 1], v[:, 0])
         about = moving & (np.abs(wrap_angles(h - ky[:, 0, 0])) > np.pi / 2)  # it turned round
         if np.count_nonzero(about):  # restart the heading filter on the motion
             ky[about, 0, 0], ky[about, 0, 1] = h[about], 0.0
