@@ -4,7 +4,7 @@
     python scripts/direction_by_view.py --scenario paper2 --detector oracle    # a check
 
 Runs a scenario's scans through a detection source (no map builder), matches each
-detection to the nearest ground-truth body of its class (within ``--match-distance``)
+detection one to one to a ground-truth body of its class (within ``--match-distance``)
 and prints, per body and robot: the detections, the fraction whose direction is right
 (|yaw error| < pi/2, the direction the map builder's votes decide), their mean
 direction confidence (``Boxes.yaw_conf``) and the median bearing of the robot's sensor
@@ -28,7 +28,8 @@ from rich.console import Console
 from rich.table import Table
 
 from coopmap.classes import CLASS_NAMES, yaw_symmetric_mask
-from coopmap.geometry import wrap_angles
+from coopmap.geometry import angle_diff, wrap_angles
+from coopmap.mapping.metrics import match_same_class
 from coopmap.scenario.sources import DetectionSource, make_source
 from coopmap.scenario.world import World, load_scenario
 
@@ -68,9 +69,9 @@ def sightings(
     match_distance: float = 0.4,
     duration: float | None = None,
 ) -> list[Sighting]:
-    """Every ``every``-th tick of ``world``: each robot's detections matched to the
-    nearest body of the same class within ``match_distance`` m (yaw-symmetric classes
-    and the scanning robot itself left out)."""
+    """Every ``every``-th tick of ``world``: each robot's detections matched one to one to
+    the bodies of their class within ``match_distance`` m (Hungarian, as the map's
+    localisation score does; yaw-symmetric classes and the scanning robot left out)."""
     if every < 1:
         raise ValueError(f"every must be >= 1 tick, got {every!r}")
     if not match_distance > 0:
@@ -87,23 +88,20 @@ def sightings(
                 continue
             det = boxes.transform(scan.pose, "map")
             sensor = np.array([scan.pose.x, scan.pose.y])
-            for i in range(len(gt.cls)):
+            bodies = np.flatnonzero(  # the scanning robot and yaw-symmetric classes left out
+                (np.array(tick.truth.names) != scan.robot) & ~_SYMMETRIC[gt.cls]
+            )
+            rows, cols = match_same_class(det, gt[bodies], match_distance)
+            rows = bodies[rows]
+            err = angle_diff(det.params[cols, 6], gt.params[rows, 6])
+            bearing = sensor_bearing(gt.params[rows, :2], gt.params[rows, 6], sensor)
+            matched = zip(rows.tolist(), cols.tolist(), err.tolist(), bearing.tolist(), strict=True)
+            for i, j, e, b in matched:
                 name, cls = tick.truth.names[i], int(gt.cls[i])
-                if name == scan.robot or _SYMMETRIC[cls]:
-                    continue
-                same = np.flatnonzero(det.cls == cls)
-                if not len(same):
-                    continue
-                dist = np.hypot(*(det.params[same, :2] - gt.params[i, :2]).T)
-                j = same[int(np.argmin(dist))]
-                if dist.min() > match_distance:
-                    continue
-                err = abs(float(wrap_angles(np.array([det.params[j, 6] - gt.params[i, 6]]))[0]))
-                bearing = sensor_bearing(gt.params[i : i + 1, :2], gt.params[i : i + 1, 6], sensor)
                 out.append(
                     Sighting(
-                        name, CLASS_NAMES[cls], scan.robot, tick.stamp, err,
-                        float(det.yaw_conf[j]), float(det.score[j]), float(bearing[0]),
+                        name, CLASS_NAMES[cls], scan.robot, tick.stamp, e,
+                        float(det.yaw_conf[j]), float(det.score[j]), b,
                     )
                 )  # fmt: skip
     return out

@@ -28,6 +28,7 @@ __all__ = [
     "LocalizationAccumulator",
     "localization_errors",
     "map_scores",
+    "match_same_class",
     "tracking_frame",
     "tracking_metrics",
 ]
@@ -118,8 +119,9 @@ def _as_boxes(objs: Sequence[Instance] | Boxes) -> Boxes:
     return objs if isinstance(objs, Boxes) else instances_to_boxes(list(objs))
 
 
-def _match_same_class(pred: Boxes, gt: Boxes, max_dist: float) -> tuple[np.ndarray, np.ndarray]:
-    """Hungarian matching of gt to pred of the same class within ``max_dist`` m."""
+def match_same_class(pred: Boxes, gt: Boxes, max_dist: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hungarian matching of ``gt`` to ``pred`` of the same class within ``max_dist`` m
+    (centre distance, same frame). Returns (K,) int64 rows of ``gt`` and of ``pred``."""
     if not len(pred) or not len(gt):
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     d = np.hypot(gt.x[:, None] - pred.x[None], gt.y[:, None] - pred.y[None])
@@ -161,7 +163,7 @@ class LocalizationAccumulator:
         pred, gt = _as_boxes(instances), gt_objects
         pred = pred[~np.isin(pred.cls, self.exclude)]
         gt = gt[~np.isin(gt.cls, self.exclude)]
-        r, c = _match_same_class(pred, gt, self.max_dist)
+        r, c = match_same_class(pred, gt, self.max_dist)
         self.matched += len(r)
         self.missed += len(gt) - len(r)
         if not len(r):
