@@ -103,6 +103,23 @@ def test_onnx_parity(model, tmp_path: Path) -> None:
         export_onnx(model, tmp_path / "old.onnx", opset=13)
 
 
+def test_onnx_parity_of_a_yaw_axis_model(tmp_path: Path) -> None:
+    torch.manual_seed(2)
+    m = build_model("fast", geometry=GEO, yaw_axis=True).eval()
+    om = OnnxModel(export_onnx(m, tmp_path / "a.onnx"), threads=1)
+    assert om.config.yaw_axis
+    x = np.random.default_rng(1).random((1, 3, 96, 96), dtype=np.float32)
+    with torch.no_grad():
+        ref = m(torch.from_numpy(x))
+    got = om(x)
+    assert list(got) == [*OUTPUT_NAMES, "axis"]
+    for name in got:
+        assert np.abs(got[name] - ref[name].numpy()).max() < 1e-4, name
+    a = Detector.from_model(m, backend="torch", score_threshold=0.0)(_scan(2))
+    b = Detector(tmp_path / "a.onnx", score_threshold=0.0)(_scan(2))
+    np.testing.assert_allclose(a.boxes.yaw[:10], b.boxes.yaw[:10], atol=1e-4)
+
+
 def _scan(seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     floor = np.column_stack(

@@ -8,6 +8,7 @@ import torch
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
+from coopmap.errors import ModelError
 from coopmap.model import CoopLoss, LossWeights, build_model, collate_targets, encode_targets
 from coopmap.model.losses import LOSS_NAMES, balanced_l1_loss, focal_loss, lovasz_softmax
 
@@ -55,7 +56,7 @@ def test_empty_scene_finite_loss_zero_box_losses() -> None:
             losses = CoopLoss(seg_loss=kind)(out, targets)
             assert set(losses) == {*LOSS_NAMES, "total"}
             assert all(torch.isfinite(v) for v in losses.values())
-            assert all(losses[k].item() == 0.0 for k in BOX_LOSSES)
+            assert all(losses[k].item() == 0.0 for k in (*BOX_LOSSES, "axis"))
             assert losses["hm_cen"].item() > 0
             assert (losses["seg"].item() == 0.0) == (seg is None)
             losses["total"].backward(retain_graph=True)
@@ -80,7 +81,7 @@ def generated_batch(geometry: BEVGeometry) -> tuple[torch.Tensor, dict[str, torc
 def test_overfit_one_batch_lowers_every_loss() -> None:
     torch.manual_seed(0)
     geometry = BEVGeometry(rows=96, cols=96)  # the whole 10 x 10 m at 0.104 m, 24 x 24 out
-    model = build_model("fast", geometry=geometry)
+    model = build_model("fast", geometry=geometry, yaw_axis=True)  # every loss term
     bev, targets = generated_batch(geometry)
     loss_fn = CoopLoss()
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
@@ -98,7 +99,7 @@ def test_overfit_one_batch_lowers_every_loss() -> None:
 
 
 def test_gradients_reach_every_head() -> None:
-    model = build_model("fast", geometry=GEO)
+    model = build_model("fast", geometry=GEO, yaw_axis=True)
     bev, targets = make_batch()
     CoopLoss()(model(bev), targets)["total"].backward()
     for name, levels in model.det_head.heads.items():
@@ -142,6 +143,50 @@ def test_reference_values() -> None:
     assert lovasz_softmax(perfect, labels).item() == pytest.approx(0.0, abs=1e-6)
     assert lovasz_softmax(perfect, torch.full_like(labels, 255)).item() == 0.0
     assert lovasz_softmax(-perfect, labels).item() > 0.9
+
+
+def test_axis_model_direction_is_an_l2_whose_optimum_under_ambiguity_is_short() -> None:
+    """Two targets that differ only in the front: the L2 direction optimum is the zero
+    vector (an undecided front), the axis L1 is exact for both; without an axis output
+    the direction is the L1 of the paper and the axis term is 0."""
+    _, boxes, seg = synthetic_sample(3)
+    person = boxes.params[:1].copy()  # a directed class: no symmetric fold of its yaw
+    flipped = person.copy()
+    flipped[0, 6] += np.pi
+    batch = collate_targets([encode_targets(Boxes([0], p), seg, GEO) for p in (person, flipped)])
+    idx = int(batch["indices"][0, 0])
+    h, w = batch["hm_cen"].shape[-2:]
+
+    def outputs(direction: torch.Tensor, axis: bool) -> dict[str, torch.Tensor]:
+        out = {
+            name: torch.zeros(2, c, h, w)
+            for name, c in (
+                ("hm_cen", 14),
+                ("cen_offset", 2),
+                ("direction", 2),
+                ("z_coor", 1),
+                ("dim", 3),
+                ("seg", 15),
+            )
+        }
+        out["direction"].view(2, 2, -1)[:, :, idx] = direction
+        if axis:
+            out["axis"] = torch.zeros(2, 2, h, w)
+            out["axis"].view(2, 2, -1)[:, :, idx] = batch["axis"][:, 0]
+        return out
+
+    loss = CoopLoss()
+    true = batch["direction"][0, 0]
+    scales = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    l2 = [float(loss(outputs(s * true, axis=True), batch)["direction"]) for s in scales]
+    assert int(np.argmin(l2)) == 2  # the zero vector
+    assert float(loss(outputs(true, axis=True), batch)["axis"]) == pytest.approx(0.0, abs=1e-6)
+    l1 = [float(loss(outputs(s * true, axis=False), batch)["direction"]) for s in scales]
+    np.testing.assert_allclose(l1, l1[2], atol=1e-6)  # the L1 is flat between the answers
+    assert float(loss(outputs(true, axis=False), batch)["axis"]) == 0.0
+    no_axis = {k: v for k, v in batch.items() if k != "axis"}
+    with pytest.raises(ModelError, match="no 'axis'"):
+        loss(outputs(true, axis=True), no_axis)
 
 
 def test_lovasz_plus_ce_is_the_sum_of_both() -> None:

@@ -161,3 +161,25 @@ def test_warm_start_keeps_the_body_and_starts_another_seg_head_fresh() -> None:
     )
     other = build_model("fast", seg_head="fcn8", geometry=SMALL, head_channels=16)
     assert warm_start(other, old.state_dict()) is None  # detection heads reshaped
+
+
+def test_yaw_axis_model_adds_one_output_and_warm_starts_from_one_without() -> None:
+    from coopmap.train.loop import warm_start
+
+    old = build_model("fast", geometry=SMALL)
+    new = build_model("fast", geometry=SMALL, yaw_axis=True)
+    assert new.output_names == (*OUTPUT_NAMES, "axis") and old.output_names == OUTPUT_NAMES
+    with torch.no_grad():
+        out = new.eval()(torch.rand(1, 3, 64, 64))
+    assert tuple(out) == new.output_names and out["axis"].shape == (1, 2, 16, 16)
+    axis = [k for k in new.state_dict() if k.startswith("det_head.heads.axis.")]
+    readout = [k for k in axis if k.split(".")[4] == "2"]  # the 1x1 convs
+    assert warm_start(new, old.state_dict()) == len(readout)
+    got, ref = new.state_dict(), old.state_dict()
+    for k in axis:
+        if k not in readout:  # the 3x3 convs start from the direction head's
+            assert torch.equal(got[k], ref[k.replace(".axis.", ".direction.")]), k
+    w = "det_head.heads.dim.1.2.weight"
+    assert torch.equal(got[w], ref[w])
+    again = build_model("fast", geometry=SMALL, yaw_axis=True)
+    assert warm_start(again, new.state_dict()) == 0

@@ -31,12 +31,14 @@ def spread_boxes(n: int, seed: int = 0) -> Boxes:
     return Boxes(cls, params)
 
 
-def targets_as_outputs(t: dict[str, np.ndarray]) -> dict[str, torch.Tensor]:
-    """Network-like outputs that reproduce the targets exactly (logits for hm and seg)."""
+def targets_as_outputs(t: dict[str, np.ndarray], axis: bool = False) -> dict[str, torch.Tensor]:
+    """Network-like outputs that reproduce the targets exactly (logits for hm and seg);
+    with ``axis``, also the ``axis`` output of a ``yaw_axis`` model."""
     _, h, w = t["hm_cen"].shape
     hm = np.clip(t["hm_cen"], 1e-6, 1 - 1e-6)
     out = {"hm_cen": torch.from_numpy(np.log(hm / (1 - hm)))[None]}
-    for name, c in (("cen_offset", 2), ("direction", 2), ("z_coor", 1), ("dim", 3)):
+    regressed = (("cen_offset", 2), ("direction", 2), ("z_coor", 1), ("dim", 3))
+    for name, c in regressed + ((("axis", 2),) if axis else ()):
         dense = np.zeros((c, h * w), np.float32)
         used = t["obj_mask"] > 0
         dense[:, t["indices"][used]] = t[name][used].T
@@ -88,6 +90,51 @@ def test_decoded_direction_confidence_is_the_length_of_the_sin_cos_vector() -> N
         j = int(np.linalg.norm(got.xy - boxes.xy[k], axis=1).argmin())
         assert got.yaw_conf[j] == pytest.approx(min(float(scale[k]), 1.0), abs=1e-5)
         assert abs(angle_diff(got.yaw[j], np.arctan2(*t["direction"][k]))) < 1e-4  # yaw kept
+
+
+def test_axis_target_is_the_same_for_both_fronts() -> None:
+    yaw = np.array([0.3, 0.3 + np.pi, -2.0])
+    boxes = Boxes([0, 0, 0], [[2, 0, 0, 0.5, 1.0, 0.5, y] for y in yaw])  # person: directed
+    boxes.params[:, 1] = [-2.0, 0.0, 2.0]
+    t = encode_targets(boxes, None, FAST)
+    np.testing.assert_allclose(
+        t["axis"][:3], np.column_stack([np.sin(2 * yaw), np.cos(2 * yaw)]), atol=1e-6
+    )
+    np.testing.assert_allclose(t["axis"][0], t["axis"][1], atol=1e-6)
+    assert not np.allclose(t["direction"][0], t["direction"][1])
+
+
+def test_axis_model_decodes_yaw_from_the_axis_and_the_front_from_direction() -> None:
+    """yaw = the axis turned to where ``direction`` points; yaw_conf = |projection|."""
+    boxes = spread_boxes(5, seed=7)
+    boxes.cls[:] = 0  # person: a directed class (no symmetric fold)
+    t = encode_targets(boxes, None, FAST)
+    out = targets_as_outputs(t, axis=True)
+    rows, cols = np.divmod(t["indices"][:5], out["direction"].shape[-1])
+    true_dir = torch.from_numpy(t["direction"][:5])
+    normal = torch.stack([true_dir[:, 1], -true_dir[:, 0]], dim=1)  # perpendicular
+    # a short vector pointing to the front, a long one to the back, a mostly sideways one
+    # to the front, one exactly sideways with a back component, and a zero vector
+    fake = torch.stack(
+        [
+            0.3 * true_dir[0],
+            -1.4 * true_dir[1],
+            0.9 * normal[2] + 0.2 * true_dir[2],
+            0.8 * normal[3] - 0.05 * true_dir[3],
+            0.0 * true_dir[4],
+        ]
+    )
+    for k in range(5):
+        out["direction"][0, :, rows[k], cols[k]] = fake[k]
+    ((got, _),) = decode(out, FAST, score_threshold=0.3)
+    expect_conf = [0.3, 1.0, 0.2, 0.05, 0.0]
+    expect_flip = [False, True, False, True, False]
+    for k in range(5):
+        j = int(np.linalg.norm(got.xy - boxes.xy[k], axis=1).argmin())
+        assert got.yaw_conf[j] == pytest.approx(expect_conf[k], abs=1e-5)
+        want = boxes.yaw[k] + (np.pi if expect_flip[k] else 0.0)
+        assert abs(angle_diff(got.yaw[j], want)) < 1e-4, k
+        assert -np.pi <= got.yaw[j] <= np.pi
 
 
 def test_heatmap_peaks_and_minimum_radius() -> None:

@@ -18,7 +18,7 @@ def export_checkpoint(
     import numpy as np
     import torch
 
-    from coopmap.model import OUTPUT_NAMES, OnnxModel, export_onnx, load_checkpoint
+    from coopmap.model import OnnxModel, export_onnx, load_checkpoint
 
     model, meta = load_checkpoint(weights)
     export_onnx(model, out, opset=opset)
@@ -38,7 +38,7 @@ def export_checkpoint(
         with torch.no_grad():
             ref = model(torch.from_numpy(x))
         got = OnnxModel(out)(x)
-        diff = max(float(np.abs(got[k] - ref[k].numpy()).max()) for k in OUTPUT_NAMES)
+        diff = max(float(np.abs(got[k] - ref[k].numpy()).max()) for k in model.output_names)
         summary["max |onnx - torch|"] = f"{diff:.2e}"
         if diff >= 1e-4:
             raise ModelError(f"ONNX output differs from PyTorch by {diff:.2e} (>= 1e-4)")

@@ -38,6 +38,13 @@ class ModelConfig(StrictModel):
             (ImageNet weights cannot be downloaded here); None = random init.
         canonical_symmetric_yaw: targets of yaw-symmetric classes use yaw modulo pi,
             folded into [-pi/2, pi/2).
+        yaw_axis: an extra detection output ``axis`` = (sin 2 yaw, cos 2 yaw), the box's
+            axis modulo pi, which has no front / back ambiguity to learn; the
+            ``direction`` output then only decides the front: the yaw is the axis turned
+            to the side that ``direction`` points to, and the direction confidence is
+            the length of ``direction``'s projection onto the axis (trained with an L2
+            loss, so that an undecidable view gives a short vector, not a guess).
+            False (the paper's network): yaw = atan2 of ``direction``.
     """
 
     backbone: BackboneName = "resnet50"
@@ -49,6 +56,7 @@ class ModelConfig(StrictModel):
     seg_dropout: float = Field(default=0.1, ge=0.0, lt=1.0)
     backbone_weights: str | None = None
     canonical_symmetric_yaw: bool = True
+    yaw_axis: bool = False
 
     @model_validator(mode="after")
     def _check_grid(self) -> ModelConfig:
@@ -64,7 +72,8 @@ class ModelConfig(StrictModel):
 
 
 class LossWeights(StrictModel):
-    """Weight of each loss term in the total (all 1 in the paper)."""
+    """Weight of each loss term in the total (all 1 in the paper; ``axis`` only counts
+    for a model with ``yaw_axis``)."""
 
     hm_cen: float = Field(default=1.0, ge=0.0)
     cen_offset: float = Field(default=1.0, ge=0.0)
@@ -72,6 +81,7 @@ class LossWeights(StrictModel):
     z_coor: float = Field(default=1.0, ge=0.0)
     dim: float = Field(default=1.0, ge=0.0)
     seg: float = Field(default=1.0, ge=0.0)
+    axis: float = Field(default=1.0, ge=0.0)
 
 
 def load_model_config(preset: str | Path = "paper", **overrides: Any) -> ModelConfig:

@@ -13,6 +13,7 @@ exp(log dims) in metres, z read directly.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Literal
 
@@ -35,6 +36,10 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
     (row, col) output cells, ``z`` (B, K), ``dims`` (B, K, 3) metres (w, l, h),
     ``yaw`` (B, K) rad, ``yaw_conf`` (B, K) in [0, 1] the length of the (sin, cos)
     vector (clamped to 1), ``class_map`` (B, h, w) uint8 argmax of ``seg``.
+
+    With an ``axis`` output (a ``yaw_axis`` model): the axis angle a = atan2(sin 2 yaw,
+    cos 2 yaw) / 2 (modulo pi), the yaw is a or a + pi, whichever ``direction`` points
+    to, and ``yaw_conf`` = |projection of ``direction`` onto the axis| (clamped to 1).
     """
     hm = torch.sigmoid(outputs["hm_cen"].float())  # [B, C, h, w]
     b, c, h, w = hm.shape
@@ -50,8 +55,15 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
     z = gather_at(outputs["z_coor"].float(), cell)[..., 0]
     dims = gather_at(outputs["dim"].float(), cell).clamp(max=5.0).exp()  # [B, K, 3]
     rc = torch.stack([row.float(), col.float()], dim=-1) + offset
-    yaw = torch.atan2(direction[..., 0], direction[..., 1])
-    yaw_conf = torch.hypot(direction[..., 0], direction[..., 1]).clamp(max=1.0)
+    if "axis" in outputs:
+        axis = gather_at(outputs["axis"].float(), cell)
+        a = 0.5 * torch.atan2(axis[..., 0], axis[..., 1])  # (-pi/2, pi/2]
+        proj = direction[..., 0] * torch.sin(a) + direction[..., 1] * torch.cos(a)
+        yaw = torch.where(proj >= 0, a, a - math.pi * torch.sign(a + 1e-12))
+        yaw_conf = proj.abs().clamp(max=1.0)
+    else:
+        yaw = torch.atan2(direction[..., 0], direction[..., 1])
+        yaw_conf = torch.hypot(direction[..., 0], direction[..., 1]).clamp(max=1.0)
     class_map = outputs["seg"].argmax(dim=1).to(torch.uint8)
     return {
         "score": score,
@@ -89,9 +101,9 @@ def decode(
     tensors = {
         name: torch.as_tensor(v)
         for name, v in outputs.items()
-        if name in ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg")
+        if name in ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg", "axis")
     }
-    if len(tensors) != 6:
+    if len(tensors) - ("axis" in tensors) != 6:
         raise ModelError(f"decode needs the six model outputs, got {sorted(outputs)}")
     h, w = tensors["hm_cen"].shape[-2:]
     out_geo = geometry.scaled(int(h), int(w))

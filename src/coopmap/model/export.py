@@ -12,7 +12,7 @@ import torch
 from coopmap.config import config_from_dict
 from coopmap.errors import ModelError
 from coopmap.model.config import ModelConfig
-from coopmap.model.net import OUTPUT_NAMES, CoopNet
+from coopmap.model.net import CoopNet
 
 __all__ = ["OnnxModel", "export_onnx"]
 
@@ -23,7 +23,8 @@ def export_onnx(model: CoopNet, path: str | Path, opset: int = 17) -> Path:
     """Export ``model`` (eval mode, float32, CPU) to ONNX with a dynamic batch axis.
 
     Input ``bev`` (B, 3, H, W) float32 on the model's config grid; outputs named as
-    :data:`~coopmap.model.net.OUTPUT_NAMES`. Uses the TorchScript-based exporter.
+    :attr:`CoopNet.output_names` (:data:`~coopmap.model.net.OUTPUT_NAMES`, then
+    ``axis`` for a ``yaw_axis`` model). Uses the TorchScript-based exporter.
     """
     if opset < 17:
         raise ModelError(f"ONNX opset must be >= 17, got {opset}")
@@ -33,7 +34,8 @@ def export_onnx(model: CoopNet, path: str | Path, opset: int = 17) -> Path:
     was_training = model.training
     model = model.eval().float().cpu()
     dummy = torch.zeros(1, 3, rows, cols)
-    dyn = {"bev": {0: "batch"}, **{name: {0: "batch"} for name in OUTPUT_NAMES}}
+    names = model.output_names
+    dyn = {"bev": {0: "batch"}, **{name: {0: "batch"} for name in names}}
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # tracer warnings about shape checks (constant grid)
         torch.onnx.export(
@@ -41,7 +43,7 @@ def export_onnx(model: CoopNet, path: str | Path, opset: int = 17) -> Path:
             (dummy,),
             str(path),
             input_names=["bev"],
-            output_names=list(OUTPUT_NAMES),
+            output_names=list(names),
             dynamic_axes=dyn,
             opset_version=opset,
             dynamo=False,
@@ -62,7 +64,7 @@ def _add_metadata(path: Path, model: CoopNet) -> None:
 
 
 class _Tupled(torch.nn.Module):
-    """The model with a tuple output in OUTPUT_NAMES order (what the exporter needs)."""
+    """The model with a tuple output in ``output_names`` order (what the exporter needs)."""
 
     def __init__(self, model: CoopNet) -> None:
         super().__init__()
@@ -70,7 +72,7 @@ class _Tupled(torch.nn.Module):
 
     def forward(self, bev: torch.Tensor) -> tuple[torch.Tensor, ...]:
         out = self.model(bev)
-        return tuple(out[name] for name in OUTPUT_NAMES)
+        return tuple(out[name] for name in self.model.output_names)
 
 
 class OnnxModel:

@@ -11,6 +11,7 @@ from torch import nn
 from coopmap.classes import NUM_CLASSES, NUM_SEG_CLASSES
 
 __all__ = [
+    "AXIS_OUTPUT",
     "DETECTION_OUTPUTS",
     "DetectionHead",
     "FPNSegmentationHead",
@@ -26,6 +27,8 @@ DETECTION_OUTPUTS: dict[str, int] = {
     "dim": 3,  # log of (w, l, h) in metres
 }
 """Name -> channel count of every detection output, in the order the model returns them."""
+
+AXIS_OUTPUT: dict[str, int] = {"axis": 2}  # (sin 2 yaw, cos 2 yaw): ModelConfig.yaw_axis
 
 HEATMAP_BIAS = -2.19  # sigmoid(-2.19) = 0.1: the prior of CenterNet's heatmap
 

@@ -29,7 +29,7 @@ __all__ = [
     "lovasz_softmax",
 ]
 
-LOSS_NAMES: tuple[str, ...] = ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg")
+LOSS_NAMES: tuple[str, ...] = ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg", "axis")
 
 
 def focal_loss(
@@ -171,12 +171,19 @@ class ClassBalance(nn.Module):
 
 
 class CoopLoss(nn.Module):
-    """Weighted sum of the six task losses.
+    """Weighted sum of the task losses.
 
     ``forward(outputs, targets)`` takes the model's output dict and a batch from
     :func:`~coopmap.model.targets.collate_targets` and returns a dict of scalar tensors
-    ``hm_cen, cen_offset, direction, z_coor, dim, seg, total`` (total = weighted sum).
-    ``seg_loss`` is one of :data:`SEG_LOSSES`.
+    ``hm_cen, cen_offset, direction, z_coor, dim, seg, axis, total`` (total = weighted
+    sum). ``seg_loss`` is one of :data:`SEG_LOSSES`.
+
+    When the outputs carry ``axis`` (a ``yaw_axis`` model), ``axis`` is an L1 on
+    (sin 2 yaw, cos 2 yaw) and ``direction`` an L2 on (sin, cos): under a front / back
+    ambiguity of probability p the L2's optimum is the true direction scaled by 2p - 1,
+    so its projection onto the axis is a calibrated margin, where an L1's optimum is any
+    point between the two answers (a confident guess). Without ``axis`` (the paper's
+    network): ``direction`` is an L1 and ``axis`` is 0.
     """
 
     def __init__(
@@ -198,10 +205,18 @@ class CoopLoss(nn.Module):
         mask = targets["obj_mask"].to(outputs["hm_cen"].dtype)  # [B, K]
         indices = targets["indices"].long()
         losses = {"hm_cen": focal_loss(outputs["hm_cen"], targets["hm_cen"])}
-        for name in ("cen_offset", "direction", "z_coor", "dim"):
+        has_axis = "axis" in outputs
+        if has_axis and "axis" not in targets:
+            raise ModelError("the model has an axis output but the targets carry no 'axis'")
+        for name in ("cen_offset", "direction", "z_coor", "dim", "axis"):
+            if name == "axis" and not has_axis:
+                losses[name] = outputs["hm_cen"].sum() * 0.0
+                continue
             pred = gather_at(outputs[name], indices)  # [B, K, C]
             target = targets[name].to(pred.dtype)
-            if name in ("cen_offset", "direction"):
+            if name == "direction" and has_axis:
+                per_elem = F.mse_loss(pred, target, reduction="none")
+            elif name in ("cen_offset", "direction", "axis"):
                 per_elem = F.l1_loss(pred, target, reduction="none")
             else:
                 per_elem = balanced_l1_loss(pred, target)

@@ -12,13 +12,20 @@ from torch import nn
 from coopmap.errors import ModelError
 from coopmap.model.backbone import ResNetBackbone
 from coopmap.model.config import ModelConfig, load_model_config
-from coopmap.model.heads import DetectionHead, FPNSegmentationHead, SegmentationHead
+from coopmap.model.heads import (
+    AXIS_OUTPUT,
+    DETECTION_OUTPUTS,
+    DetectionHead,
+    FPNSegmentationHead,
+    SegmentationHead,
+)
 from coopmap.model.neck import KeypointFPN
 
 __all__ = ["OUTPUT_NAMES", "CoopNet", "build_model", "build_model_from_config"]
 
 OUTPUT_NAMES: tuple[str, ...] = ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg")
-"""Keys of the model's output dict, in this order (also the ONNX output names)."""
+"""Keys of the model's output dict, in this order (also the ONNX output names); a model
+with ``yaw_axis`` returns ``axis`` after them (:attr:`CoopNet.output_names`)."""
 
 
 class CoopNet(nn.Module):
@@ -32,7 +39,8 @@ class CoopNet(nn.Module):
     - ``direction`` (2): (sin, cos) of yaw;
     - ``z_coor`` (1): box-centre z, m, sensor frame;
     - ``dim`` (3): log of (w, l, h) in metres;
-    - ``seg`` (15): segmentation logits (0 background, class id + 1).
+    - ``seg`` (15): segmentation logits (0 background, class id + 1);
+    - ``axis`` (2, only with ``config.yaw_axis``): (sin, cos) of 2 yaw.
     """
 
     def __init__(
@@ -61,7 +69,14 @@ class CoopNet(nn.Module):
             out["seg"] = self.seg_head(feats[1], feats[2], size)
         else:
             out["seg"] = self.seg_head(c2, c3, c4, size)
+        if "axis" in out:
+            out["axis"] = out.pop("axis")  # after seg: the six outputs keep their order
         return out
+
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """Keys of :meth:`forward`'s dict in order: OUTPUT_NAMES, then ``axis`` if any."""
+        return OUTPUT_NAMES + (("axis",) if "axis" in self.det_head.outputs else ())
 
     def parameter_split(self) -> dict[str, int]:
         """Trainable parameters per part: backbone, fusion (neck), heads, segmentation, total."""
@@ -96,7 +111,8 @@ def build_model_from_config(config: ModelConfig) -> CoopNet:
     """Build a randomly initialised :class:`CoopNet` from ``config``."""
     backbone = ResNetBackbone(config.backbone, weights=config.backbone_weights)
     neck = KeypointFPN(backbone.channels)
-    det_head = DetectionHead(neck.channels, head_channels=config.head_channels)
+    outputs = {**DETECTION_OUTPUTS, **(AXIS_OUTPUT if config.yaw_axis else {})}
+    det_head = DetectionHead(neck.channels, head_channels=config.head_channels, outputs=outputs)
     _, c2, c3, c4 = backbone.channels
     seg_head: SegmentationHead | FPNSegmentationHead
     if config.seg_head == "fpn":

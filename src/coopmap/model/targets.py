@@ -132,7 +132,8 @@ def encode_targets(
 
     Returns:
         ``hm_cen`` (14, h, w) float32, ``cen_offset`` (K, 2) float32, ``direction``
-        (K, 2) float32, ``z_coor`` (K, 1) float32, ``dim`` (K, 3) float32 log-metres,
+        (K, 2) float32 (sin, cos) of yaw, ``axis`` (K, 2) float32 (sin, cos) of 2 yaw
+        (read only by a ``yaw_axis`` model), ``z_coor`` (K, 1) float32, ``dim`` (K, 3) float32 log-metres,
         ``indices`` (K,) int64, ``cls`` (K,) int64, ``obj_mask`` (K,) float32,
         ``seg`` (h, w) int64, with K = max_objects and (h, w) the output grid.
     """
@@ -143,6 +144,7 @@ def encode_targets(
     t: dict[str, np.ndarray] = {
         "cen_offset": np.zeros((k, 2), np.float32),
         "direction": np.zeros((k, 2), np.float32),
+        "axis": np.zeros((k, 2), np.float32),
         "z_coor": np.zeros((k, 1), np.float32),
         "dim": np.zeros((k, 3), np.float32),
         "indices": np.zeros(k, np.int64),
@@ -162,6 +164,7 @@ def encode_targets(
             t["indices"][slot] = r * w + c
             t["cen_offset"][slot] = (row_f[i] - r, col_f[i] - c)
             t["direction"][slot] = (np.sin(yaw[i]), np.cos(yaw[i]))
+            t["axis"][slot] = (np.sin(2.0 * yaw[i]), np.cos(2.0 * yaw[i]))
             t["z_coor"][slot] = boxes.z[i]
             t["dim"][slot] = np.log([boxes.w[i], boxes.l[i], boxes.h[i]])
             t["cls"][slot] = boxes.cls[i]

@@ -331,7 +331,7 @@ class Trainer:
                 raise ConfigError(what)
             if fresh and info.is_main:
                 log.info(
-                    "init_weights %s: the segmentation head starts fresh (%d tensors)", src, fresh
+                    "init_weights %s: %d tensors start fresh (segmentation / axis head)", src, fresh
                 )
             del init
         self.model_cfg = self.model.config
@@ -607,15 +607,22 @@ def train_model(
     return Trainer(cfg, data_root, out_dir, resume=resume, **sources).fit()
 
 
+AXIS_HEAD_PREFIX = "det_head.heads.axis."
+
+
 def warm_start(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> int | None:
     """Load ``state`` into ``model`` for a warm start; return how many of the model's
     tensors kept their fresh initialisation, or None when the state does not fit.
 
-    Every tensor outside ``seg_head.`` must be present with its shape; the segmentation
-    head may differ (a switch from the ``fcn8`` to the ``fpn`` head starts it fresh).
+    Every tensor outside ``seg_head.`` and the ``axis`` head must be present with its
+    shape; the segmentation head may differ (a switch from the ``fcn8`` to the ``fpn``
+    head starts it fresh), and a ``yaw_axis`` model warm-started from one without the
+    axis output starts that head's 1x1 readout fresh, its 3x3 convs copied from the
+    ``direction`` head's (features that already see the orientation).
     """
     own = model.state_dict()
-    body = [k for k in own if not k.startswith("seg_head.")]
+    axis = [k for k in own if k.startswith(AXIS_HEAD_PREFIX)]
+    body = [k for k in own if not k.startswith("seg_head.") and k not in axis]
     if any(k not in state or state[k].shape != own[k].shape for k in body):
         return None
     head = [k for k in own if k.startswith("seg_head.")]
@@ -623,6 +630,12 @@ def warm_start(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> int | 
     keep_head = len(fits) == len(head) and not any(
         k.startswith("seg_head.") and k not in own for k in state
     )
-    load = {k: state[k] for k in body + (head if keep_head else [])}
+    keep_axis = all(k in state and state[k].shape == own[k].shape for k in axis)
+    load = {k: state[k] for k in body + (head if keep_head else []) + (axis if keep_axis else [])}
+    if not keep_axis:
+        for k in axis:  # det_head.heads.axis.<level>.0.weight: the 3x3 conv
+            src = k.replace(AXIS_HEAD_PREFIX, "det_head.heads.direction.", 1)
+            if k.split(".")[4] == "0" and src in state and state[src].shape == own[k].shape:
+                load[k] = state[src]
     model.load_state_dict(load, strict=False)
-    return 0 if keep_head else len(head)
+    return (0 if keep_head else len(head)) + sum(k not in load for k in axis)
