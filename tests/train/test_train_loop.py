@@ -340,3 +340,42 @@ def test_init_weights_of_another_shape_name_the_first_tensor(tmp_path: Path) -> 
     cfg = _cfg().model_copy(update={"init_weights": str(other)})
     with pytest.raises(ConfigError, match=r"do not fit preset 'fast': \d+ of another shape"):
         train_model(cfg, None, tmp_path / "run", train_source=FakeSplit(2), val_source=FakeSplit(2))
+
+
+def test_lr_factors_give_a_prefix_its_own_adam_group_on_the_same_schedule(
+    tmp_path: Path,
+) -> None:
+    from coopmap.model import build_model
+    from coopmap.train.loop import param_groups
+
+    model = build_model("fast", geometry=BEVGeometry(rows=64, cols=64), yaw_axis=True)
+    groups = param_groups(model, 1e-4, {"det_head.heads.axis.": 10.0})
+    n_axis = sum(1 for n, _ in model.named_parameters() if n.startswith("det_head.heads.axis."))
+    assert [g["lr"] for g in groups] == [1e-4, pytest.approx(1e-3)]
+    assert len(groups[1]["params"]) == n_axis == 12
+    assert len(groups[0]["params"]) + n_axis == len(list(model.parameters()))
+    with pytest.raises(
+        ConfigError, match=r"no parameter of the model starts with \['det_head.x'\]"
+    ):
+        param_groups(model, 1e-4, {"det_head.x": 2.0})
+    with pytest.raises(ValueError, match="factors > 0"):
+        _cfg(optim={"lr_factors": {"backbone.": 0.0}})
+    # in a run, the group keeps its factor along the cosine schedule and through --resume
+    from coopmap.train.state import read_resume_state
+
+    cfg = _cfg(
+        epochs=1,
+        model_overrides={**TINY_MODEL, "yaw_axis": True},
+        optim={"lr_factors": {"det_head.heads.axis.": 10.0}},
+    )
+    src, val = FakeSplit(4), FakeSplit(2, seed=1)
+    train_model(cfg, None, tmp_path / "r", train_source=src, val_source=val)
+    again = _cfg(
+        epochs=2,
+        model_overrides={**TINY_MODEL, "yaw_axis": True},
+        optim={"lr_factors": {"det_head.heads.axis.": 10.0}},
+    )
+    train_model(again, None, tmp_path / "r", resume=True, train_source=src, val_source=val)
+    groups_back = read_resume_state(tmp_path / "r" / "last.pt").optimizer["param_groups"]
+    lrs = [g["lr"] for g in groups_back]
+    assert len(lrs) == 2 and lrs[0] == pytest.approx(1e-4) and lrs[1] == pytest.approx(1e-3)

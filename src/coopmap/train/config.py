@@ -10,7 +10,7 @@ import math
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from coopmap.config import StrictModel, load_config, preset_path
 
@@ -44,7 +44,10 @@ class OptimConfig(StrictModel):
 
     ``f = min_lr_factor`` (0.1: 1e-3 decays to 1e-4). ``schedule`` "epoch" steps the
     factor once per epoch, "iteration" evaluates it at the fractional epoch of every
-    optimizer step.
+    optimizer step. ``lr_factors`` maps a parameter-name prefix to a multiplier of
+    ``lr`` for the parameters under it (their own Adam group on the same schedule): a
+    head that a warm start left fresh learns at a from-scratch rate beside a fine-tuned
+    body.
     """
 
     lr: float = Field(default=1e-3, gt=0.0)
@@ -52,6 +55,15 @@ class OptimConfig(StrictModel):
     weight_decay: float = Field(default=0.0, ge=0.0)
     schedule: Literal["epoch", "iteration"] = "iteration"
     grad_clip: float | None = Field(default=10.0, gt=0.0)
+    lr_factors: dict[str, float] = Field(default_factory=dict)
+
+    @field_validator("lr_factors")
+    @classmethod
+    def _positive_factors(cls, v: dict[str, float]) -> dict[str, float]:
+        bad = {k: f for k, f in v.items() if not f > 0 or not k}
+        if bad:
+            raise ValueError(f"lr_factors need non-empty prefixes and factors > 0, got {bad}")
+        return v
 
 
 class DataConfig(StrictModel):

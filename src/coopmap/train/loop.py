@@ -359,7 +359,9 @@ class Trainer:
         if cuda:
             torch.cuda.reset_peak_memory_stats(info.device)
         self.optimizer = torch.optim.Adam(
-            self.model.parameters(), lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay
+            param_groups(self.model, cfg.optim.lr, cfg.optim.lr_factors),
+            lr=cfg.optim.lr,
+            weight_decay=cfg.optim.weight_decay,
         )
         self.accum = cfg.accumulation_steps(info.world_size)
         self.batches_per_epoch = len(self.train_loader)
@@ -608,6 +610,29 @@ def train_model(
 
 
 AXIS_HEAD_PREFIX = "det_head.heads.axis."
+
+
+def param_groups(
+    model: torch.nn.Module, lr: float, factors: dict[str, float]
+) -> list[dict[str, Any]]:
+    """Adam groups: every parameter at ``lr`` (group 0), except those whose name starts
+    with a prefix of ``factors``, at ``lr * factor`` (one group per prefix, in its order;
+    the first prefix that matches wins).
+
+    Raises:
+        ConfigError: a prefix that names no parameter (a typo would train nothing faster).
+    """
+    groups: dict[str, list[torch.nn.Parameter]] = {p: [] for p in factors}
+    rest: list[torch.nn.Parameter] = []
+    for name, param in model.named_parameters():
+        prefix = next((p for p in factors if name.startswith(p)), None)
+        (rest if prefix is None else groups[prefix]).append(param)
+    empty = [p for p, params in groups.items() if not params]
+    if empty:
+        raise ConfigError(f"optim.lr_factors: no parameter of the model starts with {empty}")
+    return [{"params": rest, "lr": lr}] + [
+        {"params": params, "lr": lr * factors[p]} for p, params in groups.items()
+    ]
 
 
 def warm_start(model: torch.nn.Module, state: dict[str, torch.Tensor]) -> int | None:

@@ -4,7 +4,8 @@
 # L2 loss, so its projection onto the axis is a calibrated front / back margin. The
 # seventh retrain found the L1 on (sin, cos) made confident, view-bound front / back
 # guesses (scripts/direction_by_view.py). The axis head's 3x3 convs start from the
-# direction head's, its 1x1 readout fresh; everything else is warm-started. Otherwise
+# direction head's, its 1x1 readout fresh, and the head learns at 10x the lr (`lr_factors`:
+# at 1e-4 its output was still ~0 after 35 Adam steps); everything else is warm-started. Otherwise
 # cpu_rand7 (12,000 randomised scans, Adam 1e-4 cosine to 1e-5 fitted to the budget,
 # fp32, 1 compute thread + 1 loader worker), another seed.
 #   coopmap train --data data/rand --out runs/rand8 --config cpu_rand8 --time-budget 100
@@ -41,6 +42,8 @@ optim:
   weight_decay: 0.0
   schedule: iteration
   grad_clip: 10.0
+  lr_factors:
+    det_head.heads.axis.: 10.0
 data:
   batch_size: 8
   effective_batch: 16
