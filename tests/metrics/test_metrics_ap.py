@@ -185,3 +185,26 @@ def test_frames_must_agree() -> None:
     acc = DetectionAccumulator()
     with pytest.raises(ValueError, match="frame 'map'"):
         acc.add(Boxes.empty(frame="map"), Boxes.empty())
+
+
+def test_direction_and_axis_errors_of_the_matches() -> None:
+    """A flipped person (class 0) matches (the box is the same), its axis is exact and its
+    direction wrong; a trash bin (class 1, yaw-symmetric) has no direction to be right."""
+    gt = _boxes(_box(2.0, yaw=0.3), _box(4.0, yaw=-1.0), _box(6.0, cls=1, yaw=0.5))
+    pred = _boxes(
+        _box(2.0, yaw=0.3 + math.pi), _box(4.0, yaw=-0.9), _box(6.0, cls=1, yaw=0.5 + math.pi)
+    ).with_(yaw_conf=np.array([0.2, 0.9, 0.5], np.float32))
+    acc = DetectionAccumulator()
+    acc.add(pred, gt)
+    res = acc.result()
+    assert res.direction_right[0] == 0.5 and np.isnan(res.direction_right[1])
+    assert res.axis_error[0] == pytest.approx(0.05) and res.axis_error[1] == pytest.approx(0.0)
+    assert res.yaw_error[0] == pytest.approx((math.pi + 0.1) / 2)
+    assert res.direction_conf == {"right": pytest.approx(0.9), "wrong": pytest.approx(0.2)}
+    errors = res.counts_dict()["errors@0.5"]
+    assert errors["person"]["direction_right"] == 0.5
+    assert errors["trash_bin"]["direction_right"] is None
+    assert res.counts_dict()["direction_conf@0.5"] == {
+        "right": pytest.approx(0.9),
+        "wrong": pytest.approx(0.2),
+    }

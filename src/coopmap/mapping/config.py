@@ -286,7 +286,7 @@ class YawConfig(StrictModel):
         default=1.0,
         ge=0,
         description="a detection's direction vote is its score x its direction confidence "
-        "(Boxes.yaw_conf, the length of the network's (sin, cos)) to this power; 0 ignores it",
+        "(Boxes.yaw_conf, see coopmap.model.decode) to this power; 0 ignores it",
     )
     fix_swaps: bool = Field(default=True, description="undo w / l swaps (boxes turned by pi/2)")
     shape_elongation: float = Field(

@@ -10,7 +10,8 @@ the network's weakest output (180-degree flips), so it is kept apart:
 * for classes that are not yaw-symmetric (``classes.py``) the direction along the axis
   is a vote with forgetting (``dir_vote``: > 0 the axis as filtered), each detection
   weighted by its score and by the network's direction confidence (``Boxes.yaw_conf``,
-  the length of its (sin, cos) output: short where it cannot tell front from back);
+  the length of its (sin, cos) output, or of its projection onto the axis output of a
+  ``yaw_axis`` model: short where it cannot tell front from back);
 * an instance of a class that drives or walks forwards (``yaw.motion_classes``) and
   moves faster than ``yaw.motion_speed`` takes its heading from its Kalman velocity,
   which also votes for the direction, while the two agree modulo pi (``yaw.motion_gate``:

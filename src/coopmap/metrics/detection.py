@@ -27,6 +27,7 @@ mAP over a range of IoU thresholds is the mean of the per-threshold mAPs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
@@ -34,8 +35,9 @@ from typing import Literal
 import numpy as np
 
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASS_NAMES, NUM_CLASSES
+from coopmap.classes import CLASS_NAMES, NUM_CLASSES, yaw_symmetric_mask
 from coopmap.errors import ConfigError, InputError
+from coopmap.geometry import angle_diff
 from coopmap.metrics.iou import rotated_iou, yaw_error
 
 __all__ = [
@@ -183,6 +185,9 @@ def mean_ap(ap: np.ndarray, protocol: Protocol) -> float:
     return float(ap[keep].mean()) if keep.any() else 0.0
 
 
+_SYMMETRIC = yaw_symmetric_mask()
+
+
 # --------------------------------------------------------------------------- results
 @dataclass
 class DetectionResult:
@@ -198,6 +203,12 @@ class DetectionResult:
             m (NaN if none).
         yaw_error: (14,) mean heading error of those matches, rad (modulo pi for the
             ``yaw_symmetric`` classes).
+        axis_error: (14,) mean error of those matches' axis (yaw modulo pi), rad.
+        direction_right: (14,) fraction of those matches whose heading is within pi/2 of
+            the truth (NaN for the ``yaw_symmetric`` classes and where none).
+        direction_conf: ``{"right": c, "wrong": c}`` mean ``Boxes.yaw_conf`` of the
+            directed classes' matches with the right and the wrong direction (NaN where
+            none): a calibrated direction confidence is higher for the right ones.
     """
 
     thresholds: tuple[float, ...]
@@ -207,6 +218,11 @@ class DetectionResult:
     n_tp: dict[Protocol, np.ndarray]
     centre_error: np.ndarray
     yaw_error: np.ndarray
+    axis_error: np.ndarray = field(default_factory=lambda: np.full(NUM_CLASSES, np.nan))
+    direction_right: np.ndarray = field(default_factory=lambda: np.full(NUM_CLASSES, np.nan))
+    direction_conf: dict[str, float] = field(
+        default_factory=lambda: {"right": math.nan, "wrong": math.nan}
+    )
 
     def _rows(self, thresholds: Sequence[float]) -> np.ndarray:
         idx = []
@@ -268,9 +284,15 @@ class DetectionResult:
                 for c, name in enumerate(CLASS_NAMES)
             },
             "errors@0.5": {
-                name: {"centre_m": _num(self.centre_error[c]), "yaw_rad": _num(self.yaw_error[c])}
+                name: {
+                    "centre_m": _num(self.centre_error[c]),
+                    "yaw_rad": _num(self.yaw_error[c]),
+                    "axis_rad": _num(self.axis_error[c]),
+                    "direction_right": _num(self.direction_right[c]),
+                }
                 for c, name in enumerate(CLASS_NAMES)
             },
+            "direction_conf@0.5": {k: _num(v) for k, v in self.direction_conf.items()},
         }
 
 
@@ -303,6 +325,9 @@ class DetectionAccumulator:
     _n_gt: np.ndarray = field(default_factory=lambda: np.zeros(NUM_CLASSES, np.int64))
     _centre: list[list[float]] = field(default_factory=_per_class_lists)
     _yaw: list[list[float]] = field(default_factory=_per_class_lists)
+    _axis: list[list[float]] = field(default_factory=_per_class_lists)
+    _right: list[list[bool]] = field(default_factory=_per_class_lists)
+    _conf: dict[bool, list[float]] = field(default_factory=lambda: {True: [], False: []})
 
     def __post_init__(self) -> None:
         self.thresholds = tuple(sorted(float(t) for t in self.thresholds))
@@ -332,6 +357,12 @@ class DetectionAccumulator:
                     i, j = np.flatnonzero(m05 >= 0), m05[m05 >= 0]
                     self._centre[c].extend(np.hypot(*(p.xy[i] - g.xy[j]).T).tolist())
                     self._yaw[c].extend(yaw_error(p.yaw[i], g.yaw[j], np.full(len(i), c)).tolist())
+                    self._axis[c].extend(angle_diff(p.yaw[i], g.yaw[j], period=math.pi).tolist())
+                    if not _SYMMETRIC[c]:
+                        right = np.abs(angle_diff(p.yaw[i], g.yaw[j])) < math.pi / 2
+                        self._right[c].extend(right.tolist())
+                        for ok, conf in zip(right.tolist(), p.yaw_conf[i].tolist(), strict=True):
+                            self._conf[ok].append(conf)
             self._scores[c].append(p.score.astype(np.float64))
 
     def result(self) -> DetectionResult:
@@ -351,4 +382,12 @@ class DetectionAccumulator:
                     ap[proto][k, c] = average_precision(scores, hits[k], int(self._n_gt[c]), proto)
         centre = np.array([np.mean(v) if v else np.nan for v in self._centre])
         yaw = np.array([np.mean(v) if v else np.nan for v in self._yaw])
-        return DetectionResult(self.thresholds, ap, self._n_gt.copy(), n_pred, n_tp, centre, yaw)
+        axis = np.array([np.mean(v) if v else np.nan for v in self._axis])
+        right = np.array([np.mean(v) if v else np.nan for v in self._right])
+        conf = {
+            "right" if ok else "wrong": float(np.mean(v)) if v else math.nan
+            for ok, v in self._conf.items()
+        }
+        return DetectionResult(
+            self.thresholds, ap, self._n_gt.copy(), n_pred, n_tp, centre, yaw, axis, right, conf
+        )
