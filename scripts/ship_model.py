@@ -291,7 +291,9 @@ def main(argv: list[str] | None = None) -> int:
     parts = {n: sum(p.numel() for p in c.parameters()) for n, c in model.named_children()}
     mc, g = model.config, model.config.geometry
     arch = (
-        f"{mc.backbone} backbone, `{mc.seg_head}` segmentation head, BEV {g.rows} x {g.cols} "
+        f"{mc.backbone} backbone, `{mc.seg_head}` segmentation head, "
+        + ("an `axis` output (yaw modulo pi; `yaw_axis`), " if mc.yaw_axis else "")
+        + f"BEV {g.rows} x {g.cols} "
         f"over {g.max_x - g.min_x:g} x {g.max_y - g.min_y:g} m, outputs "
         f"{g.rows // mc.down_ratio} x {g.cols // mc.down_ratio}"
     )

@@ -48,7 +48,7 @@ def test_checkpoint_round_trip_fp32_and_fp16(model, tmp_path: Path) -> None:
     assert loaded.config == model.config and not loaded.training
     with torch.no_grad():
         got = loaded(x)
-    assert all(torch.equal(ref[k], got[k]) for k in OUTPUT_NAMES)
+    assert all(torch.equal(ref[k], got[k]) for k in model.output_names)
     save_checkpoint(tmp_path / "h.pt", model, half=True)
     assert (tmp_path / "h.pt").stat().st_size < 0.6 * (tmp_path / "m.pt").stat().st_size
     half, _ = load_checkpoint(tmp_path / "h.pt")
@@ -90,8 +90,8 @@ def test_onnx_parity(model, tmp_path: Path) -> None:
     with torch.no_grad():
         ref = model(torch.from_numpy(x))
     got = om(x)
-    assert list(got) == list(OUTPUT_NAMES)
-    for name in OUTPUT_NAMES:
+    assert list(got) == list(model.output_names) == [*OUTPUT_NAMES, "axis"]
+    for name in model.output_names:
         assert got[name].shape == tuple(ref[name].shape)
         assert np.abs(got[name] - ref[name].numpy()).max() < 1e-4, name
     det = Detector(path, score_threshold=0.0)  # an .onnx file runs on onnxruntime alone
@@ -103,16 +103,16 @@ def test_onnx_parity(model, tmp_path: Path) -> None:
         export_onnx(model, tmp_path / "old.onnx", opset=13)
 
 
-def test_onnx_parity_of_a_yaw_axis_model(tmp_path: Path) -> None:
+def test_onnx_parity_of_a_model_without_the_axis_output(tmp_path: Path) -> None:
     torch.manual_seed(2)
-    m = build_model("fast", geometry=GEO, yaw_axis=True).eval()
+    m = build_model("fast", geometry=GEO, yaw_axis=False).eval()
     om = OnnxModel(export_onnx(m, tmp_path / "a.onnx"), threads=1)
-    assert om.config.yaw_axis
+    assert not om.config.yaw_axis
     x = np.random.default_rng(1).random((1, 3, 96, 96), dtype=np.float32)
     with torch.no_grad():
         ref = m(torch.from_numpy(x))
     got = om(x)
-    assert list(got) == [*OUTPUT_NAMES, "axis"]
+    assert list(got) == list(OUTPUT_NAMES)
     for name in got:
         assert np.abs(got[name] - ref[name].numpy()).max() < 1e-4, name
     a = Detector.from_model(m, backend="torch", score_threshold=0.0)(_scan(2))

@@ -61,7 +61,7 @@ def test_fast_output_shapes_same_type_in_train_and_eval(mode: str) -> None:
     model = build_model("fast", geometry=BEVGeometry(rows=96, cols=128))
     model.train(mode == "train")
     out = model(torch.rand(2, 3, 96, 128))
-    assert isinstance(out, dict) and tuple(out) == OUTPUT_NAMES
+    assert isinstance(out, dict) and tuple(out) == (*OUTPUT_NAMES, "axis")  # yaw_axis: true
     assert out["hm_cen"].shape == (2, 14, 24, 32)
     assert out["seg"].shape == (2, 15, 24, 32)
     assert all(v.dtype == torch.float32 and torch.isfinite(v).all() for v in out.values())
@@ -166,7 +166,7 @@ def test_warm_start_keeps_the_body_and_starts_another_seg_head_fresh() -> None:
 def test_yaw_axis_model_adds_one_output_and_warm_starts_from_one_without() -> None:
     from coopmap.train.loop import warm_start
 
-    old = build_model("fast", geometry=SMALL)
+    old = build_model("fast", geometry=SMALL, yaw_axis=False)
     new = build_model("fast", geometry=SMALL, yaw_axis=True)
     assert new.output_names == (*OUTPUT_NAMES, "axis") and old.output_names == OUTPUT_NAMES
     with torch.no_grad():

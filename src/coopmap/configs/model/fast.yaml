@@ -3,7 +3,10 @@
 # the whole detection step fits 100 ms on 2 CPU threads (onnxruntime backend). The
 # segmentation head is the small one on the FPN's stride-4 features (seg_head: fpn, the
 # shipped model's since the second CPU retrain; see models/README.md), not the authors'
-# FCN-8s head (the paper preset keeps that one).
+# FCN-8s head (the paper preset keeps that one). `yaw_axis: true` adds the `axis` output
+# (sin 2 yaw, cos 2 yaw; the shipped model's since the eighth CPU retrain): the box's axis
+# modulo pi without the front / back ambiguity, the front from `direction`'s projection
+# onto it (see ModelConfig).
 backbone: resnet18
 geometry:
   min_x: 0.0
@@ -21,3 +24,4 @@ seg_channels: 64
 seg_dropout: 0.1
 backbone_weights: null
 canonical_symmetric_yaw: true
+yaw_axis: true
