@@ -137,6 +137,31 @@ def test_axis_model_decodes_yaw_from_the_axis_and_the_front_from_direction() -> 
         assert -np.pi <= got.yaw[j] <= np.pi
 
 
+def test_a_short_axis_vector_leaves_the_yaw_to_direction() -> None:
+    """A round object's axis is undecidable (a short axis vector): yaw and confidence
+    then come from ``direction`` alone, as for a model without the axis output."""
+    from coopmap.model.decode import AXIS_MIN
+
+    boxes = spread_boxes(2, seed=8)
+    boxes.cls[:] = 0
+    t = encode_targets(boxes, None, FAST)
+    out = targets_as_outputs(t, axis=True)
+    rows, cols = np.divmod(t["indices"][:2], out["direction"].shape[-1])
+    turned = torch.tensor([np.sin(boxes.yaw[0] + 0.7), np.cos(boxes.yaw[0] + 0.7)]) * 0.6
+    for k, scale in ((0, 0.9 * AXIS_MIN), (1, 1.1 * AXIS_MIN)):
+        out["axis"][0, :, rows[k], cols[k]] *= scale
+        out["direction"][0, :, rows[k], cols[k]] = (
+            turned if k == 0 else 0.6 * torch.from_numpy(t["direction"][1])
+        )
+    ((got, _),) = decode(out, FAST, score_threshold=0.3)
+    j0 = int(np.linalg.norm(got.xy - boxes.xy[0], axis=1).argmin())
+    j1 = int(np.linalg.norm(got.xy - boxes.xy[1], axis=1).argmin())
+    assert abs(angle_diff(got.yaw[j0], boxes.yaw[0] + 0.7)) < 1e-4  # direction's angle
+    assert got.yaw_conf[j0] == pytest.approx(0.6, abs=1e-5)
+    assert abs(angle_diff(got.yaw[j1], boxes.yaw[1])) < 1e-4  # the axis, trusted
+    assert got.yaw_conf[j1] == pytest.approx(0.6, abs=1e-5)
+
+
 def test_heatmap_peaks_and_minimum_radius() -> None:
     # CenterNet's radius of a 0.1 m box on the paper's 152 grid is 0; ours is at least 1
     small = Boxes([11], [[5.03, 0.03, -0.36, 0.10, 0.10, 0.28, 0.0]])

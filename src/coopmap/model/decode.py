@@ -26,7 +26,12 @@ from coopmap.boxes import Boxes, footprint_windows
 from coopmap.errors import ModelError
 from coopmap.model.losses import gather_at
 
-__all__ = ["FUSE_SCORE_THRESHOLD", "decode", "decode_tensors", "fuse_class_map"]
+__all__ = ["AXIS_MIN", "FUSE_SCORE_THRESHOLD", "decode", "decode_tensors", "fuse_class_map"]
+
+
+AXIS_MIN = 0.5
+"""Shortest ``axis`` vector that is trusted: the axis of a round object (a trash bin, a
+Robotino) is undecidable and the L1's optimum there a short vector, pointing anywhere."""
 
 
 def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str, torch.Tensor]:
@@ -39,7 +44,9 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
 
     With an ``axis`` output (a ``yaw_axis`` model): the axis angle a = atan2(sin 2 yaw,
     cos 2 yaw) / 2 (modulo pi), the yaw is a or a + pi, whichever ``direction`` points
-    to, and ``yaw_conf`` = |projection of ``direction`` onto the axis| (clamped to 1).
+    to, and ``yaw_conf`` = |projection of ``direction`` onto the axis| (clamped to 1);
+    where the axis vector is shorter than :data:`AXIS_MIN`, yaw and ``yaw_conf`` come
+    from ``direction`` alone, as without an axis output.
     """
     hm = torch.sigmoid(outputs["hm_cen"].float())  # [B, C, h, w]
     b, c, h, w = hm.shape
@@ -59,8 +66,11 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
         axis = gather_at(outputs["axis"].float(), cell)
         a = 0.5 * torch.atan2(axis[..., 0], axis[..., 1])  # (-pi/2, pi/2]
         proj = direction[..., 0] * torch.sin(a) + direction[..., 1] * torch.cos(a)
+        weak = torch.hypot(axis[..., 0], axis[..., 1]) < AXIS_MIN
         yaw = torch.where(proj >= 0, a, a - math.pi * torch.sign(a + 1e-12))
-        yaw_conf = proj.abs().clamp(max=1.0)
+        yaw = torch.where(weak, torch.atan2(direction[..., 0], direction[..., 1]), yaw)
+        length = torch.hypot(direction[..., 0], direction[..., 1])
+        yaw_conf = torch.where(weak, length, proj.abs()).clamp(max=1.0)
     else:
         yaw = torch.atan2(direction[..., 0], direction[..., 1])
         yaw_conf = torch.hypot(direction[..., 0], direction[..., 1]).clamp(max=1.0)
