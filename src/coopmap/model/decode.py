@@ -62,18 +62,17 @@ def decode_tensors(outputs: Mapping[str, torch.Tensor], k: int = 50) -> dict[str
     z = gather_at(outputs["z_coor"].float(), cell)[..., 0]
     dims = gather_at(outputs["dim"].float(), cell).clamp(max=5.0).exp()  # [B, K, 3]
     rc = torch.stack([row.float(), col.float()], dim=-1) + offset
+    yaw = torch.atan2(direction[..., 0], direction[..., 1])
+    yaw_conf = torch.hypot(direction[..., 0], direction[..., 1])
     if "axis" in outputs:
         axis = gather_at(outputs["axis"].float(), cell)
         a = 0.5 * torch.atan2(axis[..., 0], axis[..., 1])  # (-pi/2, pi/2]
         proj = direction[..., 0] * torch.sin(a) + direction[..., 1] * torch.cos(a)
-        weak = torch.hypot(axis[..., 0], axis[..., 1]) < AXIS_MIN
-        yaw = torch.where(proj >= 0, a, a - math.pi * torch.sign(a + 1e-12))
-        yaw = torch.where(weak, torch.atan2(direction[..., 0], direction[..., 1]), yaw)
-        length = torch.hypot(direction[..., 0], direction[..., 1])
-        yaw_conf = torch.where(weak, length, proj.abs()).clamp(max=1.0)
-    else:
-        yaw = torch.atan2(direction[..., 0], direction[..., 1])
-        yaw_conf = torch.hypot(direction[..., 0], direction[..., 1]).clamp(max=1.0)
+        trusted = torch.hypot(axis[..., 0], axis[..., 1]) >= AXIS_MIN
+        front = torch.where(proj >= 0, a, a - math.pi * torch.sign(a + 1e-12))
+        yaw = torch.where(trusted, front, yaw)
+        yaw_conf = torch.where(trusted, proj.abs(), yaw_conf)
+    yaw_conf = yaw_conf.clamp(max=1.0)
     class_map = outputs["seg"].argmax(dim=1).to(torch.uint8)
     return {
         "score": score,
