@@ -24,7 +24,9 @@ import torch.nn.functional as F
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes, footprint_windows
 from coopmap.errors import ModelError
+from coopmap.model.heads import AXIS_OUTPUT
 from coopmap.model.losses import gather_at
+from coopmap.model.net import OUTPUT_NAMES
 
 __all__ = ["AXIS_MIN", "FUSE_SCORE_THRESHOLD", "decode", "decode_tensors", "fuse_class_map"]
 
@@ -110,9 +112,9 @@ def decode(
     tensors = {
         name: torch.as_tensor(v)
         for name, v in outputs.items()
-        if name in ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg", "axis")
+        if name in OUTPUT_NAMES or name in AXIS_OUTPUT
     }
-    if len(tensors) - ("axis" in tensors) != 6:
+    if not set(OUTPUT_NAMES) <= tensors.keys():
         raise ModelError(f"decode needs the six model outputs, got {sorted(outputs)}")
     h, w = tensors["hm_cen"].shape[-2:]
     out_geo = geometry.scaled(int(h), int(w))
