@@ -78,6 +78,7 @@ def scores(metrics: dict[str, Any]) -> dict[str, float | None]:
     """The card's figures from one ``coopmap evaluate`` metrics.json."""
     std, pap = metrics["detection"]["standard"], metrics["detection"]["paper"]
     fused = metrics.get("segmentation_fused") or {}
+    argmax = metrics.get("segmentation_argmax") or {}
     return {
         "map@0.5": std["map@0.5"],
         "map@0.1:0.9": std["map@0.1:0.9"],
@@ -85,6 +86,7 @@ def scores(metrics: dict[str, Any]) -> dict[str, float | None]:
         "paper map@0.5": pap["map@0.5"],
         "seg": metrics["segmentation"]["miou_without_background"],
         "seg fused": fused.get("miou_without_background"),
+        "seg argmax": argmax.get("miou_without_background"),
     }
 
 
@@ -94,7 +96,7 @@ def beats(new: dict[str, Any], old: dict[str, Any]) -> bool:
 
 
 def _per_class(metrics: dict[str, Any], what: str) -> dict[str, float | None]:
-    """Per class name: standard AP@0.5 (``what="ap"``) or raw segmentation IoU ("seg")."""
+    """Per class name: standard AP@0.5 (``what="ap"``) or the head's segmentation IoU ("seg")."""
     if what == "ap":
         ap: dict[str, float | None] = metrics["detection"]["standard"]["ap@0.5"]
         return ap
@@ -186,8 +188,8 @@ def card(
         "same split, same code)",
         "",
         "| split | model | mAP@0.5 std | mAP@0.1:0.9 | mAP@0.5:0.95 | mAP@0.5 paper "
-        "| seg mIoU raw | seg mIoU fused |",
-        "|---|---|---|---|---|---|---|---|",
+        "| seg mIoU argmax | seg mIoU head | seg mIoU fused |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     name = "this" if shipped else "candidate"
     for label, new, old in evals:
@@ -195,8 +197,8 @@ def card(
             s = scores(m)
             lines.append(
                 f"| {label} | {who} | {_f(s['map@0.5'])} | {_f(s['map@0.1:0.9'])} "
-                f"| {_f(s['map@0.5:0.95'])} | {_f(s['paper map@0.5'])} | {_f(s['seg'])} "
-                f"| {_f(s['seg fused'])} |"
+                f"| {_f(s['map@0.5:0.95'])} | {_f(s['paper map@0.5'])} "
+                f"| {_f(s['seg argmax'])} | {_f(s['seg'])} | {_f(s['seg fused'])} |"
             )
     first = scores(evals[0][1])
     ap = _per_class(evals[0][1], "ap")
@@ -214,7 +216,7 @@ def card(
     lines += [
         "",
         f"Goals (issue 12, {evals[0][0]}): mAP@0.5 >= {GOALS['map@0.5']}, mAP@0.5:0.95 >= "
-        f"{GOALS['map@0.5:0.95']}, raw seg mIoU >= {GOALS['seg']}, every class AP@0.5 >= "
+        f"{GOALS['map@0.5:0.95']}, head seg mIoU >= {GOALS['seg']}, every class AP@0.5 >= "
         f"{GOALS['class_ap']}: **{'reached' if reached else 'not reached'}** "
         f"({_f(first['map@0.5'], 4)} / {_f(first['map@0.5:0.95'], 4)} / {_f(first['seg'], 4)}"
         f"{'; below 0.70: ' + ', '.join(low) if low else ''}).",

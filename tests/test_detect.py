@@ -207,3 +207,19 @@ def test_floor_clearance_drops_the_floor_returns_only(model) -> None:
     np.testing.assert_array_equal(_bev(clear)[1][boxes_cells], _bev(keep)[1][boxes_cells])
     with pytest.raises(ConfigError, match="floor_clearance"):
         Detector.from_model(model, floor_clearance=-0.1)
+
+
+def test_class_map_is_the_argmax_without_small_pieces(model) -> None:
+    from coopmap.model.decode import clean_class_map
+
+    pts = level_scene(4)
+    det = Detector.from_model(model, ground="fixed")(pts)
+    assert det.class_map_argmax is not None
+    geo = det.output_geometry
+    np.testing.assert_array_equal(det.class_map, clean_class_map(det.class_map_argmax, geo, 0.08))
+    bare = Detector.from_model(model, ground="fixed", seg_min_area=0.0)(pts)
+    assert bare.class_map_argmax is not None
+    np.testing.assert_array_equal(bare.class_map, bare.class_map_argmax)
+    np.testing.assert_array_equal(bare.class_map_argmax, det.class_map_argmax)
+    with pytest.raises(ConfigError, match="seg_min_area"):
+        Detector.from_model(model, seg_min_area=-0.1)

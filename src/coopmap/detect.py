@@ -47,12 +47,27 @@ from coopmap.ground import (
 )
 from coopmap.io.intensity import normalize_intensity
 
-__all__ = ["SCORE_THRESHOLD", "Detection", "Detector", "DetectorConfig", "GroundMode"]
+__all__ = [
+    "SCORE_THRESHOLD",
+    "SEG_MIN_AREA",
+    "Detection",
+    "Detector",
+    "DetectorConfig",
+    "GroundMode",
+]
 
 _log = logging.getLogger(__name__)
 
 SCORE_THRESHOLD: float = 0.3
 """The paper's confidence threshold: boxes with a lower score are dropped."""
+
+SEG_MIN_AREA: float = 0.08
+"""Smallest connected piece of one class, m^2, that
+:func:`coopmap.model.decode.clean_class_map` keeps in the detector's class map: on the
+``fast`` grid (0.125 m cells, 0.0156 m^2) pieces of up to 5 cells go; a trash bin's
+footprint is 0.1-0.2 m^2. On 150 scans of the randomised validation split the eighth
+retrain's head scored 0.406 mIoU (paper protocol) bare, 0.447 / 0.470 / 0.475 / 0.452
+without the pieces under 3 / 5 / 6 / 8 cells."""
 
 GroundMode = Literal["auto", "fixed", "lowest"]
 FloorSource = Literal["estimated", "smoothed", "fallback", "fixed", "lowest", "given"]
@@ -103,6 +118,9 @@ class DetectorConfig(StrictModel):
     where within its noise the floor was put (0 = keep them, as the training data do)."""
     keep_bev: bool = True
     """Keep the BEV input in each :class:`Detection` (for pictures)."""
+    seg_min_area: float = Field(default=SEG_MIN_AREA, ge=0.0, le=10.0)
+    """m^2: connected pieces of one class smaller than this leave the class map
+    (:func:`coopmap.model.decode.clean_class_map`; 0 keeps the head's argmax as it is)."""
 
     def fixed_floor(self) -> FloorPose:
         """The ``fixed`` pose: ``sensor_height`` (0.5 m) and ``tilt`` (level)."""
@@ -121,7 +139,8 @@ class Detection:
             by descending score. With ``ground="fixed"`` and the default pose this is the
             sensor frame.
         class_map: (h, w) uint8 seg values (0 background, class id + 1) on
-            ``output_geometry`` (152 x 152 for paper, 80 x 80 for fast).
+            ``output_geometry`` (152 x 152 for paper, 80 x 80 for fast): the head's argmax
+            without its pieces under ``seg_min_area`` (:func:`~coopmap.model.decode.clean_class_map`).
         output_geometry: the grid of ``class_map`` (levelled frame).
         bev: the (3, H, W) float32 network input, kept for pictures (or None).
         timings: seconds per step: "filter", "floor", "bev", "network", "decode".
@@ -131,6 +150,7 @@ class Detection:
             "lowest" or "given" (passed to the call).
         floor_estimate: this scan's :class:`~coopmap.ground.FloorEstimate` (``auto``
             only, else None).
+        class_map_argmax: the head's argmax before the small pieces left (or None).
     """
 
     boxes: Boxes
@@ -141,6 +161,7 @@ class Detection:
     floor: FloorPose = NOMINAL_FLOOR
     floor_source: FloorSource = "fixed"
     floor_estimate: FloorEstimate | None = None
+    class_map_argmax: np.ndarray | None = None
 
     def floor_report(self) -> dict[str, Any]:
         """JSON-ready floor facts: source, height (m), roll/pitch (deg) and the estimate."""
@@ -162,8 +183,8 @@ class Detector:
         weights: a coopmap checkpoint (``.pt``) or an exported ``.onnx`` file (which
             always runs on onnxruntime); None = :func:`~coopmap.model.default_weights_path`.
         device, score_threshold, ground, sensor_height, tilt, backend, threads,
-        keep_bev, floor_smoothing, floor_clearance: see :class:`DetectorConfig` (None:
-            its default).
+        keep_bev, floor_smoothing, floor_clearance, seg_min_area: see
+            :class:`DetectorConfig` (None: its default).
         config: a whole :class:`DetectorConfig` instead (the other options must then be
             left at their defaults).
         ground_relative: the former switch: True = ``ground="lowest"``, False =
@@ -187,6 +208,7 @@ class Detector:
         keep_bev: bool = True,
         floor_smoothing: float = 0.0,
         floor_clearance: float | None = None,
+        seg_min_area: float = SEG_MIN_AREA,
         *,
         config: DetectorConfig | None = None,
         ground_relative: bool | None = None,
@@ -207,6 +229,7 @@ class Detector:
                 threads=threads,
                 floor_smoothing=floor_smoothing,
                 keep_bev=keep_bev,
+                seg_min_area=seg_min_area,
                 **({} if floor_clearance is None else {"floor_clearance": floor_clearance}),
             )
         self.cfg = config
@@ -336,7 +359,7 @@ class Detector:
         import torch
 
         from coopmap.bev import encode
-        from coopmap.model import decode
+        from coopmap.model.decode import clean_class_map, decode
 
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
@@ -369,9 +392,10 @@ class Detector:
                 x = torch.from_numpy(bev[None]).to(self.device)
                 outputs = self._torch_model(x)
         t4 = time.perf_counter()
-        boxes, class_map = decode(
+        (boxes, argmax), *_ = decode(
             outputs, self.output_geometry, score_threshold=self.score_threshold
-        )[0]
+        )
+        class_map = clean_class_map(argmax, self.output_geometry, self.cfg.seg_min_area)
         t5 = time.perf_counter()
         timings.update(filter=t1 - t0, floor=t2 - t1, bev=t3 - t2, network=t4 - t3, decode=t5 - t4)
         return Detection(
@@ -383,6 +407,7 @@ class Detector:
             floor,
             source,
             estimate,
+            argmax,
         )
 
 

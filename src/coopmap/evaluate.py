@@ -6,8 +6,11 @@
    sample, AP by the paper's and the standard protocol, :mod:`coopmap.metrics.detection`);
 2. segmentation: the predicted class map (on the network output grid) against the label
    map reduced to that grid by majority vote (:mod:`coopmap.metrics.segmentation`);
-   ``segmentation`` scores the head's raw map, ``segmentation_fused`` the map refined by
-   the detected boxes (:func:`coopmap.model.decode.fuse_class_map`).
+   ``segmentation`` scores the head's map as the detector hands it over (the argmax
+   without its small pieces, :func:`coopmap.model.decode.clean_class_map`; the head
+   alone, no boxes), ``segmentation_argmax`` the bare argmax (when the detector keeps
+   it), ``segmentation_fused`` the map refined by the detected boxes
+   (:func:`coopmap.model.decode.fuse_class_map`).
 
 Ground-truth boxes whose centre lies outside the BEV region are left out by default (the
 detector can only place centres inside it); their number is reported. The
@@ -105,6 +108,8 @@ class EvalResult:
         info: free-form provenance (data directory, weights, ...), copied into the JSON.
         segmentation_fused: per-pixel scores of the fused class map (the head's map
             refined by the detected boxes, :func:`coopmap.model.decode.fuse_class_map`).
+        segmentation_argmax: per-pixel scores of the head's bare argmax (before
+            :func:`coopmap.model.decode.clean_class_map`), None if the detector keeps none.
     """
 
     detection: DetectionResult
@@ -114,6 +119,7 @@ class EvalResult:
     timings: dict[str, float] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
     segmentation_fused: SegmentationResult | None = None
+    segmentation_argmax: SegmentationResult | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``metrics.json`` content.
@@ -122,11 +128,12 @@ class EvalResult:
         undefined); counts, errors in metres / radians, the grid and timings sit in
         ``detection_counts``, ``segmentation_counts``, ``timings_ms`` and ``info``.
         """
-        fused = self.segmentation_fused
+        fused, argmax = self.segmentation_fused, self.segmentation_argmax
         return {
             "detection": self.detection.to_dict(),
             "segmentation": self.segmentation.to_dict(),
             "segmentation_fused": None if fused is None else fused.to_dict(),
+            "segmentation_argmax": None if argmax is None else argmax.to_dict(),
             "detection_counts": self.detection.counts_dict(),
             "segmentation_counts": self.segmentation.counts_dict(),
             "samples": self.n_samples,
@@ -287,8 +294,9 @@ def _detect(
 
 @dataclass
 class _Scores:
-    """The running scores of :func:`evaluate_split`: detection, raw and fused segmentation,
-    the ground truth left out, and the summed step times (ms)."""
+    """The running scores of :func:`evaluate_split`: detection, the head's, its bare
+    argmax's and the fused segmentation, the ground truth left out, and the summed step
+    times (ms)."""
 
     label_geometry: BEVGeometry | None
     """The BEV grid of the label maps (None: the output grid scaled to the map's shape)."""
@@ -296,6 +304,8 @@ class _Scores:
     detection: DetectionAccumulator = field(default_factory=DetectionAccumulator)
     segmentation: SegmentationAccumulator = field(default_factory=SegmentationAccumulator)
     fused: SegmentationAccumulator = field(default_factory=SegmentationAccumulator)
+    argmax: SegmentationAccumulator = field(default_factory=SegmentationAccumulator)
+    n_argmax: int = 0
     n_samples: int = 0
     n_outside: int = 0
     n_seg: int = 0
@@ -318,7 +328,8 @@ class _Scores:
 
     def _add_segmentation(self, seg: np.ndarray, result: DetectionLike) -> None:
         """Score the (h, w) class map against the (H, W) label map ``seg`` reduced to the
-        output grid by majority vote, raw and fused with the boxes."""
+        output grid by majority vote: as handed over, fused with the boxes, and the bare
+        argmax if the result keeps it (``class_map_argmax``)."""
         from coopmap.model.decode import fuse_class_map
         from coopmap.model.targets import reduce_seg_majority
 
@@ -328,6 +339,10 @@ class _Scores:
         )
         self.segmentation.add(np.asarray(result.class_map), seg_gt)
         self.fused.add(fuse_class_map(result.class_map, result.boxes, geometry), seg_gt)
+        argmax = getattr(result, "class_map_argmax", None)
+        if argmax is not None:
+            self.argmax.add(np.asarray(argmax), seg_gt)
+            self.n_argmax += 1
         self.n_seg += 1
 
     def result(self, info: dict[str, Any]) -> EvalResult:
@@ -341,4 +356,7 @@ class _Scores:
             timings,
             {"segmentation_samples": self.n_seg, **info},
             segmentation_fused=self.fused.result() if self.n_seg else None,
+            segmentation_argmax=(
+                self.argmax.result() if self.n_seg and self.n_argmax == self.n_seg else None
+            ),
         )

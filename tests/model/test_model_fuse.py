@@ -11,6 +11,7 @@ from coopmap.dataset import Sample
 from coopmap.errors import ModelError
 from coopmap.evaluate import evaluate_split
 from coopmap.model import fuse_class_map
+from coopmap.model.decode import clean_class_map
 
 GEO = BEVGeometry().scaled(80, 80)  # 10 x 10 m, 0.125 m cells
 
@@ -125,3 +126,68 @@ def test_evaluate_reports_raw_and_fused_segmentation() -> None:
     assert d["segmentation_fused"]["miou_without_background"] == pytest.approx(1.0)
     report = res.report_markdown()
     assert "Fused class map" in report and "| person | 0.0 | 100.0 |" in report
+
+
+def test_clean_class_map_drops_small_pieces_of_one_class() -> None:
+    head = np.zeros(GEO.shape, np.uint8)
+    head[10:14, 10:14] = 2  # 16 cells of a trash bin: kept
+    head[10:12, 14] = 7  # a 2-cell piece of "cart" on its side: goes
+    head[40, 40] = head[41, 41] = head[42, 42] = 3  # 3 diagonal cells: one piece, goes
+    head[60:62, 60:63] = 4  # 6 cells (0.094 m^2 >= 0.08): kept
+    head[70, 70:75] = 5  # 5 cells (0.078 m^2 < 0.08): goes
+    before = head.copy()
+    clean = clean_class_map(head, GEO, 0.08)
+    np.testing.assert_array_equal(head, before)  # the input is not modified
+    expected = np.zeros_like(head)
+    expected[10:14, 10:14] = 2
+    expected[60:62, 60:63] = 4
+    np.testing.assert_array_equal(clean, expected)
+    assert clean.dtype == np.uint8
+    np.testing.assert_array_equal(clean_class_map(head, GEO, 0.0), head)  # 0: the argmax
+    # the area is in m^2: the same pieces on a grid twice as fine are the same decision
+    fine = np.kron(head, np.ones((2, 2), np.uint8))
+    np.testing.assert_array_equal(
+        clean_class_map(fine, GEO.scaled(160, 160), 0.08), np.kron(expected, np.ones((2, 2)))
+    )
+    # diagonal neighbours join a piece (8-neighbourhood): 6 diagonal cells stay
+    diag = np.zeros(GEO.shape, np.uint8)
+    diag[np.arange(6), np.arange(6)] = 9
+    np.testing.assert_array_equal(clean_class_map(diag, GEO, 0.08), diag)
+
+
+def test_clean_class_map_rejects_bad_input() -> None:
+    with pytest.raises(ModelError, match=r"2-D \(h, w\) map, got shape \(1, 80, 80\)"):
+        clean_class_map(np.zeros((1, 80, 80), np.uint8), GEO, 0.08)
+    with pytest.raises(ModelError, match="min_area must be a finite area >= 0 m\\^2, got -1"):
+        clean_class_map(np.zeros((80, 80), np.uint8), GEO, -1.0)
+    with pytest.raises(ModelError, match="got nan"):
+        clean_class_map(np.zeros((80, 80), np.uint8), GEO, float("nan"))
+
+
+class _DetArgmax(_Det):
+    """A detector that also hands over the head's bare argmax (as coopmap.detect does)."""
+
+    def __init__(self, boxes: Boxes, class_map: np.ndarray, argmax: np.ndarray) -> None:
+        super().__init__(boxes, class_map)
+        self.class_map_argmax = argmax
+
+
+def test_evaluate_reports_the_bare_argmax_beside_the_head_map() -> None:
+    person = _box(0, 4.375, -0.625, 1.5, 1.5, 0.0, 1.0)
+    gt = np.zeros(GEO.shape, np.uint8)
+    gt[_cells(person, GEO)] = 1
+    argmax = gt.copy()
+    argmax[70:72, 5] = 8  # a 2-cell speck of a class absent from the scan
+    head = clean_class_map(argmax, GEO, 0.08)
+    sample = Sample("0", np.zeros((1, 4), np.float32), person, gt)
+    det = _DetArgmax(person.with_(score=[0.9]), head, argmax)
+    res = evaluate_split([sample], det, progress=False)
+    assert res.segmentation_argmax is not None
+    # the speck's class is scored (IoU 0) in the argmax, not in the head's map
+    assert res.segmentation_argmax.miou_without_background == pytest.approx(0.5)
+    assert res.segmentation.miou_without_background == pytest.approx(1.0)
+    d = res.to_dict()
+    assert d["segmentation_argmax"]["miou_without_background"] == pytest.approx(0.5)
+    assert "| person | 100.0 | 100.0 | 100.0 |" in res.report_markdown()
+    plain = evaluate_split([sample], _Det(person.with_(score=[0.9]), head), progress=False)
+    assert plain.segmentation_argmax is None and plain.to_dict()["segmentation_argmax"] is None

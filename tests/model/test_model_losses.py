@@ -10,7 +10,13 @@ from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.errors import ModelError
 from coopmap.model import CoopLoss, LossWeights, build_model, collate_targets, encode_targets
-from coopmap.model.losses import LOSS_NAMES, balanced_l1_loss, focal_loss, lovasz_softmax
+from coopmap.model.losses import (
+    LOSS_NAMES,
+    balanced_l1_loss,
+    focal_loss,
+    lovasz_softmax,
+    lovasz_softmax_per_image,
+)
 
 torch.set_num_threads(1)  # 2 threads on a loaded 2-core machine spin badly
 
@@ -201,3 +207,46 @@ def test_lovasz_plus_ce_is_the_sum_of_both() -> None:
     assert torch.allclose(parts["lovasz+ce"], parts["lovasz"] + parts["ce"], atol=1e-6)
     with pytest.raises(Exception, match="seg_loss must be"):
         CoopLoss(seg_loss="dice")  # type: ignore[arg-type]
+
+
+def _one_hot_logits(labels: torch.Tensor, scale: float = 20.0) -> torch.Tensor:
+    """(B, h, w) labels -> (B, 15, h, w) logits that predict them with certainty."""
+    return torch.nn.functional.one_hot(labels, 15).permute(0, 3, 1, 2).float() * scale
+
+
+def test_per_image_lovasz_sees_the_spurious_class_the_metric_scores() -> None:
+    labels = torch.zeros(2, 8, 8, dtype=torch.long)
+    labels[0, 2:4, 2:4] = 3
+    labels[1, 5:7, 1:3] = 5
+    perfect = _one_hot_logits(labels)
+    assert lovasz_softmax_per_image(perfect, labels).item() == pytest.approx(0.0, abs=1e-6)
+    # one background cell of image 0 predicted as class 7, absent from both images' labels
+    spurious = perfect.clone()
+    spurious[0, :, 0, 0] = 0.0
+    spurious[0, 7, 0, 0] = 20.0
+    # image 0 scores {0, 3, 7}: class 7's hinge is its largest probability (1), class 0's
+    # Jaccard loss is 1/60; image 1 is perfect
+    per_image = lovasz_softmax_per_image(spurious, labels)
+    assert per_image.item() == pytest.approx((1.0 + 1 / 60) / 3 / 2, abs=1e-3)
+    assert lovasz_softmax(spurious, labels).item() < 0.01  # the batch-wide loss hardly sees it
+    soft = (spurious / 5.0).requires_grad_(True)  # unsaturated, so the gradient is not 0
+    lovasz_softmax_per_image(soft, labels).backward()
+    assert soft.grad is not None and soft.grad[0, 7, 0, 0] > 0  # descent lowers it
+    ignored = torch.full_like(labels, 255)
+    empty = lovasz_softmax_per_image(perfect.requires_grad_(True), ignored)
+    assert empty.item() == 0.0 and empty.requires_grad
+
+
+def test_per_image_lovasz_plus_wce_is_the_sum_of_both() -> None:
+    bev, boxes, seg = synthetic_sample(4)
+    targets = collate_targets([encode_targets(boxes, seg.astype(np.uint8), GEO)])
+    torch.manual_seed(0)
+    outputs = build_model("fast", geometry=GEO).eval()(torch.from_numpy(bev[None]))
+    loss = CoopLoss(seg_loss="lovasz_img+wce").eval()
+    wce = CoopLoss(seg_loss="lovasz+wce").eval()
+    both = loss(outputs, targets)["seg"]
+    lovasz = lovasz_softmax(outputs["seg"], targets["seg"].long())
+    expected = lovasz_softmax_per_image(outputs["seg"], targets["seg"].long()) + (
+        wce(outputs, targets)["seg"] - lovasz
+    )
+    assert torch.allclose(both, expected, atol=1e-6)

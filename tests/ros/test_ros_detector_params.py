@@ -28,3 +28,10 @@ def test_cli_rejects_an_unknown_backend_before_starting_anything(
 ) -> None:
     assert cli.run([*cmd, "--backend", "tensorrt"]) == 2
     assert "--backend must be 'torch' or 'onnx', got 'tensorrt'" in capsys.readouterr().err
+
+
+def test_seg_min_area_parameter_reaches_the_detector_config() -> None:
+    assert detector_config_from_parameters({"weights": ""}).seg_min_area == 0.08
+    assert detector_config_from_parameters({"weights": "", "seg_min_area": 0.0}).seg_min_area == 0
+    with pytest.raises(ConfigError, match="detector parameter seg_min_area"):
+        detector_config_from_parameters({"weights": "", "seg_min_area": -1.0})

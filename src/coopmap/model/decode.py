@@ -7,8 +7,9 @@ output cells, yaw = atan2(sin, cos) and its direction confidence = min(1, |(sin,
 (the network shortens the vector where it cannot tell front from back), dims =
 exp(log dims) in metres, z read directly.
 
-:func:`fuse_class_map` refines the segmentation head's class map with the decoded boxes
-(instance-aware: inside a confident box, the box's class).
+:func:`clean_class_map` removes the segmentation head's small pieces of one class (the head
+alone, no boxes); :func:`fuse_class_map` refines the head's class map with the decoded
+boxes (instance-aware: inside a confident box, the box's class).
 """
 
 from __future__ import annotations
@@ -28,7 +29,14 @@ from coopmap.model.heads import AXIS_OUTPUT
 from coopmap.model.losses import gather_at
 from coopmap.model.net import OUTPUT_NAMES
 
-__all__ = ["AXIS_MIN", "FUSE_SCORE_THRESHOLD", "decode", "decode_tensors", "fuse_class_map"]
+__all__ = [
+    "AXIS_MIN",
+    "FUSE_SCORE_THRESHOLD",
+    "clean_class_map",
+    "decode",
+    "decode_tensors",
+    "fuse_class_map",
+]
 
 
 AXIS_MIN = 0.5
@@ -135,6 +143,49 @@ def decode(
         )
         results.append((boxes, d["class_map"][i]))
     return results
+
+
+def clean_class_map(class_map: np.ndarray, geometry: BEVGeometry, min_area: float) -> np.ndarray:
+    """The head's class map without its small pieces: a connected (8-neighbour) region of
+    one class smaller than ``min_area`` becomes background.
+
+    The paper's per-sample protocol scores a class in every scan where it is labelled *or*
+    predicted, so a few cells of a class that is not in the scan (a piece of the wrong
+    robot class on a robot, a speck on a wall) cost that class an IoU of 0 for the scan;
+    those pieces are small. This uses the head's map alone (no boxes).
+
+    Args:
+        class_map: (h, w) integer seg values (0 background, class id + 1).
+        geometry: the BEV region of ``class_map`` (its grid is rescaled to (h, w); the
+            cell area comes from it).
+        min_area: m^2 (the detector's default: :data:`coopmap.detect.SEG_MIN_AREA`); 0
+            returns a copy.
+
+    Returns:
+        (h, w) uint8 class map; ``class_map`` is not modified.
+
+    Raises:
+        ModelError: ``class_map`` is not 2-D, or ``min_area`` is negative or not finite.
+    """
+    from scipy import ndimage
+
+    cmap = np.asarray(class_map)
+    if cmap.ndim != 2:
+        raise ModelError(f"class_map must be a 2-D (h, w) map, got shape {cmap.shape}")
+    if not (math.isfinite(min_area) and min_area >= 0):
+        raise ModelError(f"min_area must be a finite area >= 0 m^2, got {min_area}")
+    out = cmap.astype(np.uint8, copy=True)
+    geo = geometry.scaled(*out.shape)
+    min_cells = min_area / (geo.res_x * geo.res_y)
+    if min_cells <= 1:
+        return out
+    eight = np.ones((3, 3), bool)
+    for value in np.unique(out[out > 0]):
+        pieces, _ = ndimage.label(out == value, structure=eight)
+        size = np.bincount(pieces.ravel())
+        size[0] = np.iinfo(size.dtype).max  # (not a piece: the cells of other values)
+        out[size[pieces] < min_cells] = 0
+    return out
 
 
 FUSE_SCORE_THRESHOLD = 0.3

@@ -27,6 +27,7 @@ __all__ = [
     "focal_loss",
     "gather_at",
     "lovasz_softmax",
+    "lovasz_softmax_per_image",
 ]
 
 LOSS_NAMES: tuple[str, ...] = ("hm_cen", "cen_offset", "direction", "z_coor", "dim", "seg", "axis")
@@ -116,9 +117,52 @@ def lovasz_softmax(
     return torch.stack(losses).mean()
 
 
-SEG_LOSSES = ("lovasz", "ce", "lovasz+ce", "lovasz+wce")
-"""Segmentation losses: the paper's Lovasz-softmax, cross-entropy, their sum, and Lovasz
-plus class-balanced cross-entropy (:class:`ClassBalance`)."""
+def lovasz_softmax_per_image(
+    logits: torch.Tensor, labels: torch.Tensor, ignore: int = IGNORE_INDEX
+) -> torch.Tensor:
+    """Lovasz-softmax per image over the classes the paper's per-sample IoU scores there.
+
+    The evaluation (DESIGN.md, Metrics) averages a class's IoU over the samples in which
+    it is in the ground truth *or* the prediction, so a few pixels of a class absent from
+    a scan cost that class a 0 for the scan. Per image, this loss takes every class in the
+    labels or in the argmax prediction; for a predicted class absent from the labels the
+    Lovasz hinge is the largest probability of that class in the image (the worst spurious
+    pixel). The loss is the mean over images of the mean over those classes.
+
+    Args:
+        logits: (B, C, h, w) class logits. labels: (B, h, w) int64, ``ignore`` skipped.
+
+    Returns:
+        Scalar; 0 (with a graph) when every label is ``ignore``.
+    """
+    c = logits.shape[1]
+    probs_all = torch.softmax(logits, dim=1)
+    pred_all = logits.detach().argmax(dim=1)
+    losses = []
+    for i in range(logits.shape[0]):
+        lab = labels[i].reshape(-1)
+        keep = lab != ignore
+        if not keep.any():
+            continue
+        probs = probs_all[i].reshape(c, -1)[:, keep]
+        lab = lab[keep]
+        classes = torch.unique(torch.cat([lab, pred_all[i].reshape(-1)[keep]]))
+        per_class = []
+        for cls in classes:
+            fg = (lab == cls).to(probs.dtype)
+            errors = (fg - probs[cls]).abs()
+            errors_sorted, perm = torch.sort(errors, descending=True)
+            per_class.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
+        losses.append(torch.stack(per_class).mean())
+    if not losses:
+        return logits.sum() * 0.0
+    return torch.stack(losses).mean()
+
+
+SEG_LOSSES = ("lovasz", "ce", "lovasz+ce", "lovasz+wce", "lovasz_img+wce")
+"""Segmentation losses: the paper's Lovasz-softmax, cross-entropy, their sum, Lovasz
+plus class-balanced cross-entropy (:class:`ClassBalance`), and the per-image Lovasz over
+the metric's classes (:func:`lovasz_softmax_per_image`) plus the balanced cross-entropy."""
 
 
 class ClassBalance(nn.Module):
@@ -189,7 +233,7 @@ class CoopLoss(nn.Module):
     def __init__(
         self,
         weights: LossWeights | None = None,
-        seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce"] = "lovasz",
+        seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce", "lovasz_img+wce"] = "lovasz",
         num_seg_classes: int = 15,
     ) -> None:
         super().__init__()
@@ -224,7 +268,9 @@ class CoopLoss(nn.Module):
             losses[name] = (per_elem * mask.unsqueeze(-1)).sum() / denom
         seg_labels = targets["seg"].long()
         seg = outputs["seg"].sum() * 0.0
-        if "lovasz" in self.seg_loss:
+        if self.seg_loss.startswith("lovasz_img"):
+            seg = seg + lovasz_softmax_per_image(outputs["seg"], seg_labels)
+        elif "lovasz" in self.seg_loss:
             seg = seg + lovasz_softmax(outputs["seg"], seg_labels)
         if "ce" in self.seg_loss and (seg_labels != IGNORE_INDEX).any():
             # dense per-pixel gradients: Lovasz alone learns the empty background slowly

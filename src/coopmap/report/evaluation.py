@@ -68,34 +68,34 @@ def evaluation_report(ev: EvalResult) -> Report:
 
 
 def _fused_section(ev: EvalResult) -> Section:
-    """Per-class IoU of the head's raw class map beside the fused one (metrics.json
+    """Per-class IoU of the head's bare argmax (if kept), of the head's map as the
+    detector hands it over and of the fused one (metrics.json ``segmentation_argmax`` /
     ``segmentation`` / ``segmentation_fused``)."""
     from coopmap.classes import CLASS_NAMES
     from coopmap.model.decode import FUSE_SCORE_THRESHOLD
 
-    raw, fused = ev.segmentation, ev.segmentation_fused
+    head, fused, argmax = ev.segmentation, ev.segmentation_fused, ev.segmentation_argmax
     assert fused is not None
+    maps = ([argmax] if argmax is not None else []) + [head, fused]
     pct = "{:.1f}"
     rows = [
-        [name, fmt(raw.iou[k], pct, 100), fmt(fused.iou[k], pct, 100)]
+        [name, *(fmt(m.iou[k], pct, 100) for m in maps)]
         for k, name in enumerate(("background", *CLASS_NAMES))
     ]
-    rows.append(
-        [
-            "mean w/o background",
-            fmt(raw.miou_without_background, pct, 100),
-            fmt(fused.miou_without_background, pct, 100),
-        ]
-    )
+    rows.append(["mean w/o background", *(fmt(m.miou_without_background, pct, 100) for m in maps)])
+    header = ["class", *(["IoU argmax"] if argmax is not None else []), "IoU head", "IoU fused"]
     return Section(
         "Fused class map",
         [
             Paragraph(
-                "The segmentation head's class map refined by the detected boxes "
-                f"(score >= {FUSE_SCORE_THRESHOLD}): inside a box the head's object cells take "
-                "the box's class, object cells outside every box become background "
-                "(`coopmap.model.decode.fuse_class_map`). IoU per class, %, paper protocol."
+                "The head's map is its argmax without the pieces of one class smaller than "
+                "the detector's `seg_min_area` (`coopmap.model.decode.clean_class_map`: the "
+                "head alone, no boxes). The fused map is the head's map refined by the "
+                f"detected boxes (score >= {FUSE_SCORE_THRESHOLD}): inside a box the head's "
+                "object cells take the box's class, object cells outside every box become "
+                "background (`coopmap.model.decode.fuse_class_map`). IoU per class, %, "
+                "paper protocol."
             ),
-            Table(["class", "IoU raw head", "IoU fused"], rows),  # type: ignore[arg-type]
+            Table(header, rows),  # type: ignore[arg-type]
         ],
     )

@@ -33,7 +33,8 @@ restart it), ``ground_relative`` (former switch: true = ``ground: lowest``), ``b
 (torch | onnx: onnxruntime on the CPU, the checkpoint exported at start; an ``.onnx``
 ``weights`` file always runs on it), ``device`` (cpu, torch), ``threads`` (CPU threads of
 the network: 1; 0 = torch's default, 2 for onnxruntime; the node sets torch's global
-count), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot
+count), ``seg_min_area`` (0.08 m^2: smaller pieces of one class leave the published
+segmentation; 0 = the head's argmax), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot
 when ``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's),
 ``log_every`` (frames between timing logs). Boxes and markers are in the levelled frame
 (the floor at z = -0.5 m under the sensor, x/y the sensor's projected onto the floor).
@@ -56,7 +57,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from coopmap.detect import SCORE_THRESHOLD
+from coopmap.detect import SCORE_THRESHOLD, SEG_MIN_AREA
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D
 from coopmap.messages import (
@@ -144,6 +145,7 @@ def detector_config_from_parameters(params: dict[str, Any]) -> DetectorConfig:
             tilt=None if tilt == [0.0, 0.0] else (math.radians(tilt[0]), math.radians(tilt[1])),
             threads=threads or None,
             floor_smoothing=float(params.get("floor_smoothing", 0.8)),
+            seg_min_area=float(params.get("seg_min_area", SEG_MIN_AREA)),
             keep_bev=False,
         )
     except ValidationError as err:
@@ -178,6 +180,7 @@ class DetectorNode(Node):
             "ground_relative": bool(self.declare_parameter("ground_relative", False).value),
             "device": str(self.declare_parameter("device", "cpu").value),
             "backend": str(self.declare_parameter("backend", "torch").value),
+            "seg_min_area": float(self.declare_parameter("seg_min_area", SEG_MIN_AREA).value),
         }
         pose_slop = float(self.declare_parameter("pose_slop", 0.05).value)
         threads = int(self.declare_parameter("threads", 1).value)

@@ -133,10 +133,11 @@ class TrainConfig(StrictModel):
     )
     tensorboard: bool = True
     loss_weights: dict[str, float] | None = None
-    seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce"] = Field(
+    seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce", "lovasz_img+wce"] = Field(
         default="lovasz",
         description="segmentation loss: the paper's Lovasz-softmax, cross-entropy, their sum, "
-        "or Lovasz + class-balanced cross-entropy (median-frequency weights)",
+        "Lovasz + class-balanced cross-entropy (median-frequency weights), or the per-image "
+        "Lovasz over the metric's classes (those labelled or predicted) + that cross-entropy",
     )
     init_weights: str | None = Field(
         default=None,
