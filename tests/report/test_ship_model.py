@@ -24,6 +24,7 @@ def _metrics(map50: float, seg: float, table_ap: float = 0.5) -> dict[str, Any]:
             "per_class": {c: {"iou": seg} for c in CLASS_NAMES},
         },
         "segmentation_fused": {"miou_without_background": seg + 0.05},
+        "segmentation_argmax": {"miou_without_background": seg - 0.1},
         "detection_counts": {"counts": {c: {"gt": 10} for c in CLASS_NAMES}},
     }
 
@@ -98,8 +99,8 @@ def test_the_card_has_before_after_rows_goals_and_per_class_figures(tmp_path: Pa
         shipped=True,
         limits="- CPU-bound.",
     )
-    assert "| nominal | before | 0.850 | 0.650 | 0.400 | 0.850 | 0.470 | 0.520 |" in text
-    assert "| nominal | this | 0.860 | 0.660 | 0.400 | 0.860 | 0.500 | 0.550 |" in text
+    assert "| nominal | before | 0.850 | 0.650 | 0.400 | 0.850 | 0.370 | 0.470 | 0.520 |" in text
+    assert "| nominal | this | 0.860 | 0.660 | 0.400 | 0.860 | 0.400 | 0.500 | 0.550 |" in text
     assert "160 samples (0.18 epochs)" in text  # 20 x 8 of 900
     assert "fp32" in text and "120 parameters (backbone 100, neck 20)" in text
     assert "Adam 1e-4, cosine to 1e-5" in text and "loads by default" in text
