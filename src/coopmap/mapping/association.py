@@ -37,6 +37,7 @@ from coopmap.mapping.static_map import StaticMap
 __all__ = [
     "Detections",
     "Pairs",
+    "box_rows",
     "close_pairs",
     "firsts",
     "match",
@@ -92,6 +93,17 @@ def firsts(group: np.ndarray, order_key: np.ndarray) -> np.ndarray:
     return out
 
 
+def box_rows(xy: np.ndarray, w: np.ndarray, l: np.ndarray, yaw: np.ndarray) -> np.ndarray:  # noqa: E741
+    """(K, 5) float64 rows (x, y, w, l, yaw) of boxes given as (K, 2) centres and (K,)
+    sizes and yaws (``np.column_stack``, filled into one preallocated array)."""
+    out = np.empty((len(xy), 5))
+    out[:, :2] = xy
+    out[:, 2] = w
+    out[:, 3] = l
+    out[:, 4] = yaw
+    return out
+
+
 _UNIT = (np.arange(8) + 0.5) / 8 - 0.5  # 8 x 8 sample points of a unit box
 
 
@@ -136,7 +148,7 @@ class Detections:
 
     def box(self, rows: np.ndarray) -> np.ndarray:
         """(K, 5) (x, y, w, l, yaw)."""
-        return np.column_stack([self.xy[rows], self.w[rows], self.l[rows], self.yaw[rows]])
+        return box_rows(self.xy[rows], self.w[rows], self.l[rows], self.yaw[rows])
 
     def __len__(self) -> int:
         return len(self.cls)
@@ -212,11 +224,11 @@ def _in_static(static_map: StaticMap, xy: np.ndarray) -> np.ndarray:
     """(D,) bool: the point lies on an occupied or unknown (inside a wall) cell of the
     static map (outside the map counts as free)."""
     rc = np.floor(static_map.world_to_cell(xy)).astype(np.int64)
+    r, c = rc[:, 0], rc[:, 1]
     rows, cols = static_map.shape
-    ok = (rc[:, 0] >= 0) & (rc[:, 0] < rows) & (rc[:, 1] >= 0) & (rc[:, 1] < cols)
-    out = np.zeros(len(xy), bool)
-    occ = static_map.occupancy[rc[ok, 0], rc[ok, 1]]
-    out[ok] = (occ >= 50) | (occ < 0)
+    ok = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+    occ = static_map.occupancy.take(np.where(ok, r * cols + c, 0))  # (outside: masked)
+    out: np.ndarray = ok & ((occ >= 50) | (occ < 0))
     return out
 
 
@@ -236,10 +248,11 @@ def _subset(det: Detections, keep: np.ndarray) -> Detections:
 
 def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np.ndarray:
     """(K,) the class posterior of instance ``slots[k]`` for class ``cls[k]``."""
-    votes = store.cls_votes[slots]
-    total = votes.sum(axis=1)
-    p = votes[np.arange(len(slots)), cls] / np.maximum(total, 1e-12)
-    out: np.ndarray = np.where(total > 0, p, (store.cls[slots] == cls).astype(np.float64))
+    total = store.cls_votes[slots].sum(axis=1)
+    out: np.ndarray = store.cls_votes[slots, cls] / np.maximum(total, 1e-12)
+    voted = total > 0
+    if np.count_nonzero(voted) < len(voted):  # no votes yet: 1 for its own class
+        out = np.where(voted, out, (store.cls[slots] == cls).astype(np.float64))
     return out
 
 
@@ -385,7 +398,7 @@ def new_detection_groups(
         )
         if np.count_nonzero(cand):
             s, ac = s[cand], a[cand]
-            old = np.column_stack([st.kx[s, :, 0], st.w[s], st.l[s], st.ky[s, 0, 0]])
+            old = box_rows(st.kx[s, :, 0], st.w[s], st.l[s], st.ky[s, 0, 0])
             dbl = new_area_fraction(det.box(u[ac]), old) <= cfg.double_new_fraction
             drop = np.zeros(len(u), bool)
             drop[ac[dbl]] = True

@@ -49,6 +49,7 @@ _SYMMETRIC = yaw_symmetric_mask()
 _NOMINAL = np.array([c.dims[:2] for c in CLASSES])  # (14, 2) nominal (w, l), m
 _ELONG = _NOMINAL[:, 1] - _NOMINAL[:, 0]  # (14,) nominal l - w, m
 _SWAPPABLE = np.abs(_ELONG) > 0.32 * _NOMINAL.max(axis=1)  # clearly elongated classes
+_ELONG_SIGN = np.sign(_ELONG)  # (14,) +1: nominally longer than wide
 _SUM_COLUMNS = np.arange(8)  # the columns of the per-instance sums in StateEstimator.update
 _FEW_ROBOTS = 8  # robot_update filters this many robots one by one in Python floats
 
@@ -74,7 +75,8 @@ def predicted_xy(
 ) -> np.ndarray:
     """(M, 2) filter positions at ``t`` (held after ``coast_time`` unseen), m."""
     dt = _horizon(st, slots, t, coast_time)
-    xy: np.ndarray = st.kx[slots, :, 0] + dt[:, None] * st.kx[slots, :, 1]
+    kx = st.kx[slots]  # (M, 2, 2), gathered once
+    xy: np.ndarray = kx[:, :, 0] + dt[:, None] * kx[:, :, 1]
     return xy
 
 
@@ -83,7 +85,8 @@ def predicted_axis(
 ) -> np.ndarray:
     """(M,) the filtered box axis at ``t`` (held after ``coast_time`` unseen), rad."""
     dt = _horizon(st, slots, t, coast_time)
-    return wrap_angles(st.ky[slots, 0, 0] + dt * st.ky[slots, 0, 1])
+    ky = st.ky[slots, 0]  # (M, 2) axis, rate
+    return wrap_angles(ky[:, 0] + dt * ky[:, 1])
 
 
 def heading(
@@ -189,7 +192,7 @@ class StateEstimator:
         swapped = (
             _SWAPPABLE[cls]  # clearly elongated classes only
             & (np.abs(d) > 0.05)
-            & (np.sign(d) != np.sign(_ELONG[cls]))
+            & (np.sign(d) != _ELONG_SIGN[cls])
         )
         if not self.config.yaw.fix_swaps:
             swapped[:] = False
@@ -238,7 +241,7 @@ class StateEstimator:
         sym = _SYMMETRIC[cls]
         behind = st.dir_vote[slots] < 0
         ahead = np.where(behind, -1.0, 1.0)  # heading = axis (+1) or + pi
-        d = wrap_angles(yaw - axis - np.pi * behind * ~sym)  # against the heading
+        d = wrap_angles(yaw - axis - np.pi * (behind & ~sym))  # against the heading
         # a jump beyond flip_threshold is the network's 180-degree flip (always modulo pi
         # for symmetric classes); smaller ones are real turns, taken as they are
         v = st.kx[slots, :, 1]
@@ -257,13 +260,17 @@ class StateEstimator:
         uslots, inv = unique_slots(slots, st.capacity)
         n = len(uslots)
         # all score-weighted sums per instance in one bincount: (n, 8) columns
-        cols = (t, xy[:, 0], xy[:, 1], w, l, score, rel, np.ones(len(t)))
-        values = np.column_stack(cols) * score[:, None]
+        # t, x, y, w, l, score, rel, 1 (filled in place: cheaper than np.column_stack)
+        values = np.empty((len(t), len(_SUM_COLUMNS)))
+        values[:, 0], values[:, 1:3], values[:, 3], values[:, 4] = t, xy, w, l
+        values[:, 5], values[:, 6], values[:, 7] = score, rel, 1.0
+        values *= score[:, None]
+        ncol = values.shape[1]
         sums = np.bincount(
-            (inv[:, None] * len(cols) + _SUM_COLUMNS).ravel(),
+            (inv[:, None] * ncol + _SUM_COLUMNS).ravel(),
             weights=values.ravel(),
-            minlength=n * len(cols),
-        ).reshape(n, len(cols))
+            minlength=n * ncol,
+        ).reshape(n, ncol)
         wsum = sums[:, -1]
         mean = sums[:, :-1] / np.maximum(wsum, 1e-12)[:, None]
         m = _Measurement(
@@ -342,7 +349,7 @@ class StateEstimator:
         st, k = self.store, self.config.kalman
         r_pos = k.pos_sigma**2 / np.maximum(m.weight, 1e-3)
         nis_old, q_min = st.nis[s], st.q_min[s]
-        lam = np.clip((nis_old - k.nis_low) / (k.nis_high - k.nis_low), 0.0, 1.0)
+        lam = np.minimum(np.maximum((nis_old - k.nis_low) / (k.nis_high - k.nis_low), 0.0), 1.0)
         q = q_min * (st.q[s] / q_min) ** lam
         kx, kp = cv_predict(st.kx[s], st.kP[s], dt, q)
         innov = m.xy - kx[:, :, 0]

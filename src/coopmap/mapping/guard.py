@@ -107,7 +107,7 @@ def sane_arrays(
     with np.errstate(invalid="ignore") if not all_finite else contextlib.nullcontext():
         # NaN compares False: counted as non_finite first
         known = (cls >= 0) & (cls < NUM_CLASSES)
-        sized = (w >= lo) & (w <= hi) & (length >= lo) & (length <= hi)
+        sized = (np.minimum(w, length) >= lo) & (np.maximum(w, length) <= hi)  # (NaN: False)
         near = np.hypot(p[:, 0], p[:, 1]) <= limits.max_distance
     if np.count_nonzero(numbers & known & sized & near) == n and not (
         cap and n > limits.max_detections

@@ -104,6 +104,7 @@ class Occupancy:
         self.patch_axis = (np.arange(cells) - (cells - 1) / 2) * res  # (P,) m
         self._patch_res = float(self.patch_axis[1] - self.patch_axis[0])  # m (~ res)
         self._r2 = self.patch_axis[:, None] ** 2 + self.patch_axis[None, :] ** 2  # (P, P) m^2
+        self._ones = np.ones(cells)  # (P,)
         self._cycle = 0
         self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
         self._stacked = np.zeros((0, 0, 0), np.uint8)
@@ -254,8 +255,9 @@ class Occupancy:
                 obs[disc] = r2 <= hl[disc] ** 2
         # the window's reach in pixels: a window wholly inside the class map needs no test
         u_end, v_end = axis[mid + min(ri + 1, mid)], axis[mid + min(rj + 1, mid)]
-        reach_r = (np.abs(cy) * u_end + np.abs(sy) * v_end) / geo.res_x
-        reach_c = (np.abs(sy) * u_end + np.abs(cy) * v_end) / geo.res_y
+        acy, asy = np.abs(cy), np.abs(sy)
+        reach_r = (acy * u_end + asy * v_end) / geo.res_x
+        reach_c = (asy * u_end + acy * v_end) / geo.res_y
         inside = (r0 - reach_r >= 0) & (r0 + reach_r < geo.rows)
         inside &= (c0 - reach_c >= 0) & (c0 + reach_c < geo.cols)
         if np.count_nonzero(inside) < len(inside):
@@ -269,13 +271,14 @@ class Occupancy:
         hit = (val > 0) if pcfg.class_agnostic else (val == (st.cls[slots] + 1)[:, None, None])
         hit &= obs
         # the batch's slots are distinct: a dense read-modify-write of their windows;
-        # observed cells decay, the others are kept (+ 0 is exact)
+        # observed cells decay, the others are kept (x 1 and + 0 are exact; one factor
+        # array for both is much cheaper than a masked multiply, ``where=obs``)
         win = (slots, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
-        decay = np.float32(pcfg.decay)
+        factor = np.where(obs, np.float32(pcfg.decay), np.float32(1.0))  # (S, ni, nj) float32
         hits, seen = st.patch_hits[win], st.patch_obs[win]  # (copies)
-        np.multiply(hits, decay, out=hits, where=obs)
+        hits *= factor
         hits += hit
-        np.multiply(seen, decay, out=seen, where=obs)
+        seen *= factor
         seen += obs
         st.patch_hits[win], st.patch_obs[win] = hits, seen
         st.has_patch[slots[hit.any(axis=(1, 2))]] = True
@@ -320,7 +323,8 @@ class Occupancy:
         painted = (obs >= pcfg.min_observations) & (hits >= pcfg.occupied_ratio * obs)
         painted &= self._r2[None, win, win] <= (reach**2)[:, None, None]
         wt = painted.astype(np.float64)
-        rows, cols = wt.sum(axis=2), wt.sum(axis=1)  # (K, n) marginals
+        ones = self._ones[: len(u)]  # (sums of 0 / 1 by matmul: exact, faster than .sum)
+        rows, cols = wt @ ones, ones @ wt  # (K, n) marginals
         n = rows.sum(axis=1)
         u2 = u**2
         su, sv, suu, svv = rows @ u, cols @ u, rows @ u2, cols @ u2

@@ -26,6 +26,7 @@ import numpy as np
 from coopmap.mapping.association import (
     Detections,
     Pairs,
+    box_rows,
     close_pairs,
     firsts,
     new_area_fraction,
@@ -73,8 +74,11 @@ class TrackManager:
         found = [self._robot_slot(f) for f in frames]
         slots = np.array([slot for slot, _ in found], np.int64)
         cls = np.array([f.robot_class for f in frames], np.int64)
+        # (F, 6) stamp, pose (x, y, yaw) and footprint (w, l) of every frame, in one array
+        rows = np.array([(f.stamp, *f.pose.as_tuple(), *f.robot_dims) for f in frames], np.float64)
+        stamps, pose = rows[:, 0], rows[:, 1:4]
         st.cls[slots] = cls
-        st.w[slots], st.l[slots] = np.array([f.robot_dims for f in frames], np.float64).T
+        st.w[slots], st.l[slots] = rows[:, 4], rows[:, 5]
         st.cls_votes[slots] = 0.0
         st.cls_votes[slots, cls] = 1.0
         self.estimator.set_class_noise(slots)
@@ -85,8 +89,6 @@ class TrackManager:
         st.dir_vote[slots] = 1e6  # a robot's own heading is never turned
         st.conf[slots] = 1.0
         st.exist[slots] = self.config.existence.cap
-        stamps = np.array([f.stamp for f in frames])
-        pose = np.array([f.pose.as_tuple() for f in frames])  # (F, 3)
         if len(set(slots.tolist())) == len(slots):  # one frame per robot (the usual case)
             self.estimator.robot_update(slots, stamps, pose)
             st.hits[slots] += 1
@@ -172,9 +174,8 @@ class TrackManager:
         obj = ~st.is_robot[pairs.slots]
         slots, rows = pairs.slots[obj], pairs.rows[obj]
         floor = ecfg.score_floor
-        np.add.at(
-            st.exist, slots, ecfg.hit * np.clip((det.score[rows] - floor) / (1 - floor), 0, 1)
-        )
+        support = np.minimum(np.maximum((det.score[rows] - floor) / (1 - floor), 0.0), 1.0)
+        np.add.at(st.exist, slots, ecfg.hit * support)  # (score above the floor, in [0, 1])
         np.add.at(st.hits, slots, 1)
         if len(sightings):  # robots that should have seen them (and did not match them)
             loss = ecfg.miss + ecfg.free * ~sightings.support
@@ -184,7 +185,7 @@ class TrackManager:
         touched = slot_set(
             np.concatenate([slots, sightings.slot]), st.capacity, st.alive & ~st.is_robot
         )
-        exist = np.clip(st.exist[touched], ecfg.delete, ecfg.cap)
+        exist = np.minimum(np.maximum(st.exist[touched], ecfg.delete), ecfg.cap)  # (np.clip)
         st.exist[touched] = exist
         st.confirmed[touched] |= exist >= ecfg.confirm
         gone = touched[exist <= ecfg.delete]
@@ -229,14 +230,8 @@ class TrackManager:
         keep, drop = np.where(a_keeps, a, b), np.where(a_keeps, b, a)
 
         both = np.concatenate([drop, keep])  # both boxes (x, y, w, l, axis) at once
-        box = np.column_stack(
-            [
-                st.kx[both, :, 0],
-                st.w[both],
-                st.l[both],
-                predicted_axis(st, both, st.t_state[both], 0.0),
-            ]
-        )
+        axis = predicted_axis(st, both, st.t_state[both], 0.0)
+        box = box_rows(st.kx[both, :, 0], st.w[both], st.l[both], axis)
         n = len(drop)
         dbl = new_area_fraction(box[:n], box[n:]) <= cfg.double_new_fraction
         for k, d in zip(keep[dbl].tolist(), drop[dbl].tolist(), strict=True):
