@@ -108,9 +108,14 @@ def lovasz_softmax(
     probs, labels = probs[keep], labels[keep]
     if labels.numel() == 0:
         return logits.sum() * 0.0
+    return _lovasz_mean(probs, labels, torch.unique(labels))
+
+
+def _lovasz_mean(probs: torch.Tensor, labels: torch.Tensor, classes: torch.Tensor) -> torch.Tensor:
+    """Mean over ``classes`` of the Lovasz hinge of (P, C) probabilities against (P,) labels."""
     losses = []
-    for cls in torch.unique(labels):
-        fg = (labels == cls).float()
+    for cls in classes:
+        fg = (labels == cls).to(probs.dtype)
         errors = (fg - probs[:, cls]).abs()
         errors_sorted, perm = torch.sort(errors, descending=True)
         losses.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
@@ -144,16 +149,10 @@ def lovasz_softmax_per_image(
         keep = lab != ignore
         if not keep.any():
             continue
-        probs = probs_all[i].reshape(c, -1)[:, keep]
+        probs = probs_all[i].reshape(c, -1).T[keep]  # [P, C]
         lab = lab[keep]
         classes = torch.unique(torch.cat([lab, pred_all[i].reshape(-1)[keep]]))
-        per_class = []
-        for cls in classes:
-            fg = (lab == cls).to(probs.dtype)
-            errors = (fg - probs[cls]).abs()
-            errors_sorted, perm = torch.sort(errors, descending=True)
-            per_class.append(torch.dot(errors_sorted, _lovasz_grad(fg[perm])))
-        losses.append(torch.stack(per_class).mean())
+        losses.append(_lovasz_mean(probs, lab, classes))
     if not losses:
         return logits.sum() * 0.0
     return torch.stack(losses).mean()
