@@ -223,3 +223,31 @@ def test_class_map_is_the_argmax_without_small_pieces(model) -> None:
     np.testing.assert_array_equal(bare.class_map_argmax, det.class_map_argmax)
     with pytest.raises(ConfigError, match="seg_min_area"):
         Detector.from_model(model, seg_min_area=-0.1)
+
+
+def test_obstacles_are_the_returns_above_the_floor_and_ride_in_the_segmentation(model) -> None:
+    from coopmap.bev import obstacle_mask
+    from coopmap.classes import OBSTACLE
+
+    det = Detector.from_model(model, ground="fixed")(level_scene(3))
+    assert det.obstacles is not None and det.obstacles.shape == det.class_map.shape
+    np.testing.assert_array_equal(
+        det.obstacles, obstacle_mask(_bev(det), GEO, det.class_map.shape, 0.15)
+    )
+    # the two 0.5 x 0.5 m boxes at (4, 0) and (6.5, -2) rise 1.7 m; the floor does not count
+    geo = det.output_geometry
+    rows, cols = np.nonzero(det.obstacles)
+    x = geo.min_x + (rows + 0.5) * geo.res_x
+    y = geo.min_y + (cols + 0.5) * geo.res_y
+    near = (np.abs(x - 4.25) < 0.6) & (np.abs(y - 0.25) < 0.6)
+    near |= (np.abs(x - 6.75) < 0.6) & (np.abs(y + 1.75) < 0.6)
+    assert near.all() and near.sum() >= 8
+    seg = det.segmentation
+    background = det.class_map == 0
+    np.testing.assert_array_equal(seg[background & det.obstacles], OBSTACLE)
+    np.testing.assert_array_equal(
+        seg[~(background & det.obstacles)], det.class_map[~(background & det.obstacles)]
+    )
+    assert not (det.class_map == OBSTACLE).any()  # the class map itself stays 0..14
+    with pytest.raises(ConfigError, match="obstacle_height"):
+        Detector.from_model(model, obstacle_height=-0.1)

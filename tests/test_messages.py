@@ -14,6 +14,7 @@ import pytest
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
+from coopmap.classes import OBSTACLE
 from coopmap.geometry import Pose2D
 from coopmap.messages import (
     MessageError,
@@ -42,6 +43,7 @@ def _class_map() -> np.ndarray:
     cm = np.zeros(REGION.shape, np.uint8)
     cm[10:20, 30:45] = 1
     cm[60:, :5] = 14
+    cm[40:44, 70:] = OBSTACLE  # returns the head calls background
     return cm
 
 
@@ -120,6 +122,7 @@ class FakeDetector:
         return SimpleNamespace(
             boxes=_boxes(),
             class_map=_class_map(),
+            segmentation=_class_map(),  # as published (its OBSTACLE cells included)
             output_geometry=REGION,
             timings={"filter": 0.001, "bev": 0.002},
         )
@@ -168,3 +171,9 @@ def test_bad_messages_name_their_part() -> None:
     assert err.value.part == "segmentation"
     with pytest.raises(MessageError, match="must be 10 x 10"):
         frame_from_messages("r1", det, seg, shape=(10, 10))
+    bad = _class_map()
+    bad[0, 0] = 200  # neither a class value nor OBSTACLE
+    det, seg = encode_detection(POSE, _boxes(), bad, 1.0, "r1/sensor", "rosbags")
+    with pytest.raises(MessageError, match=r"0\.\.14 or be 255 \(obstacle\), got 200") as err:
+        frame_from_messages("r1", det, seg)
+    assert err.value.part == "segmentation"

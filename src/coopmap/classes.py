@@ -23,6 +23,7 @@ __all__ = [
     "DETECTION_ROBOT_ID",
     "NUM_CLASSES",
     "NUM_SEG_CLASSES",
+    "OBSTACLE",
     "ClassInfo",
     "class_by_name",
     "class_info",
@@ -228,6 +229,12 @@ NUM_CLASSES: int = len(CLASSES)
 """Number of object classes (14)."""
 NUM_SEG_CLASSES: int = NUM_CLASSES + 1
 """Number of segmentation values, background included (15)."""
+OBSTACLE: int = 255
+"""Segmentation value of the *published* class map (the detector's ``/segmentation``, a
+:class:`~coopmap.mapping.instances.RobotFrame`'s ``class_map``) for a cell the network
+calls background but where the LiDAR has returns above the floor (walls, racks, an object
+the head missed): the map builder counts it as support against free-space evidence and
+as a blocked line of sight, never as an object's footprint. Never a training label."""
 CLASS_NAMES: tuple[str, ...] = tuple(c.name for c in CLASSES)
 BACKGROUND_COLOR: tuple[int, int, int] = (0, 0, 0)
 

@@ -189,7 +189,7 @@ class DemoSource(CnnSource):
                 self.recorder.record(scan.robot, scan.pose, p)
         else:
             det = self.detector(scan.points)
-            boxes, class_map, timings = det.boxes, det.class_map, dict(det.timings)
+            boxes, class_map, timings = det.boxes, det.segmentation, dict(det.timings)
         self.timings.append(timings)
         self._keep_snapshot(scan, det)
         return boxes, class_map

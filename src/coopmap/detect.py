@@ -10,7 +10,8 @@ detector node. One call of :class:`Detector` does, timing each step:
    z up, x the sensor's x axis projected onto the floor; crop to the BEV region;
 3. bev: encode the points on the model's grid (:func:`coopmap.bev.encode`);
 4. network: run the CNN (PyTorch or onnxruntime);
-5. decode: peaks, top-K, score threshold -> boxes in the levelled frame, argmax class map.
+5. decode: peaks, top-K, score threshold -> boxes in the levelled frame, argmax class map
+   (small pieces removed), and the cells with returns above ``obstacle_height``.
 
 Ground modes: ``auto`` fits the floor plane in every scan
 (:func:`coopmap.ground.estimate_floor`) and falls back, with one logged warning, to the
@@ -35,6 +36,7 @@ from pydantic import Field
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
+from coopmap.classes import OBSTACLE
 from coopmap.config import StrictModel
 from coopmap.errors import ConfigError, ModelError, PointCloudError
 from coopmap.ground import (
@@ -68,6 +70,10 @@ SEG_MIN_AREA: float = 0.08
 footprint is 0.1-0.2 m^2. On 150 scans of the randomised validation split the eighth
 retrain's head scored 0.406 mIoU (paper protocol) bare, 0.447 / 0.470 / 0.475 / 0.452
 without the pieces under 3 / 5 / 6 / 8 cells."""
+OBSTACLE_HEIGHT: float = 0.15
+"""m: a return this high above the floor makes its output cell an obstacle
+(:attr:`Detection.obstacles`): above the floor's noise and a tilt's error over 10 m,
+below every movable class but the pallet jack's forks."""
 
 GroundMode = Literal["auto", "fixed", "lowest"]
 FloorSource = Literal["estimated", "smoothed", "fallback", "fixed", "lowest", "given"]
@@ -121,6 +127,10 @@ class DetectorConfig(StrictModel):
     seg_min_area: float = Field(default=SEG_MIN_AREA, ge=0.0, le=10.0)
     """m^2: connected pieces of one class smaller than this leave the class map
     (:func:`coopmap.model.decode.clean_class_map`; 0 keeps the head's argmax as it is)."""
+    obstacle_height: float = Field(default=OBSTACLE_HEIGHT, ge=0.0, le=3.0)
+    """m above the floor: output cells with a LiDAR return at least this high are
+    :attr:`Detection.obstacles` (the published segmentation's
+    :data:`~coopmap.classes.OBSTACLE` where the head says background)."""
 
     def fixed_floor(self) -> FloorPose:
         """The ``fixed`` pose: ``sensor_height`` (0.5 m) and ``tilt`` (level)."""
@@ -151,6 +161,8 @@ class Detection:
         floor_estimate: this scan's :class:`~coopmap.ground.FloorEstimate` (``auto``
             only, else None).
         class_map_argmax: the head's argmax before the small pieces left (or None).
+        obstacles: (h, w) bool on ``output_geometry``: a LiDAR return at least
+            ``obstacle_height`` above the floor in the cell (or None).
     """
 
     boxes: Boxes
@@ -162,6 +174,19 @@ class Detection:
     floor_source: FloorSource = "fixed"
     floor_estimate: FloorEstimate | None = None
     class_map_argmax: np.ndarray | None = None
+    obstacles: np.ndarray | None = None
+
+    @property
+    def segmentation(self) -> np.ndarray:
+        """(h, w) uint8 the class map as published (``/<robot>/segmentation``, a
+        :class:`~coopmap.mapping.instances.RobotFrame`'s ``class_map``): ``class_map``
+        with :data:`~coopmap.classes.OBSTACLE` where it is background and ``obstacles``
+        shows returns; ``class_map`` itself without ``obstacles``."""
+        if self.obstacles is None:
+            return self.class_map
+        out = self.class_map.copy()
+        out[(out == 0) & self.obstacles] = OBSTACLE
+        return out
 
     def floor_report(self) -> dict[str, Any]:
         """JSON-ready floor facts: source, height (m), roll/pitch (deg) and the estimate."""
@@ -183,7 +208,7 @@ class Detector:
         weights: a coopmap checkpoint (``.pt``) or an exported ``.onnx`` file (which
             always runs on onnxruntime); None = :func:`~coopmap.model.default_weights_path`.
         device, score_threshold, ground, sensor_height, tilt, backend, threads,
-        keep_bev, floor_smoothing, floor_clearance, seg_min_area: see
+        keep_bev, floor_smoothing, floor_clearance, seg_min_area, obstacle_height: see
             :class:`DetectorConfig` (None: its default).
         config: a whole :class:`DetectorConfig` instead (the other options must then be
             left at their defaults).
@@ -209,6 +234,7 @@ class Detector:
         floor_smoothing: float = 0.0,
         floor_clearance: float | None = None,
         seg_min_area: float = SEG_MIN_AREA,
+        obstacle_height: float = OBSTACLE_HEIGHT,
         *,
         config: DetectorConfig | None = None,
         ground_relative: bool | None = None,
@@ -230,6 +256,7 @@ class Detector:
                 floor_smoothing=floor_smoothing,
                 keep_bev=keep_bev,
                 seg_min_area=seg_min_area,
+                obstacle_height=obstacle_height,
                 **({} if floor_clearance is None else {"floor_clearance": floor_clearance}),
             )
         self.cfg = config
@@ -358,7 +385,7 @@ class Detector:
         """
         import torch
 
-        from coopmap.bev import encode
+        from coopmap.bev import encode, obstacle_mask
         from coopmap.model.decode import clean_class_map, decode
 
         timings: dict[str, float] = {}
@@ -396,6 +423,7 @@ class Detector:
             outputs, self.output_geometry, score_threshold=self.score_threshold
         )
         class_map = clean_class_map(argmax, self.output_geometry, self.cfg.seg_min_area)
+        obstacles = obstacle_mask(bev, geo, class_map.shape, self.cfg.obstacle_height)
         t5 = time.perf_counter()
         timings.update(filter=t1 - t0, floor=t2 - t1, bev=t3 - t2, network=t4 - t3, decode=t5 - t4)
         return Detection(
@@ -408,6 +436,7 @@ class Detector:
             source,
             estimate,
             argmax,
+            obstacles,
         )
 
 

@@ -31,7 +31,8 @@ Encodings (DESIGN.md §2):
   rounds ``position.z`` (the paper's node) still reads the class, and an integer
   ``position.z`` (the paper's encoding, older bags) reads as a sure direction.
 * ``sensor_msgs/Image`` ``mono8`` of a class map: (h, w) uint8 segmentation values
-  (class id + 1, 0 background), row 0 = the BEV row nearest the sensor (+x grows with
+  (class id + 1, 0 background, :data:`~coopmap.classes.OBSTACLE` 255: returns above the
+  floor the network calls background), row 0 = the BEV row nearest the sensor (+x grows with
   the row index, +y with the column), i.e. the array exactly as the core holds it.
 
 Readers validate what they get and raise :class:`MessageError` naming the bad value.
@@ -58,6 +59,7 @@ from coopmap.classes import (
     DETECTION_ROBOT_ID,
     NUM_CLASSES,
     NUM_SEG_CLASSES,
+    OBSTACLE,
 )
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D, wrap_angle
@@ -325,7 +327,7 @@ def array_to_image(
 def class_map_to_image(
     class_map: np.ndarray, stamp: Any, frame_id: str, msg_type: MsgType = "rclpy"
 ) -> Any:
-    """(h, w) uint8 class map (values 0..14) -> ``sensor_msgs/Image`` mono8."""
+    """(h, w) uint8 class map (values 0..14, 255 obstacle) -> ``sensor_msgs/Image`` mono8."""
     return array_to_image(class_map, stamp, frame_id, "mono8", msg_type)
 
 
@@ -357,7 +359,8 @@ def image_to_class_map(
 
     Raises:
         MessageError: encoding not mono8/8UC1, height/width not ``shape`` or out of
-            ``max_side``, the data size not height * step, or a value above 14.
+            ``max_side``, the data size not height * step, or a value above 14 other
+            than :data:`~coopmap.classes.OBSTACLE` (255: returns, no movable class).
     """
     rows, cols = int(msg.height), int(msg.width)
     if max_side is not None and not (0 < rows <= max_side and 0 < cols <= max_side):
@@ -367,9 +370,11 @@ def image_to_class_map(
     if shape is not None and (rows, cols) != tuple(shape):
         raise MessageError(f"class map image must be {shape[0]} x {shape[1]}, got {rows} x {cols}")
     cm = _image_array(msg, 1)[..., 0].copy()
-    if cm.size and int(cm.max()) >= NUM_SEG_CLASSES:
+    bad = (cm >= NUM_SEG_CLASSES) & (cm != OBSTACLE)
+    if bad.any():
         raise MessageError(
-            f"class map values must lie in 0..{NUM_SEG_CLASSES - 1}, got max {int(cm.max())}"
+            f"class map values must lie in 0..{NUM_SEG_CLASSES - 1} or be {OBSTACLE} "
+            f"(obstacle), got {int(cm[bad].max())}"
         )
     return cm
 
@@ -532,7 +537,7 @@ def message_path(
     t_convert = time.perf_counter() - t0
     detection = detector(received)
     det_msg, seg_msg = encode_detection(
-        pose, detection.boxes, detection.class_map, cloud.header.stamp, frame_id, msg_type
+        pose, detection.boxes, detection.segmentation, cloud.header.stamp, frame_id, msg_type
     )
     frame = frame_from_messages(  # the map builder node receives
         robot, det_msg, seg_msg, region or detection.output_geometry

@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from coopmap.bev import BEVGeometry, encode, encode_batch_torch, ground_level
-from coopmap.bev.encode import ground_relative_geometry
+from coopmap.bev.encode import ground_relative_geometry, obstacle_mask
+from coopmap.errors import InputError
 
 
 def encode_loop(points: np.ndarray, g: BEVGeometry, ground_relative: bool = False) -> np.ndarray:
@@ -251,3 +252,23 @@ def test_real_xt32_scan_encodes(xt32_points: np.ndarray) -> None:
     assert 5000 < occupied.sum() < 20000
     assert bev[1].min() >= 0.0 and bev[1].max() <= 1.0 and bev[2].max() <= 1.0
     assert_same(bev, encode_loop(xt32_points, BEVGeometry(), ground_relative=True))
+
+
+def test_obstacle_mask_marks_returns_above_the_floor_on_the_coarse_grid() -> None:
+    g = BEVGeometry(rows=40, cols=40)  # 0.25 m cells over x [0, 10), y [-5, 5)
+    floor = [[x, y, -0.49, 0.5] for x in np.arange(0.1, 10, 0.3) for y in np.arange(-4.9, 5, 0.3)]
+    pts = np.array([*floor, [2.1, 0.1, -0.2, 0.5], [7.6, -3.9, -0.38, 0.5]], np.float32)
+    bev = encode(pts, g)
+    mask = obstacle_mask(bev, g, (10, 10), 0.15)  # 1 m output cells
+    assert mask.dtype == bool and mask.shape == (10, 10)
+    # (2.1, 0.1) is 0.30 m above the floor (row 2, col 5); (7.6, -3.9) only 0.12 m
+    assert np.argwhere(mask).tolist() == [[2, 5]]
+    assert obstacle_mask(bev, g, (10, 10), 0.0).all()  # every cell has a floor return
+    assert obstacle_mask(bev, g, (10, 10), 0.1).sum() == 2
+    odd = obstacle_mask(bev, g, (7, 7), 0.15)  # sizes that do not divide: centre's cell
+    assert np.argwhere(odd).tolist() == [[1, 3]]
+    assert not obstacle_mask(encode(np.zeros((0, 4), np.float32), g), g, (10, 10), 0.0).any()
+    with pytest.raises(InputError, match=r"bev must be \(3, 40, 40\), got \(3, 20, 20\)"):
+        obstacle_mask(bev[:, :20, :20], g, (10, 10), 0.15)
+    with pytest.raises(InputError, match="out_shape must be two positive sizes"):
+        obstacle_mask(bev, g, (0, 10), 0.15)

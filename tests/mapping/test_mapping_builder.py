@@ -9,6 +9,7 @@ import pytest
 from mapping_helpers import AWAY, POSES, box, feed, objects
 
 from coopmap.boxes import Boxes
+from coopmap.classes import OBSTACLE
 from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 from coopmap.mapping import MapBuilder, MappingConfig, RobotFrame, StaticMap
@@ -309,7 +310,7 @@ def test_submit_rejects_bad_frames(builder: MapBuilder) -> None:
     bad = RobotFrame("r1", 0.0, POSES["r1"], good.detections, np.zeros((10, 10), np.uint8))
     with pytest.raises(MappingError, match=r"class_map shape \(10, 10\)"):
         builder.submit(bad)
-    with pytest.raises(MappingError, match=r"0\.\.14, got 200"):
+    with pytest.raises(MappingError, match=r"0\.\.14 or 255 \(obstacle\), got 200"):
         builder.submit(
             RobotFrame("r1", 0.0, POSES["r1"], good.detections, np.full((152, 152), 200, np.uint8))
         )
@@ -382,3 +383,42 @@ def test_removed_object_leaves_the_map_within_a_second(hall: StaticMap) -> None:
     feed(b, lambda t: Boxes.empty("map"), t0=3.0, t1=3.9, robots=("r1",))  # seen empty
     assert objects(b) == [] and not (b.semantic_grid() == 4).any()
     assert b.stats["removed_free_space"] == 1
+
+
+def test_object_the_network_misses_but_the_lidar_sees_is_not_free_space(hall: StaticMap) -> None:
+    # the detector loses the pallet box for 2 s, but its returns are in the published
+    # segmentation as OBSTACLE (255): that is support, not free space
+    b = MapBuilder(hall)
+    pallet_at = lambda t: box(3, 5.0, 3.0, w=0.8, l=1.2)  # noqa: E731
+    feed(b, pallet_at, t1=3.0, robots=("r1",))
+    painted = int((b.semantic_grid() == 4).sum())
+    for t in np.arange(3.0, 5.0 - 1e-9, 0.1):
+        f = synthetic_frame("r1", float(t), POSES["r1"], pallet_at(t))
+        cm = np.where(f.class_map > 0, OBSTACLE, 0).astype(np.uint8)
+        assert b.submit(RobotFrame(f.robot, f.stamp, f.pose, f.detections[:0], cm, f.geometry))
+        b.step(float(t) + 0.05)
+    (pallet,) = objects(b)
+    assert pallet.existence > 0.95 and b.stats["removed_free_space"] == 0
+    assert b.stats["free_space"] == 0 and b.stats["misses"] >= 19  # seen, unmatched, supported
+    assert int((b.semantic_grid() == 4).sum()) == painted  # still painted, not grown
+
+
+def test_obstacle_cells_are_not_an_instance_footprint(hall: StaticMap) -> None:
+    # the head segments half of a detected pallet box: the other half painted the same
+    # whether the segmentation marks its returns OBSTACLE or leaves it background
+    def frame_at(t: float, other_half: int) -> RobotFrame:
+        f = synthetic_frame("r1", t, POSES["r1"], box(3, 5.0, 3.0, w=0.8, l=1.2))
+        cm = f.class_map.copy()
+        rows = np.flatnonzero(cm.any(axis=1))
+        far = rows[len(rows) // 2 :]
+        cm[far] = np.where(cm[far] > 0, other_half, 0)
+        return RobotFrame(f.robot, f.stamp, f.pose, f.detections, cm, f.geometry)
+
+    painted = {}
+    for other_half in (0, OBSTACLE, 4):
+        b = MapBuilder(hall)
+        for t in np.arange(0.0, 2.0 - 1e-9, 0.1):
+            assert b.submit(frame_at(float(t), other_half))
+            b.step(float(t) + 0.05)
+        painted[other_half] = int((b.semantic_grid() == 4).sum())
+    assert painted[OBSTACLE] == painted[0] < 0.75 * painted[4]  # half the box, not all of it

@@ -88,7 +88,7 @@ def test_class_map_image_round_trip_and_size_checks() -> None:
     with pytest.raises(MessageError, match="size mismatch"):
         convert.image_to_class_map(msg)
     bad = convert.class_map_to_image(np.full((4, 4), 15, np.uint8), 0.0, "s")
-    with pytest.raises(MessageError, match=r"0\.\.14, got max 15"):
+    with pytest.raises(MessageError, match=r"0\.\.14 or be 255 \(obstacle\), got 15"):
         convert.image_to_class_map(bad)
     rgb = np.random.default_rng(1).integers(0, 255, (7, 5, 3), dtype=np.uint8)
     np.testing.assert_array_equal(convert.image_to_rgb(convert.rgb_to_image(rgb, 0.0, "map")), rgb)

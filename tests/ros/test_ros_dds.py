@@ -322,7 +322,8 @@ def test_malformed_messages_are_skipped_and_the_nodes_keep_running(
             seg = next(s for s in segs if stamp_to_sec(s.header.stamp) == 5.0)
             torch.set_num_threads(1)
             core = Detector(tmp_path / "model.pt", score_threshold=0.1)(nan_points)
-            np.testing.assert_array_equal(image_to_class_map(seg), core.class_map)  # 80 x 80
+            np.testing.assert_array_equal(image_to_class_map(seg), core.segmentation)  # 80 x 80
+            assert (core.segmentation == 255).any()  # the returns the head calls background
             assert len(boxes) == len(core.boxes) > 0
             np.testing.assert_array_equal(boxes.cls, core.boxes.cls)
             cols = [0, 1, 3, 4, 6]  # x, y, w, l, yaw travel in the PoseArray

@@ -1,6 +1,12 @@
 """Bird's-eye-view encoding of point clouds (DESIGN.md §2)."""
 
-from coopmap.bev.encode import encode, encode_batch_torch, ground_level, ground_relative_geometry
+from coopmap.bev.encode import (
+    encode,
+    encode_batch_torch,
+    ground_level,
+    ground_relative_geometry,
+    obstacle_mask,
+)
 from coopmap.bev.geometry import BEVGeometry
 
 __all__ = [
@@ -9,4 +15,5 @@ __all__ = [
     "encode_batch_torch",
     "ground_level",
     "ground_relative_geometry",
+    "obstacle_mask",
 ]

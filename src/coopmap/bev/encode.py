@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
-from coopmap.errors import PointCloudError
+from coopmap.errors import InputError, PointCloudError
 
 if TYPE_CHECKING:
     import torch
@@ -48,6 +48,7 @@ __all__ = [
     "encode_batch_torch",
     "ground_level",
     "ground_relative_geometry",
+    "obstacle_mask",
 ]
 
 CHANNELS: tuple[str, str, str] = ("intensity", "height", "density")
@@ -125,6 +126,46 @@ def ground_level(
     if z_inside.size == 0:
         return None
     return float(z_inside.min() if percentile <= 0 else np.percentile(z_inside, percentile))
+
+
+def obstacle_mask(
+    bev: np.ndarray, geometry: BEVGeometry, out_shape: tuple[int, int], min_height: float
+) -> np.ndarray:
+    """Cells of a coarser grid over the same region where the LiDAR returned from at
+    least ``min_height`` m above the BEV's floor (``geometry.min_z``).
+
+    Args:
+        bev: (3, rows, cols) float32 BEV image of :func:`encode` on ``geometry``.
+        geometry: its grid.
+        out_shape: (rows', cols') of the output grid; each BEV cell goes to the output
+            cell that holds its centre (a block maximum when the sizes divide).
+        min_height: m above ``min_z``; <= 0 gives every cell with a return.
+
+    Returns:
+        (rows', cols') bool.
+
+    Raises:
+        InputError: ``bev`` is not (3, rows, cols) of ``geometry`` or ``out_shape`` is
+            not two positive sizes.
+    """
+    if bev.ndim != 3 or bev.shape[0] != len(CHANNELS) or bev.shape[1:] != geometry.shape:
+        raise InputError(f"bev must be (3, {geometry.rows}, {geometry.cols}), got {bev.shape}")
+    rows, cols = (int(v) for v in out_shape)
+    if rows <= 0 or cols <= 0:
+        raise InputError(f"out_shape must be two positive sizes, got {out_shape!r}")
+    level = max(min_height, 0.0) / geometry.z_range
+    hit = bev[1] >= level if level > 0 else bev[2] > 0  # height channel; density for "any"
+    hit &= bev[2] > 0  # an empty cell has height 0, which is the floor, not a return
+    if geometry.rows % rows == 0 and geometry.cols % cols == 0:
+        fr, fc = geometry.rows // rows, geometry.cols // cols
+        out: np.ndarray = hit.reshape(rows, fr, cols, fc).any(axis=(1, 3))
+        return out
+    r = ((2 * np.arange(geometry.rows) + 1) * rows) // (2 * geometry.rows)  # centre's cell
+    c = ((2 * np.arange(geometry.cols) + 1) * cols) // (2 * geometry.cols)
+    out = np.zeros((rows, cols), bool)
+    rr, cc = np.nonzero(hit)
+    out[r[rr], c[cc]] = True
+    return out
 
 
 def ground_relative_geometry(

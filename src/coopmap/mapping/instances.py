@@ -16,7 +16,7 @@ import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASS_NAMES, NUM_CLASSES, NUM_SEG_CLASSES
+from coopmap.classes import CLASS_NAMES, NUM_CLASSES, NUM_SEG_CLASSES, OBSTACLE
 from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 
@@ -69,8 +69,9 @@ class RobotFrame:
         pose: the robot's sensor frame in the map frame (x, y, yaw); the robot's own
             instance is placed here.
         detections: boxes in the sensor frame with class and score (z, h unused).
-        class_map: (rows, cols) uint8 segmentation values (0 background, id + 1) on
-            ``geometry``, sensor frame.
+        class_map: (rows, cols) uint8 segmentation values (0 background, id + 1;
+            :data:`~coopmap.classes.OBSTACLE` = returns above the floor the network
+            calls background, if the source says so) on ``geometry``, sensor frame.
         geometry: the grid of ``class_map`` (default 152 x 152 over x [0, 10), y [-5, 5)).
         robot_class: the robot's own class id (9, rbkairos).
         robot_dims: the robot's footprint (w, l), m.
@@ -110,9 +111,11 @@ class RobotFrame:
                     f"RobotFrame {self.robot!r}: class_map must be integer, got {cm.dtype}"
                 )
             cm = cm.astype(np.uint8)
-        if cm.size and int(cm.max()) >= NUM_SEG_CLASSES:
+        bad = (cm >= NUM_SEG_CLASSES) & (cm != OBSTACLE)
+        if bad.any():
             raise MappingError(
-                f"RobotFrame {self.robot!r}: class_map values must be 0..{NUM_SEG_CLASSES - 1}, got {int(cm.max())}"
+                f"RobotFrame {self.robot!r}: class_map values must be 0..{NUM_SEG_CLASSES - 1} "
+                f"or {OBSTACLE} (obstacle), got {int(cm[bad].max())}"
             )
         self.class_map = cm
         if not 0 <= int(self.robot_class) < len(CLASS_NAMES):

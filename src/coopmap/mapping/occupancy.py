@@ -10,7 +10,7 @@
 * :meth:`Occupancy.observe`: what each robot's segmentation says about the footprints
   of the instances it should see this cycle (inside its BEV region, in range, not
   hidden behind the static map, another instance or segmented pixels): supported (an
-  object is there) or empty (free space). Track management turns that into existence.
+  object, or returns above the floor, are there) or empty (free space). Track management turns that into existence.
 * :meth:`Occupancy.labels`: which confirmed instance owns each map cell
   (:func:`coopmap.mapping.render.paint_instances`; with ``patch.clip_to_box`` a patch
   paints only inside its filtered box, which bounds the coarse segmentation's blobs),
@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
+from coopmap.classes import OBSTACLE
 from coopmap.geometry import fold_angles
 from coopmap.mapping import render as _render
 from coopmap.mapping.association import Detections, Pairs, close_pairs, firsts
@@ -268,7 +269,10 @@ class Occupancy:
         lin += colf.astype(np.int32)
         lin += (src * (geo.rows * geo.cols)).astype(np.int32)[:, None, None]
         val = flat_maps.take(lin, mode="clip")  # (unobserved cells: masked below)
-        hit = (val > 0) if pcfg.class_agnostic else (val == (st.cls[slots] + 1)[:, None, None])
+        if pcfg.class_agnostic:  # an obstacle cell (returns, no class) is not a footprint
+            hit = (val > 0) & (val != OBSTACLE)
+        else:
+            hit = val == (st.cls[slots] + 1)[:, None, None]
         hit &= obs
         # the batch's slots are distinct: a dense read-modify-write of their windows;
         # observed cells decay, the others are kept (x 1 and + 0 are exact; one factor
@@ -356,7 +360,9 @@ class Occupancy:
         sight from the sensor to the footprint crosses no occupied static-map cell, no
         other instance and no segmented pixel (samples every ``occlusion_step`` m).
         Support: at least ``support_fraction`` of 5 x 5 samples of the footprint show an
-        object in the class map.
+        object or an :data:`~coopmap.classes.OBSTACLE` (returns above the floor) in the
+        class map: free space is a footprint the robot sees empty, not one its network
+        misses. Obstacle cells block the line of sight like segmented ones.
         """
         ecfg, st = self.config.existence, self.store
         act = st.active()

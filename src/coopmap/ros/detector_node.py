@@ -34,7 +34,8 @@ restart it), ``ground_relative`` (former switch: true = ``ground: lowest``), ``b
 ``weights`` file always runs on it), ``device`` (cpu, torch), ``threads`` (CPU threads of
 the network: 1; 0 = torch's default, 2 for onnxruntime; the node sets torch's global
 count), ``seg_min_area`` (0.08 m^2: smaller pieces of one class leave the published
-segmentation; 0 = the head's argmax), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot
+segmentation; 0 = the head's argmax), ``obstacle_height`` (0.15 m: background cells with
+returns this high above the floor are published as 255, obstacle), ``pose_slop`` (0.05 s), ``sensor_offset`` ([x, y, yaw] of the LiDAR on the robot
 when ``pose`` is the base_link's pose; [0, 0, 0]: ``pose`` is the sensor's),
 ``log_every`` (frames between timing logs). Boxes and markers are in the levelled frame
 (the floor at z = -0.5 m under the sensor, x/y the sensor's projected onto the floor).
@@ -57,7 +58,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
-from coopmap.detect import SCORE_THRESHOLD, SEG_MIN_AREA
+from coopmap.detect import OBSTACLE_HEIGHT, SCORE_THRESHOLD, SEG_MIN_AREA
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D
 from coopmap.messages import (
@@ -146,6 +147,7 @@ def detector_config_from_parameters(params: dict[str, Any]) -> DetectorConfig:
             threads=threads or None,
             floor_smoothing=float(params.get("floor_smoothing", 0.8)),
             seg_min_area=float(params.get("seg_min_area", SEG_MIN_AREA)),
+            obstacle_height=float(params.get("obstacle_height", OBSTACLE_HEIGHT)),
             keep_bev=False,
         )
     except ValidationError as err:
@@ -181,6 +183,9 @@ class DetectorNode(Node):
             "device": str(self.declare_parameter("device", "cpu").value),
             "backend": str(self.declare_parameter("backend", "torch").value),
             "seg_min_area": float(self.declare_parameter("seg_min_area", SEG_MIN_AREA).value),
+            "obstacle_height": float(
+                self.declare_parameter("obstacle_height", OBSTACLE_HEIGHT).value
+            ),
         }
         pose_slop = float(self.declare_parameter("pose_slop", 0.05).value)
         threads = int(self.declare_parameter("threads", 1).value)
@@ -277,7 +282,7 @@ class DetectorNode(Node):
                 f"no floor found in a cloud ({det.floor_estimate.reason}): using the fixed "
                 f"floor {det.floor.height:.2f} m below the sensor",
             )
-        self._publish(cloud.header.stamp, cloud.header.frame_id, pose, det.boxes, det.class_map)
+        self._publish(cloud.header.stamp, cloud.header.frame_id, pose, det.boxes, det.segmentation)
         self.timer.add(
             {"pointcloud2_to_array": t_convert, **det.timings, "publish": time.perf_counter() - t1}
         )

@@ -56,7 +56,9 @@ class DetectionSource(Protocol):
         ...
 
     def detect(self, scan: RobotScan) -> tuple[Boxes, np.ndarray]:
-        """(boxes in the sensor frame with class and score, (h, w) uint8 class map)."""
+        """(boxes in the sensor frame with class and score, (h, w) uint8 class map as
+        published: 0..14, and :data:`~coopmap.classes.OBSTACLE` where a source knows of
+        returns above the floor that it does not classify)."""
         ...
 
 
@@ -213,7 +215,7 @@ class CnnSource:
     def detect(self, scan: RobotScan) -> tuple[Boxes, np.ndarray]:
         out = self.detector(scan.points)
         self.timings.append(out.timings)
-        return out.boxes, out.class_map
+        return out.boxes, out.segmentation  # with obstacle cells, as the ROS node publishes
 
 
 SOURCES: dict[str, type] = {"oracle": OracleSource, "cnn": CnnSource}

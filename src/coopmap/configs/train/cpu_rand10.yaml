@@ -1,0 +1,52 @@
+# The tenth CPU retrain (issue 12): the ninth retrain (cpu_rand9: the per-image Lovasz,
+# segmentation 0.561 on the paper's mount, but mAP@0.5 0.863 and the cart 0.684 after the
+# direction weight 2) continued with the direction weight back at 1, to win back the
+# boxes while keeping the segmentation. Otherwise cpu_rand9, another seed. The warm start
+# is a file on the development machine; without it use `init_weights: shipped`.
+#   coopmap train --data data/rand --out runs/rand10 --config cpu_rand10 --time-budget 95
+preset: fast
+epochs: 4
+seed: 10
+val_every: 1
+device: cpu
+amp: true
+amp_cpu: false
+channels_last: true
+channels_last_cpu: false
+threads: 1
+time_budget_min: null
+fit_epochs_to_budget: true
+max_iterations: null
+log_every: 5
+tensorboard: true
+loss_weights:
+  direction: 1.0
+seg_loss: lovasz_img+wce
+init_weights: runs/rand9/best.pt
+model_overrides:
+  seg_head: fpn
+  yaw_axis: true
+augment:
+  enabled: true
+  flip_p: 0.5
+  shift_rotate_p: 0.66
+  max_shift_x: 1.3
+  max_rotation: 0.5235987755982988  # pi / 6
+optim:
+  lr: 0.0001
+  min_lr_factor: 0.1
+  weight_decay: 0.0
+  schedule: iteration
+  grad_clip: 10.0
+  lr_factors: {}
+data:
+  batch_size: 8
+  effective_batch: 16
+  workers: 1
+  prefetch_factor: 4
+  max_objects: 64
+  ground_relative: false
+  cache: none
+  ignore_unlabelled_heat: true
+  max_train_samples: null
+  max_val_samples: 160
