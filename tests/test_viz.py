@@ -14,6 +14,7 @@ from coopmap.boxes import Boxes
 from coopmap.classes import CLASSES, seg_palette
 from coopmap.viz import (
     LABEL_SIZE,
+    OBSTACLE_COLOR,
     bev_to_rgb,
     blend,
     draw_boxes,
@@ -49,8 +50,11 @@ def test_seg_to_rgb_uses_class_colours() -> None:
     assert rgb[0, 0].tolist() == [0, 0, 0]
     assert tuple(rgb[0, 1]) == CLASSES[0].color and tuple(rgb[1, 0]) == CLASSES[13].color
     np.testing.assert_array_equal(rgb[1, 1], seg_palette()[3])
-    with pytest.raises(ValueError, match=r"values must lie in 0\.\.14, got 0\.\.15"):
+    with pytest.raises(ValueError, match=r"values must lie in 0\.\.14 or be 255, got 0\.\.15"):
         seg_to_rgb(np.array([[0, 15]], np.uint8))
+    published = seg_to_rgb(np.array([[255, 1], [0, 255]], np.uint8))  # obstacle cells grey
+    assert published[0, 0].tolist() == published[1, 1].tolist() == list(OBSTACLE_COLOR)
+    assert tuple(published[0, 1]) == CLASSES[0].color and published[1, 0].tolist() == [0, 0, 0]
 
 
 def test_to_display_puts_forward_up_and_left_left() -> None:

@@ -22,12 +22,13 @@ from PIL import Image, ImageDraw, ImageFont
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASSES, NUM_SEG_CLASSES, seg_palette
+from coopmap.classes import CLASSES, NUM_SEG_CLASSES, OBSTACLE, seg_palette
 from coopmap.errors import InputError
 
 __all__ = [
     "HEIGHT_COLORMAP",
     "LABEL_SIZE",
+    "OBSTACLE_COLOR",
     "STATIC_LEGEND",
     "bev_to_rgb",
     "blend",
@@ -45,6 +46,8 @@ __all__ = [
 ]
 
 Color = tuple[int, int, int]
+OBSTACLE_COLOR: Color = (110, 110, 110)
+"""Grey of the :data:`~coopmap.classes.OBSTACLE` cells of a published segmentation."""
 
 
 def _turbo_lut() -> np.ndarray:
@@ -99,15 +102,21 @@ def bev_to_rgb(bev: np.ndarray, min_brightness: float = 0.55) -> np.ndarray:
 
 
 def seg_to_rgb(class_map: np.ndarray) -> np.ndarray:
-    """(h, w) segmentation values (0 background, id + 1 per class) -> (h, w, 3) uint8 class colours."""
+    """(h, w) segmentation values (0 background, id + 1 per class, and
+    :data:`~coopmap.classes.OBSTACLE` of a published map) -> (h, w, 3) uint8 class
+    colours, obstacles :data:`OBSTACLE_COLOR` grey."""
     seg = np.asarray(class_map)
     if seg.ndim != 2 or seg.dtype.kind not in "iu":
         raise InputError(f"class_map must be an (h, w) integer array, got {seg.dtype} {seg.shape}")
-    if seg.size and (seg.min() < 0 or seg.max() >= NUM_SEG_CLASSES):
+    obstacle = seg == OBSTACLE
+    if seg.size and (seg.min() < 0 or seg[~obstacle].max(initial=0) >= NUM_SEG_CLASSES):
         raise InputError(
-            f"class_map values must lie in 0..{NUM_SEG_CLASSES - 1}, got {seg.min()}..{seg.max()}"
+            f"class_map values must lie in 0..{NUM_SEG_CLASSES - 1} or be {OBSTACLE}, "
+            f"got {seg.min()}..{seg[~obstacle].max(initial=0)}"
         )
-    return seg_palette()[seg]
+    rgb: np.ndarray = seg_palette()[np.where(obstacle, 0, seg)]
+    rgb[obstacle] = OBSTACLE_COLOR
+    return rgb
 
 
 def blend(base: np.ndarray, overlay: np.ndarray, alpha: float = 0.5) -> np.ndarray:
