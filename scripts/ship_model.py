@@ -142,11 +142,12 @@ def card(
     epochs = facts.samples / train_samples
     amp = "bf16 autocast" if cfg.get("amp") and cfg.get("amp_cpu", True) else "fp32"
     warm = cfg.get("init_weights")
-    provenance = (
-        f"a warm restart of the previous shipped model (`init_weights: {warm}`)"
-        if warm
-        else "trained from scratch"
-    )
+    if not warm:
+        provenance = "trained from scratch"
+    elif warm == "shipped":
+        provenance = "a warm restart of the previous shipped model (`init_weights: shipped`)"
+    else:
+        provenance = f"a warm restart of the checkpoint `{warm}` (`init_weights`)"
     vals = ", ".join(f"{v:.3f}" for v in facts.val_totals) or "-"
     total = sum(parts.values())
     part_text = ", ".join(f"{k} {v:,}" for k, v in parts.items())

@@ -107,6 +107,19 @@ def test_the_card_has_before_after_rows_goals_and_per_class_figures(tmp_path: Pa
     assert "**not reached** (0.8600 / 0.4000 / 0.5000; below 0.70: table 50.0)" in text
     assert "| table | 50.0 -> 50.0 | 47.0 -> 50.0 |" in text
     assert text.rstrip().endswith("- CPU-bound.")
+    facts.config["init_weights"] = "runs/rand9/best.pt"  # a candidate's warm start
+    again = mod.card(
+        facts,
+        [("nominal", _metrics(0.86, 0.50), _metrics(0.85, 0.47))],
+        recipe="cpu_rand6",
+        dataset=DATASET,
+        train_samples=900,
+        arch="resnet18 backbone",
+        parts={"backbone": 100},
+        size_mb=22.5,
+        shipped=True,
+    )
+    assert "a warm restart of the checkpoint `runs/rand9/best.pt`" in again
 
 
 def test_the_train_split_size_comes_from_the_dataset_command() -> None:
