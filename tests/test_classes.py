@@ -10,9 +10,11 @@ from coopmap.classes import (
     CLASSES,
     NUM_CLASSES,
     NUM_SEG_CLASSES,
+    OBSTACLE,
     class_by_name,
     class_info,
     instance_palette,
+    invalid_seg_values,
     seg_palette,
     yaw_symmetric_mask,
 )
@@ -102,3 +104,9 @@ def test_detection_robot_identity_is_the_rbkairos_entry() -> None:
     assert DETECTION_ROBOT.name == "rbkairos" and DETECTION_ROBOT_ID == 9
     assert CLASSES[DETECTION_ROBOT_ID] is DETECTION_ROBOT
     assert DETECTION_ROBOT_DIMS == (0.67, 0.76) == DETECTION_ROBOT.dims[:2]
+
+
+def test_published_class_maps_hold_the_classes_background_and_obstacle_only() -> None:
+    seg = np.array([[0, 14, OBSTACLE], [15, 254, -1]], np.int16)
+    assert invalid_seg_values(seg).tolist() == [[False, False, False], [True, True, True]]
+    assert not invalid_seg_values(np.arange(NUM_SEG_CLASSES, dtype=np.uint8)).any()

@@ -28,6 +28,7 @@ __all__ = [
     "class_by_name",
     "class_info",
     "instance_palette",
+    "invalid_seg_values",
     "seg_palette",
     "yaw_symmetric_mask",
 ]
@@ -278,6 +279,14 @@ def class_by_name(name: str) -> ClassInfo:
 def seg_palette() -> np.ndarray:
     """(15, 3) uint8 colours indexed by segmentation value (0 = background)."""
     return np.array([BACKGROUND_COLOR, *(c.color for c in CLASSES)], dtype=np.uint8)
+
+
+def invalid_seg_values(seg: np.ndarray) -> np.ndarray:
+    """(h, w) bool: the cells of a published class map that hold neither a segmentation
+    value (0..14) nor :data:`OBSTACLE` (the readers' one check)."""
+    seg = np.asarray(seg)
+    bad: np.ndarray = ((seg < 0) | (seg >= NUM_SEG_CLASSES)) & (seg != OBSTACLE)
+    return bad
 
 
 def yaw_symmetric_mask() -> np.ndarray:

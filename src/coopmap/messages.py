@@ -60,6 +60,7 @@ from coopmap.classes import (
     NUM_CLASSES,
     NUM_SEG_CLASSES,
     OBSTACLE,
+    invalid_seg_values,
 )
 from coopmap.errors import CoopmapError
 from coopmap.geometry import Pose2D, wrap_angle
@@ -370,7 +371,7 @@ def image_to_class_map(
     if shape is not None and (rows, cols) != tuple(shape):
         raise MessageError(f"class map image must be {shape[0]} x {shape[1]}, got {rows} x {cols}")
     cm = _image_array(msg, 1)[..., 0].copy()
-    bad = (cm >= NUM_SEG_CLASSES) & (cm != OBSTACLE)
+    bad = invalid_seg_values(cm)
     if bad.any():
         raise MessageError(
             f"class map values must lie in 0..{NUM_SEG_CLASSES - 1} or be {OBSTACLE} "

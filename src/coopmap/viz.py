@@ -22,7 +22,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASSES, NUM_SEG_CLASSES, OBSTACLE, seg_palette
+from coopmap.classes import CLASSES, NUM_SEG_CLASSES, OBSTACLE, invalid_seg_values, seg_palette
 from coopmap.errors import InputError
 
 __all__ = [
@@ -109,7 +109,7 @@ def seg_to_rgb(class_map: np.ndarray) -> np.ndarray:
     if seg.ndim != 2 or seg.dtype.kind not in "iu":
         raise InputError(f"class_map must be an (h, w) integer array, got {seg.dtype} {seg.shape}")
     obstacle = seg == OBSTACLE
-    if seg.size and (seg.min() < 0 or seg[~obstacle].max(initial=0) >= NUM_SEG_CLASSES):
+    if invalid_seg_values(seg).any():
         raise InputError(
             f"class_map values must lie in 0..{NUM_SEG_CLASSES - 1} or be {OBSTACLE}, "
             f"got {seg.min()}..{seg[~obstacle].max(initial=0)}"

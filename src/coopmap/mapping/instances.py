@@ -16,7 +16,13 @@ import numpy as np
 
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASS_NAMES, NUM_CLASSES, NUM_SEG_CLASSES, OBSTACLE
+from coopmap.classes import (
+    CLASS_NAMES,
+    NUM_CLASSES,
+    NUM_SEG_CLASSES,
+    OBSTACLE,
+    invalid_seg_values,
+)
 from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 
@@ -111,7 +117,7 @@ class RobotFrame:
                     f"RobotFrame {self.robot!r}: class_map must be integer, got {cm.dtype}"
                 )
             cm = cm.astype(np.uint8)
-        bad = (cm >= NUM_SEG_CLASSES) & (cm != OBSTACLE)
+        bad = invalid_seg_values(cm)
         if bad.any():
             raise MappingError(
                 f"RobotFrame {self.robot!r}: class_map values must be 0..{NUM_SEG_CLASSES - 1} "

@@ -10,7 +10,8 @@
 * :meth:`Occupancy.observe`: what each robot's segmentation says about the footprints
   of the instances it should see this cycle (inside its BEV region, in range, not
   hidden behind the static map, another instance or segmented pixels): supported (an
-  object, or returns above the floor, are there) or empty (free space). Track management turns that into existence.
+  object, or returns above the floor, are there) or empty (free space). Track management
+  turns that into existence.
 * :meth:`Occupancy.labels`: which confirmed instance owns each map cell
   (:func:`coopmap.mapping.render.paint_instances`; with ``patch.clip_to_box`` a patch
   paints only inside its filtered box, which bounds the coarse segmentation's blobs),
