@@ -130,9 +130,9 @@ def test_doubtful_flips_do_not_outvote_a_confident_direction(hall: StaticMap, po
     # for 2 s by detections whose (sin, cos) is short (yaw_conf 0.05): the network's
     # "I cannot tell front from back"; with direction_confidence_power 0 they would win
     cfg = MappingConfig()
-    cfg = cfg.model_copy(
-        update={"yaw": cfg.yaw.model_copy(update={"direction_confidence_power": power})}
-    )
+    # (the direction vote's arithmetic alone: without the standing heading histogram)
+    yaw_cfg = {"direction_confidence_power": power, "still_histogram": False}
+    cfg = cfg.model_copy(update={"yaw": cfg.yaw.model_copy(update=yaw_cfg)})
     b = MapBuilder(hall, cfg)
     sure = lambda t: box(7, 5.0, 3.0, yaw=0.2, w=0.56, l=1.6, yaw_conf=0.9)  # noqa: E731
     doubtful = lambda t: box(7, 5.0, 3.0, yaw=0.2 + math.pi, w=0.56, l=1.6, yaw_conf=0.05)  # noqa: E731

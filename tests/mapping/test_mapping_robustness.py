@@ -145,3 +145,82 @@ def test_turning_person_heading_follows_the_detections_not_the_lagging_velocity(
     ungated = _corner_heading_errors(hall, gate=1e3)  # the motion heading always used
     assert ungated.max() > 1.0  # snapped back to the old direction
     assert gated.max() < 0.6 and gated.mean() < 0.8 * ungated.mean()
+
+
+def test_heading_mode_of_a_histogram_with_outliers() -> None:
+    from coopmap.mapping.estimation import heading_bins, heading_mode
+
+    rng = np.random.default_rng(0)
+    rows, truths = [], [0.0, 1.0, -2.5, 3.0]
+    for truth in truths:  # a third of the views right (5 cm noise), the rest anywhere
+        yaw = np.concatenate([truth + rng.normal(0, 0.05, 30), rng.uniform(-np.pi, np.pi, 60)])
+        rows.append(np.bincount(heading_bins(yaw, 36), minlength=36))
+    hist = np.array(rows, float)
+    mode, ok, dominance = heading_mode(hist, np.zeros(4, bool), 10.0, 0.2)
+    assert ok.all() and (dominance > 3).all()
+    np.testing.assert_allclose(np.angle(np.exp(1j * (mode - truths))), 0, atol=0.06)
+    # modulo pi: half the views flipped, the mode is the axis in [-pi/2, pi/2)
+    axis, ok_axis, dom_axis = heading_mode(hist, np.ones(4, bool), 10.0, 0.2)
+    folded = (np.array(truths) + np.pi / 2) % np.pi - np.pi / 2
+    np.testing.assert_allclose(np.angle(np.exp(2j * (axis - folded))), 0, atol=0.12)
+    assert ok_axis.all() and np.isinf(dom_axis).all() and (np.abs(axis) <= np.pi / 2).all()
+    # too little weight, or spread evenly: no mode
+    _, ok_small, _ = heading_mode(hist * 0.1, np.zeros(4, bool), 10.0, 0.2)
+    flat = np.full((1, 36), 5.0)
+    _, ok_flat, _ = heading_mode(flat, np.zeros(1, bool), 10.0, 0.2)
+    assert not ok_small.any() and not ok_flat.any()
+    assert heading_bins(np.array([-np.pi, np.pi - 1e-9, 0.0, 3 * np.pi]), 36).tolist() == [
+        0,
+        35,
+        18,
+        0,
+    ]
+
+
+@pytest.mark.parametrize("histogram", [True, False])
+def test_standing_round_robot_takes_the_mode_of_its_headings(
+    hall: StaticMap, histogram: bool
+) -> None:
+    # a Robotino facing 0.7 rad whose detected yaw is right (4 cm noise) in 30 % of the
+    # views and anywhere on the circle in the rest, as the network does with a round robot
+    from coopmap.mapping import MappingConfig
+
+    cfg = MappingConfig()
+    cfg = cfg.model_copy(update={"yaw": cfg.yaw.model_copy(update={"still_histogram": histogram})})
+    b = MapBuilder(hall, cfg)
+    rng = np.random.default_rng(4)
+
+    def world(t: float) -> Boxes:
+        right = rng.random() < 0.3
+        yaw = 0.7 + rng.normal(0, 0.04) if right else rng.uniform(-np.pi, np.pi)
+        return box(11, 5.0, 3.0, yaw=yaw, w=0.37, l=0.37, yaw_conf=0.6)
+
+    errors = []
+    for t0 in np.arange(0.0, 10.0, 1.0):
+        feed(b, world, t0=t0, t1=t0 + 1.0)
+        if t0 >= 4.0:  # after the first 5 s
+            (robotino,) = objects(b)
+            errors.append(abs(math.remainder(robotino.yaw - 0.7, 2 * math.pi)))
+    if histogram:
+        assert max(errors) < 0.1 and b.stats["mode_axis"] > 0 and b.stats["mode_front"] > 0
+    else:  # the filter follows the outliers
+        assert max(errors) > 0.3
+
+
+def test_heading_histogram_is_cleared_while_moving_and_lets_a_real_turn_win(
+    hall: StaticMap,
+) -> None:
+    # a pallet jack standing at 0.2 rad for 3 s, then turned round in place (standing again)
+    b = MapBuilder(hall)
+    feed(b, lambda t: box(7, 5.0, 3.0, yaw=0.2, w=0.56, l=1.6), t1=3.0)
+    feed(b, lambda t: box(7, 5.0, 3.0, yaw=0.2 + math.pi, w=0.56, l=1.6), t0=3.0, t1=8.0)
+    (jack,) = objects(b)
+    assert abs(math.remainder(jack.yaw - 0.2 - math.pi, 2 * math.pi)) < 0.05
+    slot = int(b._store.active()[~b._store.is_robot[b._store.active()]][0])
+    assert b._store.yaw_hist[slot].sum() > 10
+    # pushed off at 0.8 m/s along 0 rad: the histogram empties (the object may turn),
+    # the heading follows the detections
+    feed(b, lambda t: box(7, 5.0 + 0.8 * (t - 8.0), 3.0, yaw=0.0, w=0.56, l=1.6), t0=8.0, t1=10.0)
+    (jack,) = objects(b)
+    assert b._store.yaw_hist[slot].sum() == 0.0
+    assert abs(math.remainder(jack.yaw, 2 * math.pi)) < 0.1

@@ -128,6 +128,47 @@ def test_loss_weights_scale_terms() -> None:
     assert w["total"].item() == pytest.approx(expected.item(), rel=1e-5)
 
 
+def test_heatmap_class_weights_scale_only_their_channel() -> None:
+    torch.manual_seed(0)
+    logits = torch.randn(2, 14, 8, 8)
+    target = torch.zeros(2, 14, 8, 8)
+    target[0, 6, 3, 3] = 1.0  # a cart centre
+    target[1, 0, 5, 2] = 1.0  # a person centre
+    target[0, 6, 2:5, 2:5] = torch.maximum(target[0, 6, 2:5, 2:5], torch.tensor(0.5))
+    n = 2.0  # two centres: the normaliser does not change with the weights
+    per_channel = [focal_loss(logits[:, c : c + 1], target[:, c : c + 1]) for c in range(14)]
+    # the per-channel losses share the plain loss's terms; only the normaliser differs
+    plain_terms = focal_loss(logits, target) * n
+    w = torch.ones(14)
+    w[6] = 3.0
+    weighted = focal_loss(logits, target, class_weights=w)
+    cart_terms = per_channel[6] * 1.0  # one centre in the cart channel: its own normaliser 1
+    assert weighted.item() == pytest.approx((plain_terms + 2.0 * cart_terms).item() / n, rel=1e-5)
+    assert focal_loss(logits, target, class_weights=torch.ones(14)).item() == pytest.approx(
+        focal_loss(logits, target).item(), rel=1e-6
+    )
+    with pytest.raises(ModelError, match=r"class_weights must have shape \(14,\), got \(3,\)"):
+        focal_loss(logits, target, class_weights=torch.ones(3))
+    # through CoopLoss, by class name in the training config
+    from coopmap.train.config import TrainConfig
+
+    cfg = TrainConfig(heatmap_class_weights={"cart": 3.0})
+    hm_w = cfg.heatmap_weights()
+    assert hm_w is not None and hm_w[6] == 3.0 and sum(hm_w) == 13 + 3.0
+    assert TrainConfig().heatmap_weights() is None
+    with pytest.raises(ValueError, match=r"unknown class names \['kart'\]"):
+        TrainConfig(heatmap_class_weights={"kart": 2.0})
+    with pytest.raises(ValueError, match="must be > 0"):
+        TrainConfig(heatmap_class_weights={"cart": 0.0})
+    model = build_model("fast", geometry=GEO).eval()
+    bev, targets = make_batch()
+    with torch.no_grad():
+        out = model(bev)
+    base = CoopLoss()(out, targets)["hm_cen"]
+    heavier = CoopLoss(heatmap_class_weights=torch.tensor(hm_w))(out, targets)["hm_cen"]
+    assert heavier.item() > base.item()
+
+
 def test_reference_values() -> None:
     # balanced L1 (alpha 0.5, gamma 1.5, beta 1): 0 at 0, continuous at |x| = beta
     x = torch.tensor([0.0, 0.5, 1.0 - 1e-6, 1.0, 2.0])

@@ -84,7 +84,7 @@ class MapBuilder:
         self.warner = warner or RateLimitedWarner(cfg.limits.warn_period)
         res = static_map.resolution
         cells = max(3, math.ceil(cfg.patch.size / res))
-        self._store = InstanceStore(cells)
+        self._store = InstanceStore(cells, yaw_bins=self.config.yaw.histogram_bins)
         self.estimator = StateEstimator(self._store, cfg)
         self.classes = ClassEstimator(self._store, cfg)
         self.tracks = _tracks.TrackManager(

@@ -241,6 +241,17 @@ class YawConfig(StrictModel):
     standing instance turns slowly: its heading filter's process noise is at most
     ``still_accel_noise`` and a jump beyond ``still_flip_threshold`` from its heading is
     a flip.
+
+    With ``still_histogram`` a standing instance also keeps a circular histogram of its
+    detections' headings (``histogram_bins`` bins, each detection weighted like its
+    direction vote, forgetting with time constant ``histogram_memory``; cleared while
+    it moves). Once the histogram holds ``histogram_min_mass`` and its strongest
+    three-bin window (modulo pi) at least ``histogram_min_share`` of it, the window's
+    circular mean is the axis measurement (std ``histogram_sigma``): the mode of many
+    views instead of a filter that every outlier pulls (a round Robotino's yaw is right
+    in about a quarter of the views and spread over the circle in the rest). Where the
+    full-circle mode's window holds ``histogram_direction_ratio`` times the opposite
+    window's weight, it also sets the direction.
     """
 
     flip_threshold: float = Field(
@@ -309,6 +320,36 @@ class YawConfig(StrictModel):
         gt=0,
         le=1,
         description="weight of a new squared axis innovation in the learnt detection yaw noise",
+    )
+    still_histogram: bool = Field(
+        default=True, description="a standing instance's axis is its detections' mode"
+    )
+    histogram_bins: int = Field(
+        default=36, ge=8, multiple_of=2, description="bins of the heading histogram (even)"
+    )
+    histogram_memory: float = Field(
+        default=10.0, gt=0, description="time constant of the heading histogram, s"
+    )
+    histogram_min_mass: float = Field(
+        default=10.0,
+        gt=0,
+        description="weight (sum of scores x direction confidences) the histogram needs "
+        "before its mode is used",
+    )
+    histogram_min_share: float = Field(
+        default=0.2,
+        gt=0,
+        le=1,
+        description="share of the histogram's weight its mode window (3 bins) needs",
+    )
+    histogram_direction_ratio: float | None = Field(
+        default=3.0,
+        gt=1,
+        description="the histogram's mode sets the direction where its window holds this "
+        "many times the opposite window's weight (null: the direction votes alone)",
+    )
+    histogram_sigma: float = Field(
+        default=0.05, gt=0, description="std of the histogram mode as a measurement, rad"
     )
 
     @field_validator("motion_classes")

@@ -18,6 +18,10 @@ the network's weakest output (180-degree flips), so it is kept apart:
   during a turn the velocity lags, and the detections lead);
 * a box whose w / l order disagrees with its clearly elongated class's (turned by pi/2) is turned back
   and its w and l swapped before it is used;
+* a standing instance keeps a histogram of its detections' headings
+  (``yaw.still_histogram``); once clear, its mode modulo pi is the axis measurement
+  (many views out-vote the outliers a filter would follow), and its full-circle mode
+  sets the direction where it clearly out-weighs the opposite one;
 * a standing instance whose painted patch and box are clearly elongated takes its axis
   from the patch's shape (:meth:`~coopmap.mapping.occupancy.Occupancy.shape_axes`,
   ``yaw.shape_elongation`` / ``yaw.shape_sigma``) instead of the detections' yaw; the
@@ -42,7 +46,14 @@ from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.instances import InstanceStore, unique_slots
 from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
 
-__all__ = ["StateEstimator", "coast_dt", "heading", "predicted_axis", "predicted_xy"]
+__all__ = [
+    "StateEstimator",
+    "coast_dt",
+    "heading",
+    "heading_mode",
+    "predicted_axis",
+    "predicted_xy",
+]
 
 _GROUPS = np.array([c.group for c in CLASSES])
 _SYMMETRIC = yaw_symmetric_mask()
@@ -97,6 +108,59 @@ def heading(
     axis = predicted_axis(st, slots, t, coast_time)
     turn = (st.dir_vote[slots] < 0) & ~_SYMMETRIC[st.cls[slots]]
     return wrap_angles(axis + np.pi * turn)
+
+
+def heading_bins(yaw: np.ndarray, bins: int) -> np.ndarray:
+    """(K,) int64 histogram bin of headings ``yaw`` (K,) rad: bin k covers
+    [-pi + k 2pi/bins, -pi + (k+1) 2pi/bins)."""
+    k = np.floor((wrap_angles(yaw) + np.pi) * (bins / (2 * np.pi))).astype(np.int64)
+    out: np.ndarray = np.minimum(np.maximum(k, 0), bins - 1)
+    return out
+
+
+def heading_mode(
+    hist: np.ndarray, symmetric: np.ndarray, min_mass: float, min_share: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The mode of heading histograms.
+
+    Args:
+        hist: (M, B) weights per heading bin (:func:`heading_bins`), B even.
+        symmetric: (M,) bool, the heading is only known modulo pi (the two halves of
+            the circle are added first).
+        min_mass, min_share: the mode counts where the histogram holds at least
+            ``min_mass`` and its strongest window of three neighbouring bins at least
+            ``min_share`` of that.
+
+    Returns:
+        (M,) the window's weighted circular mean, rad in [-pi, pi) (modulo pi where
+        symmetric: then in [-pi/2, pi/2)); (M,) bool where the mode counts; (M,) the
+        window's weight over the opposite window's (how sure the front is; inf where
+        symmetric or the opposite window is empty).
+    """
+    m, b = hist.shape
+    centres = -np.pi + (np.arange(b) + 0.5) * (2 * np.pi / b)
+    half = b // 2
+    # a symmetric class: fold the circle onto its first half and double the angles, so
+    # the folded bins are again a full circle
+    folded = hist[:, :half] + hist[:, half:]
+    folded2 = np.repeat(folded, 2, axis=1)  # bins of the doubled angle, B in all
+    h = np.where(symmetric[:, None], folded2, hist)
+    window = h + np.roll(h, 1, axis=1) + np.roll(h, -1, axis=1)
+    k = window.argmax(axis=1)
+    mass = h.sum(axis=1)
+    rows = np.arange(m)[:, None]
+    nb = (k[:, None] + np.array([-1, 0, 1])) % b
+    wk = h[rows, nb]  # (M, 3)
+    ang = centres[nb]
+    mode = np.arctan2((wk * np.sin(ang)).sum(1), (wk * np.cos(ang)).sum(1))
+    # folded bin j sits at doubled-angle bins 2j, 2j + 1, i.e. at 2 theta + pi
+    mode = np.where(symmetric, wrap_angles(mode - np.pi) / 2, mode)
+    peak = window[np.arange(m), k]
+    ok = (mass >= min_mass) & (peak >= min_share * np.maximum(mass, 1e-12))
+    opposite = window[np.arange(m), (k + half) % b]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dominance = np.where(symmetric | (opposite <= 0), np.inf, peak / opposite)
+    return wrap_angles(mode), ok, dominance
 
 
 class StateEstimator:
@@ -254,8 +318,10 @@ class StateEstimator:
         if flips:  # for the direction of the axis
             rel, direction = np.where(flip, fold_angles(d), d), np.where(flip, -ahead, ahead)
         power = cfg.yaw.direction_confidence_power
+        conf_w = None
         if yaw_conf is not None and power:
-            direction = direction * (yaw_conf if power == 1 else yaw_conf**power)
+            conf_w = yaw_conf if power == 1 else yaw_conf**power
+            direction = direction * conf_w
 
         uslots, inv = unique_slots(slots, st.capacity)
         n = len(uslots)
@@ -288,6 +354,14 @@ class StateEstimator:
             ),
             weight=wsum,
         )
+        if cfg.yaw.still_histogram:  # each detection's heading, weighted like its vote
+            b = st.yaw_bins
+            hw = score if conf_w is None else score * conf_w
+            if swaps:
+                hw = hw * ~swapped
+            m.hist = np.bincount(
+                inv * b + heading_bins(yaw, b), weights=hw, minlength=n * b
+            ).reshape(n, b)
         first = np.zeros(len(uslots), np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
         m.yaw = axis[first] + mean[:, 6]  # the predicted axis per instance + the innovation
@@ -307,10 +381,18 @@ class StateEstimator:
         dt = coast_dt(last_seen, t_state, m.t, cfg.coast_time)  # (restarts keep last_seen)
         velocity, vel_var = self._fuse_position(s, dt, m)
         cls = st.cls[s]
+        if m.hist is not None:
+            self._heading_histogram(s, cls, t_state, velocity, m)
         self._fuse_heading(s, cls, dt, velocity, vel_var, m, stats)
         forget = np.exp(-np.maximum(m.t - t_state, 0.0) / cfg.yaw.direction_memory)
         cap = cfg.yaw.direction_cap  # (np.clip with non-zero bounds, without its overhead)
         vote = np.minimum(np.maximum(st.dir_vote[s] * forget + m.vote, -cap), cap)
+        if m.front_ok is not None and np.count_nonzero(m.front_ok):
+            # the histogram's clear front sets the direction along the filtered axis
+            behind = np.abs(wrap_angles(m.front - st.ky[s, 0, 0])) > np.pi / 2
+            strength = np.maximum(np.abs(vote), 1.0)
+            vote = np.where(m.front_ok, np.where(behind, -strength, strength), vote)
+            stats["mode_front"] += int(np.count_nonzero(m.front_ok))
         st.dir_vote[s] = np.where(_SYMMETRIC[cls], 0.0, vote)
         a, b = cfg.dims_alpha, cfg.confidence_alpha
         st.w[s] = (1 - a) * st.w[s] + a * m.w
@@ -318,6 +400,35 @@ class StateEstimator:
         st.conf[s] = (1 - b) * st.conf[s] + b * m.score
         st.t_state[s] = np.maximum(t_state, m.t)
         st.last_seen[s] = np.maximum(last_seen, m.t)
+
+    def _heading_histogram(
+        self, s: np.ndarray, cls: np.ndarray, t_state: np.ndarray, v: np.ndarray, m: _Measurement
+    ) -> None:
+        """Fold the measurement's headings into the histograms of instances ``s``
+        (forgotten with ``yaw.histogram_memory``, cleared while moving faster than
+        ``patch.follow_speed``); ``m.mode`` / ``m.mode_ok`` are the standing ones' axis
+        modes where clear, ``m.front`` / ``m.front_ok`` their fronts where clear."""
+        st, ycfg = self.store, self.config.yaw
+        assert m.hist is not None
+        forget = np.exp(-np.maximum(m.t - t_state, 0.0) / ycfg.histogram_memory)
+        still = np.hypot(v[:, 0], v[:, 1]) <= self.config.patch.follow_speed
+        hist = st.yaw_hist[s] * forget[:, None] + m.hist
+        hist[~still] = 0.0  # a moving object may be turning: the filter follows it
+        st.yaw_hist[s] = hist
+        # the axis: the mode modulo pi (front and back views of it agree on it)
+        everything = np.ones(len(s), bool)
+        m.mode, ok, _ = heading_mode(
+            hist, everything, ycfg.histogram_min_mass, ycfg.histogram_min_share
+        )
+        m.mode_ok = ok & still
+        ratio = ycfg.histogram_direction_ratio
+        if ratio is not None and np.count_nonzero(m.mode_ok):
+            # the front: the full-circle mode where it clearly out-weighs the opposite one
+            sym = _SYMMETRIC[cls]
+            full, full_ok, dominance = heading_mode(
+                hist, sym, ycfg.histogram_min_mass, ycfg.histogram_min_share
+            )
+            m.front, m.front_ok = full, m.mode_ok & full_ok & ~sym & (dominance >= ratio)
 
     def _restart_lost(
         self, s: np.ndarray, lost: np.ndarray, m: _Measurement, stats: Counter[str]
@@ -335,6 +446,7 @@ class StateEstimator:
         sym = _SYMMETRIC[st.cls[r]]
         st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
         st.t_state[r] = m.t[lost]
+        st.yaw_hist[r] = 0.0  # it may have been turned while nobody saw it
         m.yaw = m.yaw.copy()
         m.yaw[lost] = axis
         m.vote = np.where(lost, 0.0, m.vote)
@@ -392,7 +504,13 @@ class StateEstimator:
         yaw = m.yaw
         shape_ok = m.shape_ok
         shaped = 0 if shape_ok is None else int(np.count_nonzero(shape_ok))
-        if shape_ok is not None and shaped:
+        if m.mode_ok is not None and np.count_nonzero(m.mode_ok):
+            # the mode of many views, not the latest detections, is the axis measurement
+            pred = ky[:, 0, 0]
+            yaw = np.where(m.mode_ok, pred + fold_angles(m.mode - pred), yaw)
+            r_yaw = np.where(m.mode_ok, ycfg.histogram_sigma**2, r_yaw)
+            stats["mode_axis"] += int(np.count_nonzero(m.mode_ok))
+        if shape_ok is not None and shaped:  # the patch's axis is the more precise
             pred = ky[:, 0, 0]
             yaw = np.where(shape_ok, pred + fold_angles(m.shape - pred), yaw)
             r_yaw = np.where(shape_ok, ycfg.shape_sigma**2, r_yaw)
@@ -460,3 +578,8 @@ class _Measurement:
     weight: np.ndarray
     shape: np.ndarray = field(default_factory=lambda: np.zeros(0))
     shape_ok: np.ndarray | None = None
+    hist: np.ndarray | None = None  # (M, B) heading-histogram weights of this measurement
+    mode: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    mode_ok: np.ndarray | None = None
+    front: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    front_ok: np.ndarray | None = None

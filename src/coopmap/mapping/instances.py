@@ -218,13 +218,16 @@ class InstanceStore:
     ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
     ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
     Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
-    ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections. Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+    ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections,
+    ``yaw_hist`` (N, B) a standing instance's histogram of detection headings (bin k
+    covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
     (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
     u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
     """
 
-    def __init__(self, patch_cells: int, capacity: int = 64) -> None:
+    def __init__(self, patch_cells: int, capacity: int = 64, yaw_bins: int = 36) -> None:
         self.patch_cells = patch_cells
+        self.yaw_bins = yaw_bins
         self.capacity = 0
         self.seen_by: list[set[str]] = []
         self.robot: list[str | None] = []
@@ -272,6 +275,7 @@ class InstanceStore:
         grow("ky", (1, 2), np.float64)
         grow("yP", (2, 2), np.float64)
         grow("cls_votes", (NUM_CLASSES,), np.float64)
+        grow("yaw_hist", (self.yaw_bins,), np.float64)
         grow("patch_hits", (p, p), np.float32)
         grow("patch_obs", (p, p), np.float32)
         self.seen_by.extend(set() for _ in range(capacity - old))
@@ -298,6 +302,7 @@ class InstanceStore:
     cls: np.ndarray
     hits: np.ndarray
     cls_votes: np.ndarray
+    yaw_hist: np.ndarray
     alive: np.ndarray
     is_robot: np.ndarray
     has_patch: np.ndarray
@@ -318,7 +323,7 @@ class InstanceStore:
         slots = free[:n]
         for name in (*self._FLOAT, *self._INT, *self._BOOL):
             getattr(self, name)[slots] = 0
-        for name in ("kx", "kP", "ky", "yP", "cls_votes", "patch_hits", "patch_obs"):
+        for name in ("kx", "kP", "ky", "yP", "cls_votes", "yaw_hist", "patch_hits", "patch_obs"):
             getattr(self, name)[slots] = 0
         self.alive[slots] = True
         for s in slots.tolist():

@@ -34,13 +34,19 @@ LOSS_NAMES: tuple[str, ...] = ("hm_cen", "cen_offset", "direction", "z_coor", "d
 
 
 def focal_loss(
-    logits: torch.Tensor, target: torch.Tensor, alpha: float = 2.0, beta: float = 4.0
+    logits: torch.Tensor,
+    target: torch.Tensor,
+    alpha: float = 2.0,
+    beta: float = 4.0,
+    class_weights: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """CenterNet's penalty-reduced focal loss on the sigmoid of ``logits``.
 
     Args:
         logits: (B, C, h, w) heatmap logits.
         target: (B, C, h, w) Gaussian heatmap in [0, 1], exactly 1 at object centres.
+        class_weights: optional (C,) weight of each channel's terms (None: all 1); the
+            normaliser stays the plain number of centres.
 
     Returns:
         Scalar: -(sum of positive + negative terms) / max(1, number of centres).
@@ -52,7 +58,15 @@ def focal_loss(
     pos_term = log_p * (1 - p).pow(alpha) * pos
     neg_term = log_1mp * p.pow(alpha) * (1 - target).pow(beta) * (1 - pos)
     num_pos = pos.sum().clamp(min=1.0)
-    return -(pos_term.sum() + neg_term.sum()) / num_pos
+    terms = pos_term + neg_term
+    if class_weights is not None:
+        if class_weights.shape != (logits.shape[1],):
+            raise ModelError(
+                f"focal_loss: class_weights must have shape ({logits.shape[1]},), "
+                f"got {tuple(class_weights.shape)}"
+            )
+        terms = terms * class_weights.to(terms.device, terms.dtype).view(1, -1, 1, 1)
+    return -terms.sum() / num_pos
 
 
 def balanced_l1_loss(
@@ -227,6 +241,9 @@ class CoopLoss(nn.Module):
     so its projection onto the axis is a calibrated margin, where an L1's optimum is any
     point between the two answers (a confident guess). Without ``axis`` (the paper's
     network): ``direction`` is an L1 and ``axis`` is 0.
+
+    ``heatmap_class_weights`` (C,) scales each class's heatmap focal terms (a class the
+    detector finds too rarely weighs more); None: all 1.
     """
 
     def __init__(
@@ -234,6 +251,7 @@ class CoopLoss(nn.Module):
         weights: LossWeights | None = None,
         seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce", "lovasz_img+wce"] = "lovasz",
         num_seg_classes: int = 15,
+        heatmap_class_weights: torch.Tensor | None = None,
     ) -> None:
         super().__init__()
         if seg_loss not in SEG_LOSSES:
@@ -241,13 +259,25 @@ class CoopLoss(nn.Module):
         self.weights = weights if weights is not None else LossWeights()
         self.seg_loss = seg_loss
         self.balance = ClassBalance(num_seg_classes)
+        self.hm_weights: torch.Tensor | None
+        self.register_buffer(
+            "hm_weights",
+            None
+            if heatmap_class_weights is None
+            else torch.as_tensor(heatmap_class_weights, dtype=torch.float32),
+            persistent=False,
+        )
 
     def forward(
         self, outputs: dict[str, torch.Tensor], targets: dict[str, torch.Tensor]
     ) -> dict[str, torch.Tensor]:
         mask = targets["obj_mask"].to(outputs["hm_cen"].dtype)  # [B, K]
         indices = targets["indices"].long()
-        losses = {"hm_cen": focal_loss(outputs["hm_cen"], targets["hm_cen"])}
+        losses = {
+            "hm_cen": focal_loss(
+                outputs["hm_cen"], targets["hm_cen"], class_weights=self.hm_weights
+            )
+        }
         has_axis = "axis" in outputs
         if has_axis and "axis" not in targets:
             raise ModelError("the model has an axis output but the targets carry no 'axis'")

@@ -133,6 +133,11 @@ class TrainConfig(StrictModel):
     )
     tensorboard: bool = True
     loss_weights: dict[str, float] | None = None
+    heatmap_class_weights: dict[str, float] = Field(
+        default_factory=dict,
+        description="per-class weight of the heatmap focal loss by class name (others 1), "
+        "e.g. {cart: 2.0} for a class the detector misses",
+    )
     seg_loss: Literal["lovasz", "ce", "lovasz+ce", "lovasz+wce", "lovasz_img+wce"] = Field(
         default="lovasz",
         description="segmentation loss: the paper's Lovasz-softmax, cross-entropy, their sum, "
@@ -157,6 +162,30 @@ class TrainConfig(StrictModel):
                 f"data.batch_size ({self.data.batch_size})"
             )
         return self
+
+    @field_validator("heatmap_class_weights")
+    @classmethod
+    def _known_classes(cls, v: dict[str, float]) -> dict[str, float]:
+        from coopmap.classes import CLASS_NAMES
+
+        unknown = sorted(set(v) - set(CLASS_NAMES))
+        if unknown:
+            raise ValueError(
+                f"heatmap_class_weights: unknown class names {unknown}; "
+                f"expected some of {', '.join(CLASS_NAMES)}"
+            )
+        bad = {k: w for k, w in v.items() if not w > 0}
+        if bad:
+            raise ValueError(f"heatmap_class_weights must be > 0, got {bad}")
+        return v
+
+    def heatmap_weights(self) -> list[float] | None:
+        """(14,) heatmap weight per class id, or None when all are 1."""
+        from coopmap.classes import CLASS_NAMES
+
+        if not self.heatmap_class_weights:
+            return None
+        return [float(self.heatmap_class_weights.get(n, 1.0)) for n in CLASS_NAMES]
 
     def accumulation_steps(self, world_size: int = 1) -> int:
         """Micro-batches per optimizer step: ceil(effective_batch / (batch_size * world))."""

@@ -335,7 +335,12 @@ class Trainer:
                 )
             del init
         self.model_cfg = self.model.config
-        self.loss_fn = CoopLoss(LossWeights(**(cfg.loss_weights or {})), seg_loss=cfg.seg_loss)
+        hm_w = cfg.heatmap_weights()
+        self.loss_fn = CoopLoss(
+            LossWeights(**(cfg.loss_weights or {})),
+            seg_loss=cfg.seg_loss,
+            heatmap_class_weights=None if hm_w is None else torch.tensor(hm_w),
+        )
         self._setup_data()
 
         cuda = info.device.type == "cuda"
