@@ -7,6 +7,10 @@ network (latency does not depend on the weights) runs on a synthetic XT-32-sized
     .venv/bin/python benchmarks/bench_model.py                 # 2 threads, both presets
     .venv/bin/python benchmarks/bench_model.py --presets fast --repeats 30
     .venv/bin/python benchmarks/bench_model.py --presets fast --backends onnx onnx-spin
+    .venv/bin/python benchmarks/bench_model.py --presets fast --backends onnx onnx-int8
+
+``onnx-int8`` is the network quantised by ``coopmap export --int8`` (static QDQ, heads'
+last layers in float), calibrated here on BEVs of the synthetic scan.
 """
 
 from __future__ import annotations
@@ -23,8 +27,9 @@ import torch
 from rich.console import Console
 from rich.table import Table
 
+from coopmap.bev import encode
 from coopmap.detect import Detector, DetectorConfig
-from coopmap.model import build_model, save_checkpoint
+from coopmap.model import build_model, export_onnx, quantize_onnx, save_checkpoint
 
 STEPS = ("filter", "bev", "network", "decode")
 
@@ -64,8 +69,9 @@ def main() -> None:
         "--backends",
         nargs="+",
         default=["torch", "onnx"],
-        choices=["torch", "onnx", "onnx-spin"],
-        help="onnx-spin: onnxruntime with its threads spinning after each run (its default)",
+        choices=["torch", "onnx", "onnx-spin", "onnx-int8"],
+        help="onnx-spin: onnxruntime with its threads spinning after each run (its default); "
+        "onnx-int8: the int8 network of coopmap export --int8",
     )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=10)
@@ -86,8 +92,14 @@ def main() -> None:
             save_checkpoint(ckpt, model)
             grid = "x".join(map(str, model.config.geometry.shape))
             for backend in args.backends:
+                weights = ckpt
+                if backend == "onnx-int8":
+                    fp32 = export_onnx(model, Path(tmp) / f"{preset}.onnx")
+                    geo = model.config.geometry
+                    bevs = [encode(synthetic_scan(seed), geo) for seed in range(4)]
+                    weights = quantize_onnx(fp32, Path(tmp) / f"{preset}.int8.onnx", bevs)
                 cfg = DetectorConfig(
-                    weights=ckpt,
+                    weights=weights,
                     backend="torch" if backend == "torch" else "onnx",
                     threads=args.threads,
                     onnx_spinning=backend == "onnx-spin",

@@ -200,3 +200,60 @@ def test_cli_export(model, tmp_path: Path) -> None:
         app, ["export", "-w", str(tmp_path / "m.pt"), "-o", str(tmp_path / "m.txt")]
     )
     assert "must name a .onnx file" in str(res.exception)
+
+
+def test_int8_export_keeps_config_heads_in_float_and_follows_the_float_model(
+    model, tmp_path: Path
+) -> None:
+    import json
+
+    import onnx
+    from typer.testing import CliRunner
+
+    from coopmap.cli import app
+    from coopmap.model import quantize_onnx
+    from coopmap.model.export import QUANT_KEY
+
+    runner = CliRunner()
+    data = tmp_path / "data"
+    res = runner.invoke(
+        app, ["generate", "--out", str(data), "--num", "3", "--seed", "5", "--split", "train"]
+    )
+    assert res.exit_code == 0, res.output
+    save_checkpoint(tmp_path / "m.pt", model, epoch=1)
+    args = ["export", "-w", str(tmp_path / "m.pt"), "-o", str(tmp_path / "m.onnx")]
+    res = runner.invoke(app, [*args, "--int8", "--calibration", str(data / "train")])
+    assert res.exit_code == 0, res.output
+    assert "class map agreement" in res.output
+    q_path = tmp_path / "m.int8.onnx"
+    q = OnnxModel(q_path)
+    assert q.config == model.config  # the grid travels with the int8 file too
+    proto = onnx.load(str(q_path))
+    meta = {p.key: p.value for p in proto.metadata_props}
+    assert json.loads(meta[QUANT_KEY])["calibration_bevs"] == 3
+    ops = [n.op_type for n in proto.graph.node]
+    assert ops.count("QuantizeLinear") > 20
+    producer = {t: n for n in proto.graph.node for t in n.output}
+    tails = {producer[o.name].op_type for o in proto.graph.output}
+    assert "Conv" in tails and not tails & {"DequantizeLinear", "QuantizeLinear"}
+    assert q_path.stat().st_size < 0.5 * (tmp_path / "m.onnx").stat().st_size
+    # on a calibration-like input the int8 heatmap stays near the float one
+    from coopmap.cli.export import calibration_bevs
+
+    bev = calibration_bevs(data / "train", GEO, 1)[0]
+    a, b = OnnxModel(tmp_path / "m.onnx")(bev[None]), q(bev[None])
+    sig = [1 / (1 + np.exp(-x["hm_cen"])) for x in (a, b)]
+    assert float(np.abs(sig[0] - sig[1]).max()) < 0.2
+    # errors name the value; nothing is written or lost on a failed quantisation
+    res = runner.invoke(app, [*args, "--int8"])
+    assert "--int8 needs --calibration" in str(res.exception)
+    res = runner.invoke(app, [*args, "--int8", "--calibration", str(tmp_path / "nope")])
+    assert "does not exist" in str(res.exception)
+    before = q_path.read_bytes()
+    with pytest.raises(ModelError, match=r"calibration BEV 0 has shape \(3, 8, 8\)"):
+        quantize_onnx(tmp_path / "m.onnx", q_path, [np.zeros((3, 8, 8), np.float32)])
+    with pytest.raises(ModelError, match="no calibration BEVs"):
+        quantize_onnx(tmp_path / "m.onnx", q_path, [])
+    with pytest.raises(ModelError, match="would overwrite its source"):
+        quantize_onnx(tmp_path / "m.onnx", tmp_path / "m.onnx", [bev])
+    assert q_path.read_bytes() == before

@@ -10,7 +10,7 @@ detection heads, plus an FCN segmentation head); :func:`encode_targets` and
 from coopmap.model.checkpoint import default_weights_path, load_checkpoint, save_checkpoint
 from coopmap.model.config import LossWeights, ModelConfig, load_model_config
 from coopmap.model.decode import decode, decode_tensors, fuse_class_map
-from coopmap.model.export import OnnxModel, export_onnx
+from coopmap.model.export import OnnxModel, export_onnx, quantize_onnx
 from coopmap.model.losses import CoopLoss, balanced_l1_loss, focal_loss, lovasz_softmax
 from coopmap.model.net import OUTPUT_NAMES, CoopNet, build_model, build_model_from_config
 from coopmap.model.targets import IGNORE_INDEX, collate_targets, encode_targets
@@ -37,5 +37,6 @@ __all__ = [
     "load_checkpoint",
     "load_model_config",
     "lovasz_softmax",
+    "quantize_onnx",
     "save_checkpoint",
 ]

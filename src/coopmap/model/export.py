@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+import logging
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -14,9 +18,10 @@ from coopmap.errors import ModelError
 from coopmap.model.config import ModelConfig
 from coopmap.model.net import CoopNet
 
-__all__ = ["OnnxModel", "export_onnx"]
+__all__ = ["OnnxModel", "export_onnx", "quantize_onnx"]
 
 CONFIG_KEY = "coopmap_model_config"
+QUANT_KEY = "coopmap_quantization"
 
 
 def export_onnx(model: CoopNet, path: str | Path, opset: int = 17) -> Path:
@@ -61,6 +66,132 @@ def _add_metadata(path: Path, model: CoopNet) -> None:
     entry = proto.metadata_props.add()
     entry.key, entry.value = CONFIG_KEY, model.config.model_dump_json()
     onnx.save(proto, str(path))
+
+
+def quantize_onnx(
+    src: str | Path,
+    out: str | Path,
+    bevs: Sequence[np.ndarray],
+    float_tail: int = 4,
+    percentile: float = 99.99,
+) -> Path:
+    """Static int8 quantisation of an exported network (onnxruntime, QDQ format).
+
+    Weights int8 per output channel, activations uint8 with ranges from the calibration
+    BEVs (the ``percentile`` of each tensor's absolute values, so a few extreme cells do
+    not take the whole range). The last ``float_tail`` nodes before each output stay
+    float32: the heads' final convolutions decide scores, offsets and classes, and their
+    int8 rounding costs the most accuracy. The model config metadata is copied, and the
+    settings are stored under ``coopmap_quantization``. ``out`` is replaced only when the
+    quantisation succeeded.
+
+    Args:
+        src: an ONNX file written by :func:`export_onnx`.
+        out: the int8 file to write (not ``src``).
+        bevs: calibration inputs, each (3, H, W) float32 on the model's grid (a few
+            dozen scans of the training distribution).
+
+    Raises:
+        ModelError: no calibration BEVs, a BEV of the wrong shape, ``out`` = ``src``, or
+            a file onnxruntime cannot quantise.
+    """
+    import onnx
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        CalibrationMethod,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
+
+    src, out = Path(src), Path(out)
+    if src.resolve() == out.resolve():
+        raise ModelError(f"quantize_onnx: out {out} would overwrite its source")
+    if not len(bevs):
+        raise ModelError("quantize_onnx: no calibration BEVs")
+    if float_tail < 0:
+        raise ModelError(f"quantize_onnx: float_tail must be >= 0, got {float_tail}")
+    if not 90.0 <= percentile <= 100.0:
+        raise ModelError(f"quantize_onnx: percentile must be in [90, 100], got {percentile}")
+    fp32 = OnnxModel(src, threads=1)
+    expected = (3, *fp32.input_shape[2:])
+    for i, bev in enumerate(bevs):
+        if tuple(np.shape(bev)) != expected:
+            raise ModelError(
+                f"quantize_onnx: calibration BEV {i} has shape {tuple(np.shape(bev))}, "
+                f"the model takes {expected}"
+            )
+    proto = onnx.load(str(src))
+    producer = {t: node for node in proto.graph.node for t in node.output}
+    keep: set[str] = set()
+    for output in proto.graph.output:  # walk back float_tail nodes from every output
+        frontier = [output.name]
+        for _ in range(float_tail):
+            nodes = [producer[t] for t in frontier if t in producer]
+            keep.update(n.name for n in nodes)
+            frontier = [t for n in nodes for t in n.input]
+
+    class _Reader(CalibrationDataReader):  # type: ignore[misc]
+        def __init__(self) -> None:
+            self._it = iter(bevs)
+
+        def get_next(self) -> dict[str, np.ndarray] | None:
+            bev = next(self._it, None)
+            if bev is None:
+                return None
+            return {fp32.input_name: np.asarray(bev, np.float32)[None]}
+
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".part")
+    try:
+        root = logging.getLogger()  # onnxruntime.quantization advises through the root logger
+        level = root.level
+        root.setLevel(logging.ERROR)
+        try:
+            with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+                warnings.simplefilter("ignore")  # (the calibrator prints its histogram setup)
+                quantize_static(
+                    str(src),
+                    str(tmp),
+                    _Reader(),
+                    quant_format=QuantFormat.QDQ,
+                    activation_type=QuantType.QUInt8,
+                    weight_type=QuantType.QInt8,
+                    per_channel=True,
+                    nodes_to_exclude=sorted(keep),
+                    calibrate_method=CalibrationMethod.Percentile,
+                    extra_options={"CalibPercentile": percentile},
+                )
+        finally:
+            root.setLevel(level)
+        quant = onnx.load(str(tmp))
+        del quant.metadata_props[:]
+        for prop in proto.metadata_props:
+            entry = quant.metadata_props.add()
+            entry.key, entry.value = prop.key, prop.value
+        entry = quant.metadata_props.add()
+        entry.key = QUANT_KEY
+        entry.value = json.dumps(
+            {
+                "format": "QDQ int8 (weights per channel) / uint8 activations",
+                "calibration_bevs": len(bevs),
+                "percentile": percentile,
+                "float_nodes": len(keep),
+            }
+        )
+        onnx.save(quant, str(tmp))
+        tmp.replace(out)
+    except ModelError:
+        raise
+    except Exception as err:  # onnxruntime.quantization raises plain exceptions
+        raise ModelError(
+            f"quantize_onnx: cannot quantise {src}: {type(err).__name__}: {err}"
+        ) from None
+    finally:
+        tmp.unlink(missing_ok=True)
+        for extra in out.parent.glob(out.name + ".part*"):
+            extra.unlink(missing_ok=True)
+    return out
 
 
 class _Tupled(torch.nn.Module):
