@@ -147,28 +147,28 @@ def test_turning_person_heading_follows_the_detections_not_the_lagging_velocity(
     assert gated.max() < 0.6 and gated.mean() < 0.8 * ungated.mean()
 
 
-def test_heading_mode_of_a_histogram_with_outliers() -> None:
-    from coopmap.mapping.estimation import heading_bins, heading_mode
+def test_heading_modes_of_histograms_with_outliers() -> None:
+    from coopmap.mapping.estimation import heading_bins, heading_modes
 
     rng = np.random.default_rng(0)
     rows, truths = [], [0.0, 1.0, -2.5, 3.0]
-    for truth in truths:  # a third of the views right (5 cm noise), the rest anywhere
+    for truth in truths:  # a third of the views right (0.05 rad noise), the rest anywhere
         yaw = np.concatenate([truth + rng.normal(0, 0.05, 30), rng.uniform(-np.pi, np.pi, 60)])
         rows.append(np.bincount(heading_bins(yaw, 36), minlength=36))
+    # half the views flipped by pi: the axis is clear, the front is not
+    yaw = np.concatenate([0.4 + rng.normal(0, 0.05, 20), 0.4 + np.pi + rng.normal(0, 0.05, 20)])
+    rows.append(np.bincount(heading_bins(yaw, 36), minlength=36))
     hist = np.array(rows, float)
-    mode, ok, dominance = heading_mode(hist, np.zeros(4, bool), 10.0, 0.2)
-    assert ok.all() and (dominance > 3).all()
-    np.testing.assert_allclose(np.angle(np.exp(1j * (mode - truths))), 0, atol=0.06)
-    # modulo pi: half the views flipped, the mode is the axis in [-pi/2, pi/2)
-    axis, ok_axis, dom_axis = heading_mode(hist, np.ones(4, bool), 10.0, 0.2)
-    folded = (np.array(truths) + np.pi / 2) % np.pi - np.pi / 2
+    axis, ok, front, dominance = heading_modes(hist, 10.0, 0.2)
+    assert ok.all() and (dominance[:4] > 3).all() and dominance[4] < 1.5
+    np.testing.assert_allclose(np.angle(np.exp(1j * (front[:4] - truths))), 0, atol=0.06)
+    folded = (np.array([*truths, 0.4]) + np.pi / 2) % np.pi - np.pi / 2
     np.testing.assert_allclose(np.angle(np.exp(2j * (axis - folded))), 0, atol=0.12)
-    assert ok_axis.all() and np.isinf(dom_axis).all() and (np.abs(axis) <= np.pi / 2).all()
+    assert (np.abs(axis) <= np.pi / 2).all()
     # too little weight, or spread evenly: no mode
-    _, ok_small, _ = heading_mode(hist * 0.1, np.zeros(4, bool), 10.0, 0.2)
-    flat = np.full((1, 36), 5.0)
-    _, ok_flat, _ = heading_mode(flat, np.zeros(1, bool), 10.0, 0.2)
-    assert not ok_small.any() and not ok_flat.any()
+    _, ok_small, _, dom_small = heading_modes(hist * 0.1, 10.0, 0.2)
+    _, ok_flat, _, _ = heading_modes(np.full((1, 36), 5.0), 10.0, 0.2)
+    assert not ok_small.any() and not ok_flat.any() and not dom_small.any()
     assert heading_bins(np.array([-np.pi, np.pi - 1e-9, 0.0, 3 * np.pi]), 36).tolist() == [
         0,
         35,

@@ -50,7 +50,8 @@ __all__ = [
     "StateEstimator",
     "coast_dt",
     "heading",
-    "heading_mode",
+    "heading_bins",
+    "heading_modes",
     "predicted_axis",
     "predicted_xy",
 ]
@@ -118,49 +119,68 @@ def heading_bins(yaw: np.ndarray, bins: int) -> np.ndarray:
     return out
 
 
-def heading_mode(
-    hist: np.ndarray, symmetric: np.ndarray, min_mass: float, min_share: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The mode of heading histograms.
+def heading_modes(
+    hist: np.ndarray, min_mass: float, min_share: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The modes of heading histograms: the axis (modulo pi) and the front.
 
     Args:
         hist: (M, B) weights per heading bin (:func:`heading_bins`), B even.
-        symmetric: (M,) bool, the heading is only known modulo pi (the two halves of
-            the circle are added first).
-        min_mass, min_share: the mode counts where the histogram holds at least
+        min_mass, min_share: a mode counts where the histogram holds at least
             ``min_mass`` and its strongest window of three neighbouring bins at least
-            ``min_share`` of that.
+            ``min_share`` of that (the axis: on the circle folded modulo pi).
 
     Returns:
-        (M,) the window's weighted circular mean, rad in [-pi, pi) (modulo pi where
-        symmetric: then in [-pi/2, pi/2)); (M,) bool where the mode counts; (M,) the
-        window's weight over the opposite window's (how sure the front is; inf where
-        symmetric or the opposite window is empty).
+        ``axis`` (M,) rad in [-pi/2, pi/2): the weighted circular mean of the strongest
+        window modulo pi; ``ok`` (M,) bool where it counts; ``front`` (M,) rad in
+        [-pi, pi): the same on the full circle; ``dominance`` (M,): the front window's
+        weight over the opposite window's (inf where that is empty; 0 where ``ok`` is
+        False), how sure the front is.
     """
     m, b = hist.shape
-    centres = -np.pi + (np.arange(b) + 0.5) * (2 * np.pi / b)
     half = b // 2
-    # a symmetric class: fold the circle onto its first half and double the angles, so
-    # the folded bins are again a full circle
-    folded = hist[:, :half] + hist[:, half:]
-    folded2 = np.repeat(folded, 2, axis=1)  # bins of the doubled angle, B in all
-    h = np.where(symmetric[:, None], folded2, hist)
-    window = h + np.roll(h, 1, axis=1) + np.roll(h, -1, axis=1)
-    k = window.argmax(axis=1)
-    mass = h.sum(axis=1)
-    rows = np.arange(m)[:, None]
-    nb = (k[:, None] + np.array([-1, 0, 1])) % b
-    wk = h[rows, nb]  # (M, 3)
-    ang = centres[nb]
-    mode = np.arctan2((wk * np.sin(ang)).sum(1), (wk * np.cos(ang)).sum(1))
-    # folded bin j sits at doubled-angle bins 2j, 2j + 1, i.e. at 2 theta + pi
-    mode = np.where(symmetric, wrap_angles(mode - np.pi) / 2, mode)
-    peak = window[np.arange(m), k]
-    ok = (mass >= min_mass) & (peak >= min_share * np.maximum(mass, 1e-12))
-    opposite = window[np.arange(m), (k + half) % b]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dominance = np.where(symmetric | (opposite <= 0), np.inf, peak / opposite)
-    return wrap_angles(mode), ok, dominance
+    axis, front = np.zeros(m), np.zeros(m)
+    ok, dominance = np.zeros(m, bool), np.zeros(m)
+    mass = hist.sum(axis=1)
+    rows = (mass >= min_mass).nonzero()[0]
+    if not len(rows):
+        return axis, ok, front, dominance
+    h = hist[rows]
+    r = np.arange(len(rows))
+    nb_full, nb_half = _neighbours(b), _neighbours(half)
+    # the axis: folded bin j holds the headings theta and theta + pi; its doubled angle
+    # 2 theta (a full circle again) has its centre at (2 j + 1) 2pi / B
+    folded = h[:, :half] + h[:, half:]
+    win = folded[:, nb_half].sum(axis=2)  # (n, half) three-bin windows
+    k = win.argmax(axis=1)
+    idx = nb_half[k]  # (n, 3)
+    wk = folded[r[:, None], idx]
+    doubled = (2 * idx + 1) * (2 * np.pi / b)
+    mean2 = np.arctan2((wk * np.sin(doubled)).sum(1), (wk * np.cos(doubled)).sum(1))
+    axis[rows] = wrap_angles(mean2) / 2
+    ok[rows] = win[r, k] >= min_share * mass[rows]
+    # the front: the strongest window of the full circle against the opposite one
+    win = h[:, nb_full].sum(axis=2)
+    k = win.argmax(axis=1)
+    idx = nb_full[k]
+    wk = h[r[:, None], idx]
+    ang = -np.pi + (idx + 0.5) * (2 * np.pi / b)
+    front[rows] = np.arctan2((wk * np.sin(ang)).sum(1), (wk * np.cos(ang)).sum(1))
+    peak, opposite = win[r, k], win[r, (k + half) % b]
+    dominance[rows] = np.where(opposite > 0, peak / np.maximum(opposite, 1e-300), np.inf)
+    dominance[~ok] = 0.0
+    return axis, ok, wrap_angles(front), dominance
+
+
+_NEIGHBOURS: dict[int, np.ndarray] = {}
+
+
+def _neighbours(n: int) -> np.ndarray:
+    """(n, 3) int64 circular bin indices i - 1, i, i + 1 (cached per n)."""
+    if n not in _NEIGHBOURS:
+        i = np.arange(n)
+        _NEIGHBOURS[n] = np.stack([(i - 1) % n, i, (i + 1) % n], axis=1)
+    return _NEIGHBOURS[n]
 
 
 class StateEstimator:
@@ -415,20 +435,16 @@ class StateEstimator:
         hist = st.yaw_hist[s] * forget[:, None] + m.hist
         hist[~still] = 0.0  # a moving object may be turning: the filter follows it
         st.yaw_hist[s] = hist
-        # the axis: the mode modulo pi (front and back views of it agree on it)
-        everything = np.ones(len(s), bool)
-        m.mode, ok, _ = heading_mode(
-            hist, everything, ycfg.histogram_min_mass, ycfg.histogram_min_share
+        axis, ok, front, dominance = heading_modes(
+            hist, ycfg.histogram_min_mass, ycfg.histogram_min_share
         )
-        m.mode_ok = ok & still
+        # the axis: the mode modulo pi (front and back views of it agree on it); the
+        # front where the full circle's mode clearly out-weighs the opposite one
+        m.mode, m.mode_ok = axis, ok & still
         ratio = ycfg.histogram_direction_ratio
-        if ratio is not None and np.count_nonzero(m.mode_ok):
-            # the front: the full-circle mode where it clearly out-weighs the opposite one
-            sym = _SYMMETRIC[cls]
-            full, full_ok, dominance = heading_mode(
-                hist, sym, ycfg.histogram_min_mass, ycfg.histogram_min_share
-            )
-            m.front, m.front_ok = full, m.mode_ok & full_ok & ~sym & (dominance >= ratio)
+        if ratio is not None:
+            m.front = front
+            m.front_ok = m.mode_ok & ~_SYMMETRIC[cls] & (dominance >= ratio)
 
     def _restart_lost(
         self, s: np.ndarray, lost: np.ndarray, m: _Measurement, stats: Counter[str]
