@@ -224,3 +224,23 @@ def test_heading_histogram_is_cleared_while_moving_and_lets_a_real_turn_win(
     (jack,) = objects(b)
     assert b._store.yaw_hist[slot].sum() == 0.0
     assert abs(math.remainder(jack.yaw, 2 * math.pi)) < 0.1
+
+
+def test_a_pair_turning_round_on_the_spot_keeps_its_ids(hall: StaticMap) -> None:
+    # two people 0.7 m apart at 1.4 m/s along +x, then back at once (as the scenarios'
+    # ping-pong walkers do): the filters overshoot and lag the turn; the detections go on
+    # from where they were seen (before: four instances for the two)
+    b = MapBuilder(hall)
+
+    def x(t: float) -> float:
+        return 2.0 + 1.4 * t if t < 3.0 else 2.0 + 1.4 * 3.0 - 1.4 * (t - 3.0)
+
+    def world(t: float) -> Boxes:
+        rows = [[x(t), y, 0.5, 0.5, 0.35, 1.0, 0.0] for y in (3.0, 3.7)]
+        return Boxes([0, 0], rows, ids=[1, 2], frame="map")
+
+    feed(b, world, t1=5.0, robots=("r1",))
+    people = objects(b)
+    assert b.stats["new"] == 2 and len(people) == 2
+    for p in people:
+        assert p.x == pytest.approx(x(4.95), abs=0.15) and p.vx < -1.0

@@ -266,7 +266,9 @@ def match(
     """One-to-one matches per source within the class-agnostic gates.
 
     Gate: ``gate_scale`` x the larger of the two rays around the instance's predicted
-    position or its last fused one, whichever is nearer; an instance's ray grows with the
+    position, its last fused one or its last measurement, whichever is nearest (a
+    filter lags a person who turns round on the spot: the detections go on from where
+    she was last seen, not from the filter); an instance's ray grows with the
     time it has been unseen, at its last speed (at least ``reid_growth``; a person who
     turned round during a few missed frames is behind the prediction); a lost instance
     matches only classes its posterior holds with at least ``reid_min_probability``.
@@ -288,7 +290,9 @@ def match(
     speed = np.maximum(np.hypot(kx[:, 0, 1], kx[:, 1, 1]), cfg.reid_growth)
     grown = np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate))
     pred = _predicted(kx, last_seen, t_state, t_ref, cfg.coast_time)
-    ahead = np.hypot(*(pred - kx[:, :, 0]).T)  # prediction - last fused position, m
+    # how far the prediction is from the last fused position and the last measurement, m
+    meas = st.meas_xy[act]
+    ahead = np.maximum(np.hypot(*(pred - kx[:, :, 0]).T), np.hypot(*(pred - meas).T))
     reach = acfg.gate_scale * max(float(ray.max()), float(grown.max())) + 0.2
     i, j = close_pairs(det.xy, pred, reach + float(ahead.max()))
     slot = act[j]
@@ -296,10 +300,14 @@ def match(
     pxy = _predicted(kx_j, last_seen_j, t_state[j], stamp_i, cfg.coast_time)  # at each stamp
     # the nearer of the prediction and the last fused position: an object that turned
     # round while unseen is behind its prediction, within its grown ray of where it was
-    last = kx_j[:, :, 0]
+    last, seen = kx_j[:, :, 0], st.meas_xy[slot]
     x_i, y_i = det.xy[i, 0], det.xy[i, 1]
     dist = np.minimum(
-        np.hypot(x_i - pxy[:, 0], y_i - pxy[:, 1]), np.hypot(x_i - last[:, 0], y_i - last[:, 1])
+        np.minimum(
+            np.hypot(x_i - pxy[:, 0], y_i - pxy[:, 1]),
+            np.hypot(x_i - last[:, 0], y_i - last[:, 1]),
+        ),
+        np.hypot(x_i - seen[:, 0], y_i - seen[:, 1]),
     )
     post = posterior_of(st, slot, det.cls[i])
     lost_p = (stamp_i - last_seen_j) > cfg.reid_timeout

@@ -211,6 +211,7 @@ class StateEstimator:
         st, k = self.store, self.config.kalman
         self.set_class_noise(slots)
         st.kx[slots, :, 0], st.kx[slots, :, 1] = xy, 0.0
+        st.meas_xy[slots] = xy
         st.kP[slots] = cv_init(len(slots), k.pos_sigma**2, k.init_vel_sigma**2)
         st.ky[slots, 0, 0], st.ky[slots, 0, 1] = yaw, 0.0
         st.patch_yaw[slots] = yaw
@@ -224,6 +225,7 @@ class StateEstimator:
         st, k = self.store, self.config.kalman
         if restart:
             st.kx[slot, :, 0], st.kx[slot, :, 1] = pose[:2], 0.0
+            st.meas_xy[slot] = pose[:2]
             st.kP[slot] = cv_init(1, k.robot_pos_sigma**2, k.init_vel_sigma**2)[0]
             st.ky[slot, 0] = (pose[2], 0.0)
             st.yP[slot] = cv_init(1, k.robot_yaw_sigma**2, 1.0)[0]
@@ -239,6 +241,7 @@ class StateEstimator:
         dt = np.maximum(t - t_state, 0.0)
         kx, kp = cv_predict(st.kx[slots], st.kP[slots], dt, st.q[slots])
         st.kx[slots], st.kP[slots] = cv_update(kx, kp, pose[:, :2], k.robot_pos_sigma**2)
+        st.meas_xy[slots] = pose[:, :2]
         ky, yp = cv_predict(st.ky[slots], st.yP[slots], dt, st.q_yaw[slots])
         st.ky[slots], st.yP[slots] = cv_update(ky, yp, pose[:, 2:], k.robot_yaw_sigma**2, wrap=True)
         st.t_state[slots] = st.last_seen[slots] = np.maximum(t_state, t)
@@ -258,6 +261,7 @@ class StateEstimator:
             kx[i], kp[i] = cv_step(kx[i], kp[i], dt, q[i], [x, y], r_pos)
             ky[i], yp[i] = cv_step(ky[i], yp[i], dt, q_yaw[i], [yaw], r_yaw, wrap=True)
         st.kx[slots], st.kP[slots], st.ky[slots], st.yP[slots] = kx, kp, ky, yp
+        st.meas_xy[slots] = pose[:, :2]
         st.t_state[slots] = st.last_seen[slots] = np.maximum(t_state, t)
 
     # ---------------------------------------------------------------------------------
@@ -485,6 +489,7 @@ class StateEstimator:
         st.nis[s] = (1 - k.nis_alpha) * nis_old + k.nis_alpha * nis
         kx, kp = cv_update(kx, kp, m.xy, r_pos)
         st.kx[s], st.kP[s] = kx, kp
+        st.meas_xy[s] = m.xy
         return kx[:, :, 1], kp[:, 1, 1]
 
     def _fuse_heading(

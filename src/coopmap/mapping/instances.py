@@ -220,7 +220,8 @@ class InstanceStore:
     Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
     ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections,
     ``yaw_hist`` (N, B) a standing instance's histogram of detection headings (bin k
-    covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+    covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)), ``meas_xy`` (N, 2) the last fused
+    measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
     (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
     u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
     """
@@ -276,6 +277,7 @@ class InstanceStore:
         grow("yP", (2, 2), np.float64)
         grow("cls_votes", (NUM_CLASSES,), np.float64)
         grow("yaw_hist", (self.yaw_bins,), np.float64)
+        grow("meas_xy", (2,), np.float64)
         grow("patch_hits", (p, p), np.float32)
         grow("patch_obs", (p, p), np.float32)
         self.seen_by.extend(set() for _ in range(capacity - old))
@@ -303,6 +305,7 @@ class InstanceStore:
     hits: np.ndarray
     cls_votes: np.ndarray
     yaw_hist: np.ndarray
+    meas_xy: np.ndarray
     alive: np.ndarray
     is_robot: np.ndarray
     has_patch: np.ndarray
@@ -323,7 +326,17 @@ class InstanceStore:
         slots = free[:n]
         for name in (*self._FLOAT, *self._INT, *self._BOOL):
             getattr(self, name)[slots] = 0
-        for name in ("kx", "kP", "ky", "yP", "cls_votes", "yaw_hist", "patch_hits", "patch_obs"):
+        for name in (
+            "kx",
+            "kP",
+            "ky",
+            "yP",
+            "cls_votes",
+            "yaw_hist",
+            "meas_xy",
+            "patch_hits",
+            "patch_obs",
+        ):
             getattr(self, name)[slots] = 0
         self.alive[slots] = True
         for s in slots.tolist():
