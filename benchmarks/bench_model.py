@@ -10,7 +10,11 @@ network (latency does not depend on the weights) runs on a synthetic XT-32-sized
     .venv/bin/python benchmarks/bench_model.py --presets fast --backends onnx onnx-int8
 
 ``onnx-int8`` is the network quantised by ``coopmap export --int8`` (static QDQ, heads'
-last layers in float), calibrated here on BEVs of the synthetic scan.
+last layers in float), calibrated here on BEVs of the synthetic scan. Its latency does
+depend on the weights (a random network's activation ranges are not a trained one's):
+``--shipped`` times the shipped fast model instead of a random one.
+
+    .venv/bin/python benchmarks/bench_model.py --presets fast --backends onnx onnx-int8 --shipped
 """
 
 from __future__ import annotations
@@ -29,7 +33,14 @@ from rich.table import Table
 
 from coopmap.bev import encode
 from coopmap.detect import Detector, DetectorConfig
-from coopmap.model import build_model, export_onnx, quantize_onnx, save_checkpoint
+from coopmap.model import (
+    build_model,
+    default_weights_path,
+    export_onnx,
+    load_checkpoint,
+    quantize_onnx,
+    save_checkpoint,
+)
 
 STEPS = ("filter", "bev", "network", "decode")
 
@@ -75,6 +86,9 @@ def main() -> None:
     )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repeats", type=int, default=10)
+    ap.add_argument(
+        "--shipped", action="store_true", help="the fast preset with the shipped weights"
+    )
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     scan = synthetic_scan()
@@ -87,7 +101,10 @@ def main() -> None:
         table.add_column(col, justify="right")
     with tempfile.TemporaryDirectory() as tmp:
         for preset in args.presets:
-            model = build_model(preset).eval()
+            if preset == "fast" and args.shipped:
+                model = load_checkpoint(default_weights_path())[0].eval()
+            else:
+                model = build_model(preset).eval()
             ckpt = Path(tmp) / f"{preset}.pt"
             save_checkpoint(ckpt, model)
             grid = "x".join(map(str, model.config.geometry.shape))
