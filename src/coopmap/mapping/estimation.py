@@ -147,29 +147,33 @@ def heading_modes(
         return axis, ok, front, dominance
     h = hist[rows]
     r = np.arange(len(rows))
-    nb_full, nb_half = _neighbours(b), _neighbours(half)
     # the axis: folded bin j holds the headings theta and theta + pi; its doubled angle
     # 2 theta (a full circle again) has its centre at (2 j + 1) 2pi / B
     folded = h[:, :half] + h[:, half:]
-    win = folded[:, nb_half].sum(axis=2)  # (n, half) three-bin windows
-    k = win.argmax(axis=1)
-    idx = nb_half[k]  # (n, 3)
-    wk = folded[r[:, None], idx]
-    doubled = (2 * idx + 1) * (2 * np.pi / b)
-    mean2 = np.arctan2((wk * np.sin(doubled)).sum(1), (wk * np.cos(doubled)).sum(1))
+    win, k, mean2 = _strongest_window(folded, (2 * np.arange(half) + 1) * (2 * np.pi / b))
     axis[rows] = wrap_angles(mean2) / 2
     ok[rows] = win[r, k] >= min_share * mass[rows]
     # the front: the strongest window of the full circle against the opposite one
-    win = h[:, nb_full].sum(axis=2)
-    k = win.argmax(axis=1)
-    idx = nb_full[k]
-    wk = h[r[:, None], idx]
-    ang = -np.pi + (idx + 0.5) * (2 * np.pi / b)
-    front[rows] = np.arctan2((wk * np.sin(ang)).sum(1), (wk * np.cos(ang)).sum(1))
+    win, k, front[rows] = _strongest_window(h, -np.pi + (np.arange(b) + 0.5) * (2 * np.pi / b))
     peak, opposite = win[r, k], win[r, (k + half) % b]
     dominance[rows] = np.where(opposite > 0, peak / np.maximum(opposite, 1e-300), np.inf)
     dominance[~ok] = 0.0
     return axis, ok, wrap_angles(front), dominance
+
+
+def _strongest_window(
+    h: np.ndarray, centres: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Circular histograms ``h`` (n, B) with bin ``centres`` (B,) rad: the three-bin
+    window sums (n, B), the strongest window's middle bin (n,) and its weighted circular
+    mean (n,) rad."""
+    nb = _neighbours(h.shape[1])
+    win = h[:, nb].sum(axis=2)
+    k = win.argmax(axis=1)
+    idx = nb[k]  # (n, 3)
+    wk, ang = h[np.arange(len(h))[:, None], idx], centres[idx]
+    mean = np.arctan2((wk * np.sin(ang)).sum(1), (wk * np.cos(ang)).sum(1))
+    return win, k, mean
 
 
 _NEIGHBOURS: dict[int, np.ndarray] = {}
