@@ -249,6 +249,10 @@ def test_int8_export_keeps_config_heads_in_float_and_follows_the_float_model(
     assert "--int8 needs --calibration" in str(res.exception)
     res = runner.invoke(app, [*args, "--int8", "--calibration", str(tmp_path / "nope")])
     assert "does not exist" in str(res.exception)
+    res = runner.invoke(
+        app, [*args, "--int8", "--calibration", str(data / "train"), "--calibration-scans", "0"]
+    )
+    assert "--calibration-scans must be >= 1, got 0" in str(res.exception)
     before = q_path.read_bytes()
     with pytest.raises(ModelError, match=r"calibration BEV 0 has shape \(3, 8, 8\)"):
         quantize_onnx(tmp_path / "m.onnx", q_path, [np.zeros((3, 8, 8), np.float32)])

@@ -148,6 +148,8 @@ def register(app: typer.Typer) -> None:
             raise ConfigError("--int8 needs --calibration DIR (a dataset split)")
         if calibration is not None and not int8:
             raise ConfigError("--calibration is only used with --int8")
+        if calibration_scans < 1:
+            raise ConfigError(f"--calibration-scans must be >= 1, got {calibration_scans}")
         if calibration is not None and not calibration.is_dir():
             raise ConfigError(f"--calibration split {calibration} does not exist")
         from rich.console import Console
