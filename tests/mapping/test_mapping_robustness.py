@@ -114,11 +114,13 @@ def test_person_turning_round_unseen_keeps_its_id(builder: MapBuilder) -> None:
 
 def _corner_heading_errors(hall: StaticMap, gate: float) -> np.ndarray:
     """|heading - truth| (rad) of a person walking +x at 0.9 m/s who turns to +y at
-    t = 3 s, seen with 0.12 rad yaw noise, at every step from 0.2 s to 1.5 s after."""
+    t = 3 s, seen with 0.12 rad yaw noise, at every step from 0.2 s to 1.5 s after
+    (q from the averaged NIS only: the velocity lags the corner)."""
     from coopmap.mapping.config import MappingConfig
 
     cfg = MappingConfig()
     cfg.yaw.motion_gate = gate
+    cfg.kalman.nis_instant = None
     b = MapBuilder(hall, cfg)
 
     def world(t: float) -> Boxes:
@@ -145,6 +147,44 @@ def test_turning_person_heading_follows_the_detections_not_the_lagging_velocity(
     ungated = _corner_heading_errors(hall, gate=1e3)  # the motion heading always used
     assert ungated.max() > 1.0  # snapped back to the old direction
     assert gated.max() < 0.6 and gated.mean() < 0.8 * ungated.mean()
+
+
+def _turn_around(hall: StaticMap, instant: bool) -> tuple[np.ndarray, float]:
+    """A person walking +x at 0.9 m/s turns round on the spot at t = 3 s (yaw 0 -> pi)
+    and walks back, seen every 0.1 s (0.02 m, 0.1 rad noise). Returns |heading - truth|
+    (rad) at each step of the 1 s after the turn and vx (m/s) 0.15 s after it."""
+    from coopmap.mapping.config import MappingConfig
+
+    cfg = MappingConfig()
+    cfg.kalman.nis_instant = 13.8 if instant else None
+    b = MapBuilder(hall, cfg)
+
+    def world(t: float) -> Boxes:
+        if t < 3.0:
+            return box(0, 2.0 + 0.9 * t, 2.0, yaw=0.0, w=0.5, l=0.35)
+        return box(0, 4.7 - 0.9 * (t - 3.0), 2.0, yaw=math.pi, w=0.5, l=0.35)
+
+    errors, vx = [], math.nan
+    for k in range(40):
+        t0 = 0.1 * k
+        feed(b, world, t0=t0, t1=t0 + 0.1, sigma_xy=0.02, sigma_yaw=0.1, seed=k)
+        t = t0 + 0.05
+        if 3.0 <= t <= 4.0:
+            (person,) = objects(b)
+            errors.append(abs(math.remainder(person.yaw - math.pi, 2 * math.pi)))
+            if abs(t - 3.15) < 0.06:
+                vx = person.vx
+    return np.array(errors), vx
+
+
+def test_turn_around_is_answered_in_the_same_update(hall: StaticMap) -> None:
+    # the averaged NIS rises over several updates, so the velocity (and the heading that
+    # follows it) lagged a walker's reversal; the update's own NIS raises q at once
+    now, vx_now = _turn_around(hall, instant=True)
+    avg, vx_avg = _turn_around(hall, instant=False)
+    assert np.count_nonzero(now > math.pi / 2) <= 2 < np.count_nonzero(avg > math.pi / 2)
+    assert vx_now < 0.3 < 0.6 < vx_avg  # 0.15 s after the turn: braked vs still walking on
+    assert now[-5:].max() < 0.3  # walking back, the heading settled
 
 
 def test_heading_modes_of_histograms_with_outliers() -> None:
@@ -217,13 +257,57 @@ def test_heading_histogram_is_cleared_while_moving_and_lets_a_real_turn_win(
     (jack,) = objects(b)
     assert abs(math.remainder(jack.yaw - 0.2 - math.pi, 2 * math.pi)) < 0.05
     slot = int(b._store.active()[~b._store.is_robot[b._store.active()]][0])
-    assert b._store.yaw_hist[slot].sum() > 10
-    # pushed off at 0.8 m/s along 0 rad: the histogram empties (the object may turn),
-    # the heading follows the detections
+    assert b._store.yaw_hist[slot].sum() > 40
+    # pushed off at 0.8 m/s along 0 rad: the map-frame histogram is dropped (the object
+    # may turn) and one relative to its travel starts; the heading follows the detections
     feed(b, lambda t: box(7, 5.0 + 0.8 * (t - 8.0), 3.0, yaw=0.0, w=0.56, l=1.6), t0=8.0, t1=10.0)
     (jack,) = objects(b)
-    assert b._store.yaw_hist[slot].sum() == 0.0
+    assert b._store.hist_frame[slot] == 1  # relative to the direction of travel
+    # only the detections since it moved: 2 s x 10 Hz x 2 robots x score 0.9
+    assert 0 < b._store.yaw_hist[slot].sum() <= 36.0
     assert abs(math.remainder(jack.yaw, 2 * math.pi)) < 0.1
+    # a person (who faces her travel: the motion heading serves) keeps no histogram
+    b2 = MapBuilder(hall)
+    feed(b2, lambda t: box(0, 2.0 + 0.8 * t, 3.0, yaw=0.0, w=0.5, l=0.35), t1=3.0)
+    active = b2._store.active()
+    slot2 = int(active[~b2._store.is_robot[active]][0])
+    assert b2._store.hist_frame[slot2] == -1 and b2._store.yaw_hist[slot2].sum() == 0.0
+
+
+@pytest.mark.parametrize("travel", [True, False])
+def test_holonomic_robot_driving_sideways_keeps_its_heading(
+    hall: StaticMap, travel: bool
+) -> None:
+    # a youBot drives sideways (heading pi/2 off its travel) at 0.4 m/s along +x and
+    # back; the network's yaw of it is right in 35 % of the views and anywhere in the
+    # rest. Relative to its travel the right views pile up; the filter alone follows
+    # the outliers. It faces +y (pi/2) throughout.
+    from coopmap.mapping import MappingConfig
+
+    cfg = MappingConfig()
+    cfg = cfg.model_copy(update={"yaw": cfg.yaw.model_copy(update={"travel_histogram": travel})})
+    b = MapBuilder(hall, cfg)
+    rng = np.random.default_rng(5)
+
+    def x_at(t: float) -> float:
+        return 2.0 + 0.4 * t if t < 10.0 else 6.0 - 0.4 * (t - 10.0)
+
+    def world(t: float) -> Boxes:
+        right = rng.random() < 0.35
+        yaw = math.pi / 2 + rng.normal(0, 0.04) if right else rng.uniform(-np.pi, np.pi)
+        return box(8, x_at(t), 3.0, yaw=yaw, w=0.38, l=0.58, yaw_conf=0.6)
+
+    errors = []
+    for t0 in np.arange(0.0, 16.0, 0.5):
+        feed(b, world, t0=t0, t1=t0 + 0.5)
+        if 4.0 <= t0 < 9.5 or t0 >= 13.0:  # settled, away from the reversal at 10 s
+            (youbot,) = objects(b)
+            errors.append(abs(math.remainder(youbot.yaw - math.pi / 2, math.pi)))
+    errors = np.array(errors)
+    if travel:
+        assert np.median(errors) < 0.1 and errors.max() < 0.3 and b.stats["mode_axis"] > 0
+    else:
+        assert errors.max() > 0.3
 
 
 def test_a_pair_turning_round_on_the_spot_keeps_its_ids(hall: StaticMap) -> None:

@@ -50,8 +50,11 @@ class KalmanConfig(StrictModel):
     track: it is ``accel_noise_min`` while the normalised innovation squared (NIS, an
     exponential average with weight ``nis_alpha``) stays at its expected value 2 or
     below ``nis_low``, and grows geometrically to ``accel_noise`` as the NIS reaches
-    ``nis_high`` (a manoeuvre). A small q gives smooth velocities, a large one lets the
-    track turn and brake. A detection of score s has the measurement variance
+    ``nis_high`` (a manoeuvre); an update whose own NIS exceeds ``nis_instant`` sets it
+    at once, so that a turn-around is answered in the same update (the average alone
+    lagged a walker's reversal by 0.3 s: heading and velocity wrong meanwhile), while the
+    few centimetres of a robot's localisation noise stay below it. A
+    small q gives smooth velocities, a large one lets the track turn and brake. A detection of score s has the measurement variance
     ``pos_sigma**2 / s`` (``yaw_sigma**2 / s``): confident detections weigh more.
     """
 
@@ -76,6 +79,13 @@ class KalmanConfig(StrictModel):
     )
     nis_alpha: float = Field(
         default=0.2, gt=0, le=1, description="weight of a new NIS in its average"
+    )
+    nis_instant: float | None = Field(
+        default=13.8,
+        gt=0,
+        description="an update whose own NIS exceeds this (13.8: a 0.1 % outlier of the "
+        "chi-square distribution of 2 degrees of freedom) sets q at once: a turn-around is answered in the same update, not once "
+        "the average rose (null: the average alone)",
     )
     yaw_accel_noise: dict[Group, float] = Field(
         default_factory=lambda: _per_group(4.0, 1.0, 0.001),
@@ -251,7 +261,13 @@ class YawConfig(StrictModel):
     views instead of a filter that every outlier pulls (a round Robotino's yaw is right
     in about a quarter of the views and spread over the circle in the rest). Where the
     full-circle mode's window holds ``histogram_direction_ratio`` times the opposite
-    window's weight, it also sets the direction.
+    window's weight, it also sets the direction. With ``travel_histogram`` a moving
+    instance of a class outside ``motion_classes`` (faster than ``patch.follow_speed``,
+    its velocity known to half its speed) keeps the histogram relative to its direction
+    of travel instead: a holonomic robot or a pushed cart need not face where it goes,
+    but keeps its angle to its path while it drives it; the mode plus the velocity's
+    direction is the measurement (std ``sqrt(histogram_sigma**2 + motion_sigma**2)``).
+    The histogram starts again whenever its frame changes.
     """
 
     flip_threshold: float = Field(
@@ -279,7 +295,7 @@ class YawConfig(StrictModel):
         description="classes whose heading follows their motion",
     )
     motion_speed: float = Field(
-        default=0.3, ge=0, description="speed from which the heading follows the motion, m/s"
+        default=0.2, ge=0, description="speed from which the heading follows the motion, m/s"
     )
     motion_sigma: float = Field(
         default=0.08, gt=0, description="std of the motion heading as a measurement, rad"
@@ -331,7 +347,7 @@ class YawConfig(StrictModel):
         default=10.0, gt=0, description="time constant of the heading histogram, s"
     )
     histogram_min_mass: float = Field(
-        default=10.0,
+        default=5.0,
         gt=0,
         description="weight (sum of scores x direction confidences) the histogram needs "
         "before its mode is used",
@@ -350,6 +366,11 @@ class YawConfig(StrictModel):
     )
     histogram_sigma: float = Field(
         default=0.05, gt=0, description="std of the histogram mode as a measurement, rad"
+    )
+    travel_histogram: bool = Field(
+        default=True,
+        description="a moving instance of a class not in motion_classes keeps its heading "
+        "histogram relative to its direction of travel",
     )
 
     @field_validator("motion_classes")

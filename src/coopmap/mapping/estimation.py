@@ -21,7 +21,11 @@ the network's weakest output (180-degree flips), so it is kept apart:
 * a standing instance keeps a histogram of its detections' headings
   (``yaw.still_histogram``); once clear, its mode modulo pi is the axis measurement
   (many views out-vote the outliers a filter would follow), and its full-circle mode
-  sets the direction where it clearly out-weighs the opposite one;
+  sets the direction where it clearly out-weighs the opposite one; a moving instance
+  of a class that need not face its travel (a holonomic robot, a pushed cart) keeps the
+  histogram in its direction of travel instead (``yaw.travel_histogram``): the mode of
+  its heading relative to its Kalman velocity, plus that velocity's direction, is the
+  measurement (a robot driving a path keeps its angle to it, forwards or sideways);
 * a standing instance whose painted patch and box are clearly elongated takes its axis
   from the patch's shape (:meth:`~coopmap.mapping.occupancy.Occupancy.shape_axes`,
   ``yaw.shape_elongation`` / ``yaw.shape_sigma``) instead of the detections' yaw; the
@@ -185,6 +189,12 @@ def _neighbours(n: int) -> np.ndarray:
         i = np.arange(n)
         _NEIGHBOURS[n] = np.stack([(i - 1) % n, i, (i + 1) % n], axis=1)
     return _NEIGHBOURS[n]
+
+
+_MAP_FRAME, _TRAVEL_FRAME, _NO_FRAME = 0, 1, -1
+"""Frames of a heading histogram (``InstanceStore.hist_frame``): headings in the map
+frame (standing), relative to the direction of travel (moving, ``yaw.travel_histogram``),
+none (moving and facing its travel: the motion heading serves, the histogram is empty)."""
 
 
 class StateEstimator:
@@ -382,16 +392,26 @@ class StateEstimator:
             ),
             weight=wsum,
         )
+        first = np.zeros(len(uslots), np.int64)
+        first[inv[::-1]] = np.arange(len(inv))[::-1]
         if cfg.yaw.still_histogram:  # each detection's heading, weighted like its vote
             b = st.yaw_bins
             hw = score if conf_w is None else score * conf_w
             if swaps:
                 hw = hw * ~swapped
+            frame = np.where(still, _MAP_FRAME, _NO_FRAME)
+            if cfg.yaw.travel_histogram:
+                # the heading relative to the (predicted) direction of travel
+                speed = np.hypot(v[:, 0], v[:, 1])
+                vel_std = np.sqrt(np.maximum(st.kP[slots, 1, 1], 0.0))
+                travel = ~still & ~self.motion[cls] & (vel_std < 0.5 * speed)
+                if np.count_nonzero(travel):
+                    frame = np.where(travel, _TRAVEL_FRAME, frame)
+                    yaw = np.where(travel, yaw - np.arctan2(v[:, 1], v[:, 0]), yaw)
             m.hist = np.bincount(
                 inv * b + heading_bins(yaw, b), weights=hw, minlength=n * b
             ).reshape(n, b)
-        first = np.zeros(len(uslots), np.int64)
-        first[inv[::-1]] = np.arange(len(inv))[::-1]
+            m.hist_frame = frame[first]
         m.yaw = axis[first] + mean[:, 6]  # the predicted axis per instance + the innovation
         if shape_axis is not None:
             m.shape, m.shape_ok = shape_axis[0][first], shape_axis[1][first]
@@ -437,18 +457,24 @@ class StateEstimator:
         ``patch.follow_speed``); ``m.mode`` / ``m.mode_ok`` are the standing ones' axis
         modes where clear, ``m.front`` / ``m.front_ok`` their fronts where clear."""
         st, ycfg = self.store, self.config.yaw
-        assert m.hist is not None
+        assert m.hist is not None and m.hist_frame is not None
+        frame = m.hist_frame
         forget = np.exp(-np.maximum(m.t - t_state, 0.0) / ycfg.histogram_memory)
-        still = np.hypot(v[:, 0], v[:, 1]) <= self.config.patch.follow_speed
+        # a histogram in another frame than this measurement's starts again
+        forget = np.where(st.hist_frame[s] == frame, forget, 0.0)
         hist = st.yaw_hist[s] * forget[:, None] + m.hist
-        hist[~still] = 0.0  # a moving object may be turning: the filter follows it
-        st.yaw_hist[s] = hist
+        hist[frame == _NO_FRAME] = 0.0  # a moving object may be turning: the filter follows it
+        st.yaw_hist[s], st.hist_frame[s] = hist, frame
         axis, ok, front, dominance = heading_modes(
             hist, ycfg.histogram_min_mass, ycfg.histogram_min_share
         )
+        travel = frame == _TRAVEL_FRAME
+        if np.count_nonzero(travel):  # back from the direction of travel to the map frame
+            h = np.where(travel, np.arctan2(v[:, 1], v[:, 0]), 0.0)
+            axis, front = wrap_angles(axis + h), wrap_angles(front + h)
         # the axis: the mode modulo pi (front and back views of it agree on it); the
         # front where the full circle's mode clearly out-weighs the opposite one
-        m.mode, m.mode_ok = axis, ok & still
+        m.mode, m.mode_ok = axis, ok & (frame != _NO_FRAME)
         ratio = ycfg.histogram_direction_ratio
         if ratio is not None:
             m.front = front
@@ -480,7 +506,8 @@ class StateEstimator:
         self, s: np.ndarray, dt: np.ndarray, m: _Measurement
     ) -> tuple[np.ndarray, np.ndarray]:
         """The position filter, its process noise adapted to the innovations (q_min at
-        constant velocity, up to q when manoeuvring). Returns the updated (M, 2)
+        constant velocity, up to q when manoeuvring; with ``kalman.nis_instant`` also to
+        this update's own innovation). Returns the updated (M, 2)
         velocities, m/s, and (M,) velocity variances, m^2/s^2."""
         st, k = self.store, self.config.kalman
         r_pos = k.pos_sigma**2 / np.maximum(m.weight, 1e-3)
@@ -490,7 +517,21 @@ class StateEstimator:
         kx, kp = cv_predict(st.kx[s], st.kP[s], dt, q)
         innov = m.xy - kx[:, :, 0]
         nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
-        st.nis[s] = (1 - k.nis_alpha) * nis_old + k.nis_alpha * nis
+        nis_avg = (1 - k.nis_alpha) * nis_old + k.nis_alpha * nis
+        st.nis[s] = nis_avg
+        if k.nis_instant is not None:  # a sudden manoeuvre (a turn-around): q at once
+            jump = np.where(nis > k.nis_instant, nis, nis_avg)
+            lam_now = np.minimum(
+                np.maximum((np.maximum(nis_avg, jump) - k.nis_low) / (k.nis_high - k.nis_low), 0.0),
+                1.0,
+            )
+            up = lam_now > lam
+            if np.count_nonzero(up):
+                kx_up, kp_up = cv_predict(
+                    st.kx[s], st.kP[s], dt, q_min * (st.q[s] / q_min) ** lam_now
+                )
+                kx = np.where(up[:, None, None], kx_up, kx)
+                kp = np.where(up[:, None, None], kp_up, kp)
         kx, kp = cv_update(kx, kp, m.xy, r_pos)
         st.kx[s], st.kP[s] = kx, kp
         st.meas_xy[s] = m.xy
@@ -533,7 +574,11 @@ class StateEstimator:
             # the mode of many views, not the latest detections, is the axis measurement
             pred = ky[:, 0, 0]
             yaw = np.where(m.mode_ok, pred + fold_angles(m.mode - pred), yaw)
-            r_yaw = np.where(m.mode_ok, ycfg.histogram_sigma**2, r_yaw)
+            r_mode = ycfg.histogram_sigma**2
+            if m.hist_frame is not None:  # the velocity's direction is measured too
+                travel = m.hist_frame == _TRAVEL_FRAME
+                r_mode = np.where(travel, r_mode + ycfg.motion_sigma**2, r_mode)
+            r_yaw = np.where(m.mode_ok, r_mode, r_yaw)
             stats["mode_axis"] += int(np.count_nonzero(m.mode_ok))
         if shape_ok is not None and shaped:  # the patch's axis is the more precise
             pred = ky[:, 0, 0]
@@ -604,6 +649,7 @@ class _Measurement:
     shape: np.ndarray = field(default_factory=lambda: np.zeros(0))
     shape_ok: np.ndarray | None = None
     hist: np.ndarray | None = None  # (M, B) heading-histogram weights of this measurement
+    hist_frame: np.ndarray | None = None  # (M,) int64 its frame (_MAP_FRAME...)
     mode: np.ndarray = field(default_factory=lambda: np.zeros(0))
     mode_ok: np.ndarray | None = None
     front: np.ndarray = field(default_factory=lambda: np.zeros(0))

@@ -213,17 +213,18 @@ def instances_to_boxes(instances: list[Instance], z: float = 0.0, h: float = 1.0
 class InstanceStore:
     """The instance table, column-wise over ``capacity`` slots (grown by doubling).
 
-    Position filter ``kx`` (N, 2, 2): axis (x, y) x (position, velocity), shared
-    covariance ``kP`` (N, 2, 2); heading filter ``ky`` (N, 1, 2) (yaw, yaw rate) with
-    ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
-    ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
-    Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
-    ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections,
-    ``yaw_hist`` (N, B) a standing instance's histogram of detection headings (bin k
-    covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)), ``meas_xy`` (N, 2) the last fused
-    measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
-    (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
-    u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
+        Position filter ``kx`` (N, 2, 2): axis (x, y) x (position, velocity), shared
+        covariance ``kP`` (N, 2, 2); heading filter ``ky`` (N, 1, 2) (yaw, yaw rate) with
+        ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
+        ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
+        Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
+        ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections,
+        ``yaw_hist`` (N, B) an instance's histogram of detection headings (bin k
+        covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)) in the frame ``hist_frame`` (0: the map's,
+    1: relative to the direction of travel, -1: none, empty), ``meas_xy`` (N, 2) the last fused
+        measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+        (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
+        u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
     """
 
     def __init__(self, patch_cells: int, capacity: int = 64, yaw_bins: int = 36) -> None:
@@ -252,7 +253,7 @@ class InstanceStore:
         "yaw_r",
         "patch_yaw",
     )
-    _INT = ("ids", "cls", "hits")
+    _INT = ("ids", "cls", "hits", "hist_frame")
     _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
 
     def _alloc(self, capacity: int) -> None:
@@ -303,6 +304,7 @@ class InstanceStore:
     ids: np.ndarray
     cls: np.ndarray
     hits: np.ndarray
+    hist_frame: np.ndarray
     cls_votes: np.ndarray
     yaw_hist: np.ndarray
     meas_xy: np.ndarray

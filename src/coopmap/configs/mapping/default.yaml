@@ -43,7 +43,7 @@ yaw:
   direction_memory: 3.0      # s, time constant of the direction votes (flips)
   direction_cap: 4.0         # largest direction vote: a real turn-around wins in a few detections
   motion_classes: [person, p3dx, p3at]  # they walk / drive forwards: heading from velocity
-  motion_speed: 0.3          # m/s from which the heading follows the motion
+  motion_speed: 0.2          # m/s from which the heading follows the motion
   motion_sigma: 0.08         # rad, std of the motion heading
   motion_vote: 2.0           # direction vote of the motion per update
   motion_gate: 3.0           # std: a motion heading further off the detections' axis lags a turn
@@ -53,6 +53,9 @@ yaw:
   shape_sigma: 0.05          # ... takes its axis from its patch's shape (rad std)
   still_accel_noise: 0.01    # rad^2/s^3, heading q of an instance slower than patch.follow_speed
   noise_alpha: 0.1           # weight of a new squared innovation in the learnt yaw noise
+  still_histogram: true      # a standing instance's axis is the mode of its detections' headings
+  histogram_min_mass: 5.0    # ... once they weigh this much (sum of score x direction confidence)
+  travel_histogram: true     # a moving holonomic robot / cart: the mode relative to its travel
 kalman:
   pos_sigma: 0.05            # m, detection x / y noise (divided by the score as a variance)
   robot_pos_sigma: 0.01      # m, a robot's own pose
@@ -65,6 +68,7 @@ kalman:
   nis_low: 2.0               # averaged NIS at which q is the minimum (expected value: 2)
   nis_high: 8.0              # ... and the maximum
   nis_alpha: 0.2             # weight of a new NIS in the average
+  nis_instant: 13.8          # an update's NIS above this (chi2, 2 dof, 0.1 %) sets q at once
   yaw_accel_noise: {person: 4.0, robot: 1.0, object: 0.001}   # rad^2/s^3
 patch:                       # occupancy patches cropped from the segmentation
   size: 2.8                  # m, side of a patch (>= the largest object diagonal)
