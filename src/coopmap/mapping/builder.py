@@ -202,7 +202,8 @@ class MapBuilder:
         """The confirmed instances (reporting robots included), by id, at :attr:`now`.
 
         Positions are the filters' predictions to ``now`` (held after ``coast_time``
-        unseen); a lost or held instance reports zero velocity.
+        unseen, headings after ``heading_coast_time``); a lost or held instance reports
+        zero velocity.
         """
         st, cfg = self._store, self.config
         act = self._confirmed()
@@ -210,7 +211,7 @@ class MapBuilder:
             return []
         now = self._now if math.isfinite(self._now) else float(st.last_seen[act].max())
         xy = predicted_xy(st, act, now, cfg.coast_time)
-        yaw = heading(st, act, now, cfg.coast_time)
+        yaw = heading(st, act, now, cfg.heading_coast_time)
         prob = self.classes.probability(act)
         exist = 1.0 / (1.0 + np.exp(-st.exist[act]))
         out = []

@@ -239,7 +239,9 @@ class YawConfig(StrictModel):
     std ``motion_sigma``, fused with the detections' axis by precision) and its direction
     vote gets ``motion_vote`` per update, unless the two disagree (modulo pi) by more
     than ``motion_gate`` standard deviations: then the object is turning, its velocity
-    lags the turn, and the detections alone move the heading. The detections' axis
+    lags the turn, and the detections alone move the heading, for at most
+    ``motion_gate_time`` (a turn is over by then; a disagreement that lasts is the
+    network's, such as a square robot's axis turned by pi/2). The detections' axis
     noise is learnt per instance (running mean of the squared innovations, weight
     ``noise_alpha``; at least ``kalman.yaw_sigma``). With ``fix_swaps`` a detection whose w / l order disagrees
     with its class's (a box turned by pi/2) is turned back and its w, l swapped.
@@ -308,6 +310,13 @@ class YawConfig(StrictModel):
         gt=0,
         description="the motion heading is used only within this many standard deviations "
         "(sqrt(detection axis variance + motion_sigma**2)) of the detections' axis, modulo pi",
+    )
+    motion_gate_time: float | None = Field(
+        default=1.0,
+        gt=0,
+        description="s: a motion heading outside the gate this long is used all the same (a "
+        "turn is over by then; a lasting disagreement is the network's axis, e.g. a square "
+        "robot's turned by pi/2) (null: the gate always holds)",
     )
     direction_confidence_power: float = Field(
         default=1.0,
@@ -445,6 +454,12 @@ class MappingConfig(StrictModel):
         default=1.0,
         ge=0,
         description="the filter predicts an unseen track this long, then holds it, s",
+    )
+    heading_coast_time: float = Field(
+        default=0.3,
+        ge=0,
+        description="the heading of an unseen track turns at its filtered yaw rate this long, "
+        "then holds, s (a rate from a few noisy detections must not turn a hidden robot round)",
     )
     tentative_timeout: float = Field(
         default=0.5, gt=0, description="an unconfirmed instance unseen this long is deleted, s"

@@ -339,7 +339,7 @@ class StateEstimator:
         w, l, yaw, swapped = self.unswap(cls, w, l, yaw)  # noqa: E741
         swaps = int(np.count_nonzero(swapped))
         stats["swaps_fixed"] += swaps
-        axis = predicted_axis(st, slots, t, cfg.coast_time)
+        axis = predicted_axis(st, slots, t, cfg.heading_coast_time)
         sym = _SYMMETRIC[cls]
         behind = st.dir_vote[slots] < 0
         ahead = np.where(behind, -1.0, 1.0)  # heading = axis (+1) or + pi
@@ -431,7 +431,8 @@ class StateEstimator:
         cls = st.cls[s]
         if m.hist is not None:
             self._heading_histogram(s, cls, t_state, velocity, m)
-        self._fuse_heading(s, cls, dt, velocity, vel_var, m, stats)
+        dt_yaw = coast_dt(last_seen, t_state, m.t, cfg.heading_coast_time)
+        self._fuse_heading(s, cls, dt_yaw, velocity, vel_var, m, stats)
         forget = np.exp(-np.maximum(m.t - t_state, 0.0) / cfg.yaw.direction_memory)
         cap = cfg.yaw.direction_cap  # (np.clip with non-zero bounds, without its overhead)
         vote = np.minimum(np.maximum(st.dir_vote[s] * forget + m.vote, -cap), cap)
@@ -487,7 +488,7 @@ class StateEstimator:
         at the measurement, the direction they had kept (``m`` is updated in place)."""
         cfg, st, k = self.config, self.store, self.config.kalman
         r = s[lost]
-        old = heading(st, r, m.t[lost], cfg.coast_time)
+        old = heading(st, r, m.t[lost], cfg.heading_coast_time)
         st.kx[r, :, 0], st.kx[r, :, 1] = m.xy[lost], 0.0
         st.kP[r] = cv_init(len(r), k.pos_sigma**2, k.init_vel_sigma**2)
         axis = old + fold_angles(m.yaw[lost] - old)  # keep the direction it had
@@ -592,9 +593,18 @@ class StateEstimator:
         moving &= yaw_r > ycfg.motion_sigma**2
         if np.count_nonzero(moving):
             h = np.arctan2(v[:, 1], v[:, 0])  # the motion's heading
-            moving &= fold_angles(yaw - h) ** 2 <= ycfg.motion_gate**2 * (
+            agree = fold_angles(yaw - h) ** 2 <= ycfg.motion_gate**2 * (
                 r_yaw + ycfg.motion_sigma**2
             )
+            limit = ycfg.motion_gate_time
+            if limit is not None:  # a turn ends; a lasting disagreement is the network's
+                since = st.gated_since[s]
+                since = np.where(moving & ~agree, np.fmin(since, m.t), np.nan)
+                st.gated_since[s] = since
+                agree |= m.t - since > limit  # (False where since is NaN)
+            moving &= agree
+        elif ycfg.motion_gate_time is not None:
+            st.gated_since[s] = np.nan
         n_moving = int(np.count_nonzero(moving))
         if n_moving:
             yaw, r_yaw = self._motion_heading(s, moving, ky, yp, h, yaw, r_yaw, m)

@@ -213,18 +213,19 @@ def instances_to_boxes(instances: list[Instance], z: float = 0.0, h: float = 1.0
 class InstanceStore:
     """The instance table, column-wise over ``capacity`` slots (grown by doubling).
 
-        Position filter ``kx`` (N, 2, 2): axis (x, y) x (position, velocity), shared
-        covariance ``kP`` (N, 2, 2); heading filter ``ky`` (N, 1, 2) (yaw, yaw rate) with
-        ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
-        ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
-        Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
-        ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections,
-        ``yaw_hist`` (N, B) an instance's histogram of detection headings (bin k
-        covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)) in the frame ``hist_frame`` (0: the map's,
-    1: relative to the direction of travel, -1: none, empty), ``meas_xy`` (N, 2) the last fused
-        measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
-        (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
-        u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
+            Position filter ``kx`` (N, 2, 2): axis (x, y) x (position, velocity), shared
+            covariance ``kP`` (N, 2, 2); heading filter ``ky`` (N, 1, 2) (yaw, yaw rate) with
+            ``yP`` (N, 2, 2); the heading filter tracks the box's axis (modulo pi) and
+            ``dir_vote`` the direction along it (> 0: the axis as filtered, < 0: turned by pi).
+            Class votes ``cls_votes`` (N, 14) (decayed to ``t_votes``), existence log-odds
+            ``exist``, ``yaw_r`` the running mean squared axis innovation of the detections,
+            ``yaw_hist`` (N, B) an instance's histogram of detection headings (bin k
+            covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)) in the frame ``hist_frame`` (0: the map's,
+        1: relative to the direction of travel, -1: none, empty), ``gated_since`` (N,) s since when its motion heading has been outside the gate
+    (``yaw.motion_gate_time``; NaN: not gated), ``meas_xy`` (N, 2) the last fused
+            measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
+            (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
+            u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
     """
 
     def __init__(self, patch_cells: int, capacity: int = 64, yaw_bins: int = 36) -> None:
@@ -252,6 +253,7 @@ class InstanceStore:
         "t_votes",
         "yaw_r",
         "patch_yaw",
+        "gated_since",
     )
     _INT = ("ids", "cls", "hits", "hist_frame")
     _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
@@ -301,6 +303,7 @@ class InstanceStore:
     t_votes: np.ndarray
     yaw_r: np.ndarray
     patch_yaw: np.ndarray
+    gated_since: np.ndarray
     ids: np.ndarray
     cls: np.ndarray
     hits: np.ndarray
@@ -340,6 +343,7 @@ class InstanceStore:
             "patch_obs",
         ):
             getattr(self, name)[slots] = 0
+        self.gated_since[slots] = np.nan
         self.alive[slots] = True
         for s in slots.tolist():
             self.seen_by[s] = set()

@@ -163,7 +163,9 @@ class Occupancy:
         """The patches of ``moving`` instances turn with their headings (at ``stamp``)."""
         if np.count_nonzero(moving):
             s = slots[moving]
-            self.store.patch_yaw[s] = heading(self.store, s, stamp[moving], self.config.coast_time)
+            self.store.patch_yaw[s] = heading(
+                self.store, s, stamp[moving], self.config.heading_coast_time
+            )
 
     def _crop_extent(
         self, slots: np.ndarray, moving: np.ndarray
@@ -402,7 +404,7 @@ class Occupancy:
         if not len(fk):
             return Sightings.empty()
         slots = act[mk]
-        yaw = heading(st, slots, now, self.config.coast_time)  # (only where needed)
+        yaw = heading(st, slots, now, self.config.heading_coast_time)  # (only where needed)
         support = self._support(frames, fk, lx[fk, mk], ly[fk, mk], yaw - pose[fk, 2], slots)
         visible = ~self._occluded(frames, fk, lx[fk, mk], ly[fk, mk], radius[mk], slots, xy, act)
         return Sightings(fk[visible], slots[visible], support[visible])
@@ -531,7 +533,7 @@ class Occupancy:
         xy = (
             predicted_xy(st, slots, now, self.config.coast_time) if len(slots) else np.zeros((0, 2))
         )
-        yaw = heading(st, slots, now, self.config.coast_time)
+        yaw = heading(st, slots, now, self.config.heading_coast_time)
         obs = st.patch_obs[slots]
         ratio = np.where(
             obs >= pcfg.min_observations, st.patch_hits[slots] / np.maximum(obs, 1e-6), 0.0

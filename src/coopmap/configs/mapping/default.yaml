@@ -9,6 +9,7 @@ reid_growth: 0.5             # m/s the ray of a lost instance grows at least (el
 reid_max_gate: 4.0           # m, the largest re-identification radius
 # Beyond the paper
 coast_time: 1.0              # the Kalman filter predicts an unseen track this long, then holds it
+heading_coast_time: 0.3      # ... and its heading turns at its yaw rate this long, then holds
 tentative_timeout: 0.5       # an unconfirmed instance unseen this long is deleted
 paint_lost_speed: 0.1        # m/s: a lost instance last seen faster is not painted ...
 lost_dynamic_max_age: 10.0   # ... and is deleted after this long unseen (null: never)
