@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from mapping_helpers import POSES, box, feed, objects
+from mapping_helpers import AWAY, POSES, box, feed, objects
 
 from coopmap.boxes import Boxes
 from coopmap.mapping import MapBuilder, StaticMap
@@ -275,9 +275,7 @@ def test_heading_histogram_is_cleared_while_moving_and_lets_a_real_turn_win(
 
 
 @pytest.mark.parametrize("travel", [True, False])
-def test_holonomic_robot_driving_sideways_keeps_its_heading(
-    hall: StaticMap, travel: bool
-) -> None:
+def test_holonomic_robot_driving_sideways_keeps_its_heading(hall: StaticMap, travel: bool) -> None:
     # a youBot drives sideways (heading pi/2 off its travel) at 0.4 m/s along +x and
     # back; the network's yaw of it is right in 35 % of the views and anywhere in the
     # rest. Relative to its travel the right views pile up; the filter alone follows
@@ -328,3 +326,50 @@ def test_a_pair_turning_round_on_the_spot_keeps_its_ids(hall: StaticMap) -> None
     assert b.stats["new"] == 2 and len(people) == 2
     for p in people:
         assert p.x == pytest.approx(x(4.95), abs=0.15) and p.vx < -1.0
+
+
+def test_hidden_instance_heading_turns_only_briefly_at_its_yaw_rate(hall: StaticMap) -> None:
+    # a Robotino turning on the spot at 1 rad/s is hidden at t = 2 s: its position holds,
+    # its heading follows the yaw rate for heading_coast_time (0.3 s), then holds too
+    # (a rate from a few noisy detections must not turn a hidden robot round)
+    b = MapBuilder(hall)
+
+    def world(t: float) -> Boxes:
+        if t >= 2.0:
+            return Boxes.empty("map")
+        return box(11, 5.0, 3.0, yaw=0.3 + 1.0 * t, w=0.37, l=0.37)
+
+    feed(b, world, t1=2.0)
+    (robotino,) = objects(b)
+    seen = robotino.yaw
+    feed(b, world, t0=2.0, t1=3.0, poses=AWAY)  # nobody looks: no free-space evidence
+    (robotino,) = objects(b)
+    turned = math.remainder(robotino.yaw - seen, 2 * math.pi)
+    assert 0.2 < turned < 0.45  # ~0.3 s x 1 rad/s, not 1 s x 1 rad/s
+
+
+@pytest.mark.parametrize("gate_time", [1.0, None])
+def test_motion_gate_gives_way_to_a_lasting_disagreement(
+    hall: StaticMap, gate_time: float | None
+) -> None:
+    # a P3-DX drives +x at 0.5 m/s; the network's axis of the nearly square robot is
+    # turned by pi/2 in every view (yaw_conf low): a turn would be over within a second,
+    # so after motion_gate_time the motion heading is used all the same
+    from coopmap.mapping import MappingConfig
+
+    cfg = MappingConfig()
+    cfg = cfg.model_copy(update={"yaw": cfg.yaw.model_copy(update={"motion_gate_time": gate_time})})
+    b = MapBuilder(hall, cfg)
+    feed(
+        b,
+        lambda t: box(10, 2.0 + 0.5 * t, 3.0, yaw=math.pi / 2, w=0.38, l=0.455, yaw_conf=0.3),
+        t1=4.0,
+        sigma_xy=0.01,
+        sigma_yaw=0.15,
+    )
+    (p3dx,) = objects(b)
+    err = abs(math.remainder(p3dx.yaw, 2 * math.pi))
+    if gate_time is not None:
+        assert err < 0.2 and b.stats["motion_heading"] > 0
+    else:  # the gate holds: the detections' wrong axis stays
+        assert err > 1.0
