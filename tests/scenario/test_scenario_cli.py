@@ -96,3 +96,57 @@ def test_several_scenarios_give_one_table(tmp_path: Path) -> None:
     merged = json.loads((out / "metrics.json").read_text())
     assert merged["scenario"] == "tiny_a+tiny_b" and merged["ticks"] == 12
     assert "Table 3" in (out / "report.md").read_text()
+
+
+def test_saved_detections_replay_to_the_same_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # the oracle's noisy detections saved once, replayed: the same metrics without the
+    # source; with pose error too (applied after detection); another seed is refused
+    lidar = tmp_path / "light.yaml"
+    lidar.write_text("name: light\nchannels: 32\nazimuth_steps: 1000\n")
+    scenario = tmp_path / "tiny.yaml"
+    scenario.write_text(TINY.format(lidar=lidar))
+    base = ["map", "--scenario", str(scenario), "--no-gif", "--seed", "3"]
+    rec, rep = tmp_path / "rec", tmp_path / "rep"
+    assert run([*base, "--save-detections", "--out", str(rec)]) == 0
+    assert (rec / "detections.npz").is_file()
+    assert run([*base, "--detector", "replay", "--replay", str(rec), "--out", str(rep)]) == 0
+    a = json.loads((rec / "metrics.json").read_text())
+    b = json.loads((rep / "metrics.json").read_text())
+    assert b["source"] == "replay"
+    for key in ("map", "localization", "tracking"):
+        assert a[key] == b[key]
+    pose = tmp_path / "pose"
+    args = [*base, "--detector", "replay", "--replay", str(rec / "detections.npz")]
+    assert run([*args, "--pose-error", "--out", str(pose)]) == 0
+    assert json.loads((pose / "metrics.json").read_text())["pose_error"]["enabled"]
+    capsys.readouterr()
+    other = ["map", "--scenario", str(scenario), "--no-gif", "--seed", "4"]
+    assert run([*other, "--detector", "replay", "--replay", str(rec), "--out", str(pose)]) == 2
+    assert "recorded for scenario 'tiny' seed 3, this run is 'tiny' seed 4" in err(capsys)
+    longer = [*args, "--duration", "2", "--out", str(tmp_path / "long")]
+    assert run(longer) == 2
+    assert "no detections of robot 'r1' at 1.000 s" in err(capsys)
+
+
+def test_replay_arguments_and_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from coopmap.errors import ScenarioError
+    from coopmap.scenario import ReplaySource
+
+    assert run(["map", "--detector", "replay", "--out", str(tmp_path)]) == 2
+    assert "--detector replay needs --replay" in err(capsys)
+    assert run(["map", "--replay", str(tmp_path), "--out", str(tmp_path)]) == 2
+    assert "--replay is for --detector replay, not 'oracle'" in err(capsys)
+    with pytest.raises(ScenarioError, match="do not exist"):
+        ReplaySource(tmp_path / "none.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(ScenarioError, match="cannot read recorded detections"):
+        ReplaySource(junk)
+    import numpy as np
+
+    other = tmp_path / "other.npz"
+    np.savez(other, meta=np.array("{}"), robot=np.array(["r1"]))
+    with pytest.raises(ScenarioError, match="not a detection recording: no stamp, start"):
+        ReplaySource(other)

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 
 __all__ = ["register"]
 
-DETECTORS = ("oracle", "cnn")
+DETECTORS = ("oracle", "cnn", "replay")
 
 # the options, declared once (typer reads them from the annotations)
 Scenario = Annotated[
@@ -31,7 +31,26 @@ Scenario = Annotated[
 Detector = Annotated[
     str,
     typer.Option(
-        "--detector", "-d", help="Detection source: oracle (ground truth + noise) or cnn."
+        "--detector",
+        "-d",
+        help="Detection source: oracle (ground truth + noise), cnn, or replay (the "
+        "detections a run saved with --save-detections: see --replay).",
+    ),
+]
+SaveDetections = Annotated[
+    bool,
+    typer.Option(
+        "--save-detections",
+        help="Also write OUT/detections.npz: every scan's boxes and class map, for "
+        "--detector replay (map-builder settings compared on the same detections).",
+    ),
+]
+Replay = Annotated[
+    Path | None,
+    typer.Option(
+        "--replay",
+        help="replay: a detections.npz, or the OUT folder of the run that saved it "
+        "(with several scenarios: its OUT/<name>/detections.npz).",
     ),
 ]
 Out = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
@@ -100,6 +119,8 @@ def map_command(
     threads: Threads = 2,
     foxglove: Foxglove = False,
     foxglove_port: FoxglovePort = 8765,
+    save_detections: SaveDetections = False,
+    replay: Replay = None,
 ) -> None:
     """Simulate a scenario, detect in every robot's scans, fuse them into one map, score it.
 
@@ -121,13 +142,17 @@ def map_command(
         coopmap map --scenario paper1 --foxglove --out out/live   # watch in Foxglove
 
         coopmap map --scenario my_hall.yaml --detector cnn --weights models/coopmap_fast.pt --out out/cnn
+
+        coopmap map --scenario hall_mix --detector cnn --save-detections --out out/cnn   # once
+
+        coopmap map --scenario hall_mix --detector replay --replay out/cnn --mapping-config mine.yaml --out out/mine
     """
     import os
 
     # One OpenBLAS thread: the ray caster's threads and a multi-threaded BLAS fight
     # over the cores (a rotated scan takes 2-3x longer); set before numpy loads.
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    _check_arguments(detector, duration, threads)
+    _check_arguments(detector, duration, threads, replay)
     import torch
     from rich.console import Console
 
@@ -135,7 +160,11 @@ def map_command(
 
     torch.set_num_threads(threads)  # the entry point sets the process's threads
     console = Console(width=max(Console().width, 120))
-    source = _make_source(detector, oracle_config, seed, weights, backend, device, threads)
+    source = (
+        None
+        if detector == "replay"  # one per scenario (_run_one)
+        else _make_source(detector, oracle_config, seed, weights, backend, device, threads)
+    )
     names = [n.strip() for n in scenario.split(",") if n.strip()]
     mcfg = load_mapping_config(mapping_config)
     observers: list[RunObserver] = []
@@ -150,6 +179,7 @@ def map_command(
                 name,
                 (seed, duration, pose_error),
                 source,
+                (replay, save_detections),
                 out,
                 len(names) > 1,
                 mcfg,
@@ -164,14 +194,21 @@ def map_command(
     _summarise(runs, out, console)
 
 
-def _check_arguments(detector: str, duration: float | None, threads: int) -> None:
-    """Raise ScenarioError for an unknown detector, a duration <= 0 (or NaN), threads < 1."""
+def _check_arguments(
+    detector: str, duration: float | None, threads: int, replay: Path | None = None
+) -> None:
+    """Raise ScenarioError for an unknown detector, a duration <= 0 (or NaN), threads < 1,
+    replay without --replay or --replay with another detector."""
     from coopmap.errors import ScenarioError
 
     if detector not in DETECTORS:
         raise ScenarioError(
             f"unknown detector {detector!r}; expected one of {', '.join(DETECTORS)}"
         )
+    if detector == "replay" and replay is None:
+        raise ScenarioError("--detector replay needs --replay FILE_OR_FOLDER")
+    if replay is not None and detector != "replay":
+        raise ScenarioError(f"--replay is for --detector replay, not {detector!r}")
     if duration is not None and not duration > 0:  # also NaN
         raise ScenarioError(f"--duration must be > 0 s, got {duration}")
     if threads < 1:
@@ -208,10 +245,20 @@ def _start_view(console: Console, port: int, observers: list[RunObserver]) -> An
     return view
 
 
+def _replay_file(replay: Path, name: str, several: bool) -> Path:
+    """The recording of scenario ``name``: ``replay`` itself if a file, else
+    ``replay/<name>/detections.npz`` (several scenarios) or ``replay/detections.npz``."""
+    if replay.is_dir():
+        nested = replay / name / "detections.npz"
+        return nested if several or nested.is_file() else replay / "detections.npz"
+    return replay
+
+
 def _run_one(
     name: str,
     overrides: tuple[int | None, float | None, bool | None],
-    source: DetectionSource,
+    source: DetectionSource | None,
+    recording: tuple[Path | None, bool],
     out: Path,
     several: bool,
     mcfg: MappingConfig,
@@ -220,16 +267,33 @@ def _run_one(
 ) -> dict[str, Any]:
     """One scenario into ``out`` (``out/<name>`` when ``several``): its metrics.
 
-    ``overrides``: (seed, duration, pose_error), None keeps the scenario's. Each run gets
-    fresh observers of the same kinds (a GIF per run; one live view)."""
+    ``overrides``: (seed, duration, pose_error), None keeps the scenario's;
+    ``recording``: (the --replay path or None, --save-detections); ``source`` is None
+    for a replay. Each run gets fresh observers of the same kinds (a GIF per run; one
+    live view)."""
     from coopmap.report import scenario_report
     from coopmap.scenario import GifSink, load_scenario, run_scenario
+    from coopmap.scenario.recording import DetectionRecorder, ReplaySource
 
     seed, duration, pose_error = overrides
+    replay, save = recording
     world = load_scenario(name, seed=seed, duration=duration, pose_error=pose_error)
     run_out = out / world.config.name if several else out
+    if replay is not None:
+        path = _replay_file(replay, world.config.name, several)
+        source = ReplaySource(path, scenario=world.config.name, seed=world.seed)
+        console.print(
+            f"replaying {len(source)} frames of [bold]{source.recorded_by}[/] from {path}",
+            highlight=False,
+        )
+    assert source is not None
+    if save:
+        source = DetectionRecorder(source)
     fresh = [GifSink() if isinstance(o, GifSink) else o for o in observers]
     result = run_scenario(world, source, run_out, mapping_config=mcfg, observers=fresh)
+    if isinstance(source, DetectionRecorder):
+        saved = source.save(run_out / "detections.npz", world.config.name, world.seed)
+        result.files["detections"] = saved
     page = scenario_report(result.metrics).to_html(run_out)  # report.md's twin
     (run_out / "report.html").write_text(page)
     console.print(

@@ -5,6 +5,7 @@ Modules:
     motion: trajectories (static, body-frame velocity commands, waypoints).
     world: the world (hall, robots, actors), its ground truth and LiDAR scans per tick.
     sources: detection sources behind one Protocol: ``oracle`` and ``cnn``.
+    recording: ``DetectionRecorder`` / ``ReplaySource``: run a source once, fuse many times.
     run: :func:`run_scenario`, the loop of ``coopmap map`` (simulate, detect, fuse, score).
     observers: what watches a run tick by tick (``RunObserver``; ``GifSink`` for run.gif).
     report: the paper's Table 3 for a run (or merged over runs: paper1 + paper2).
@@ -31,6 +32,7 @@ from coopmap.scenario.config import (
 )
 from coopmap.scenario.motion import Trajectory, make_trajectory
 from coopmap.scenario.observers import GifSink, RunObserver, TickEvent
+from coopmap.scenario.recording import DetectionRecorder, ReplaySource
 from coopmap.scenario.report import PAPER_TABLE3, merge_metrics, summary_table, write_report
 from coopmap.scenario.run import ScenarioResult, run_scenario
 from coopmap.scenario.sources import (
@@ -58,12 +60,14 @@ __all__ = [
     "SOURCES",
     "ActorSpec",
     "CnnSource",
+    "DetectionRecorder",
     "DetectionSource",
     "GifSink",
     "GroundTruth",
     "HallSpec",
     "OracleConfig",
     "OracleSource",
+    "ReplaySource",
     "RobotScan",
     "RobotSpec",
     "RunObserver",
