@@ -24,9 +24,13 @@ def _write(tmp_path, text: str):
 
 @pytest.mark.parametrize("name", SCENARIO_PRESETS)
 def test_shipped_scenarios_load(name: str) -> None:
+    from coopmap.scenario import load_scenario
+
     cfg = load_scenario_config(name)
     assert cfg.name == name
     assert cfg.robots and all(r.lidar == "xt32" and r.sensor_height == 0.5 for r in cfg.robots)
+    world = load_scenario(name)  # its trajectories checked: no body runs into another or a wall
+    assert len(world.bodies) == len(cfg.robots) + len(cfg.actors)
 
 
 def test_paper1_matches_the_paper() -> None:

@@ -46,7 +46,14 @@ __all__ = [
     "load_scenario_config",
 ]
 
-SCENARIO_PRESETS: tuple[str, ...] = ("paper1", "paper2", "reid", "hall_groups", "hall_mix")
+SCENARIO_PRESETS: tuple[str, ...] = (
+    "paper1",
+    "paper2",
+    "reid",
+    "hall_groups",
+    "hall_mix",
+    "hall_cross",
+)
 """Scenarios shipped under ``configs/scenarios/``."""
 
 Pose3 = tuple[float, float, float]
