@@ -575,10 +575,9 @@ class StateEstimator:
             # the mode of many views, not the latest detections, is the axis measurement
             pred = ky[:, 0, 0]
             yaw = np.where(m.mode_ok, pred + fold_angles(m.mode - pred), yaw)
-            r_mode = ycfg.histogram_sigma**2
+            r_mode = np.full(len(s), ycfg.histogram_sigma**2)
             if m.hist_frame is not None:  # the velocity's direction is measured too
-                travel = m.hist_frame == _TRAVEL_FRAME
-                r_mode = np.where(travel, r_mode + ycfg.motion_sigma**2, r_mode)
+                r_mode[m.hist_frame == _TRAVEL_FRAME] += ycfg.motion_sigma**2
             r_yaw = np.where(m.mode_ok, r_mode, r_yaw)
             stats["mode_axis"] += int(np.count_nonzero(m.mode_ok))
         if shape_ok is not None and shaped:  # the patch's axis is the more precise
