@@ -573,13 +573,17 @@ class StateEstimator:
         shaped = 0 if shape_ok is None else int(np.count_nonzero(shape_ok))
         if m.mode_ok is not None and np.count_nonzero(m.mode_ok):
             # the mode of many views, not the latest detections, is the axis measurement
-            pred = ky[:, 0, 0]
-            yaw = np.where(m.mode_ok, pred + fold_angles(m.mode - pred), yaw)
             r_mode = np.full(len(s), ycfg.histogram_sigma**2)
+            mode_ok = m.mode_ok
             if m.hist_frame is not None:  # the velocity's direction is measured too
-                r_mode[m.hist_frame == _TRAVEL_FRAME] += ycfg.motion_sigma**2
-            r_yaw = np.where(m.mode_ok, r_mode, r_yaw)
-            stats["mode_axis"] += int(np.count_nonzero(m.mode_ok))
+                travel = m.hist_frame == _TRAVEL_FRAME
+                r_mode[travel] += ycfg.motion_sigma**2
+                # relative to the travel only where the detections are the noisier
+                mode_ok = mode_ok & (~travel | (yaw_r > r_mode))
+            pred = ky[:, 0, 0]
+            yaw = np.where(mode_ok, pred + fold_angles(m.mode - pred), yaw)
+            r_yaw = np.where(mode_ok, r_mode, r_yaw)
+            stats["mode_axis"] += int(np.count_nonzero(mode_ok))
         if shape_ok is not None and shaped:  # the patch's axis is the more precise
             pred = ky[:, 0, 0]
             yaw = np.where(shape_ok, pred + fold_angles(m.shape - pred), yaw)
