@@ -9,7 +9,9 @@ import pytest
 from mapping_helpers import AWAY, POSES, box, feed, objects
 
 from coopmap.boxes import Boxes
-from coopmap.mapping import MapBuilder, StaticMap
+from coopmap.geometry import Pose2D
+from coopmap.mapping import MapBuilder, MappingConfig, StaticMap
+from coopmap.mapping.association import at_region_edge
 from coopmap.mapping.synthetic import synthetic_frame
 
 
@@ -373,3 +375,44 @@ def test_motion_gate_gives_way_to_a_lasting_disagreement(
         assert err < 0.2 and b.stats["motion_heading"] > 0
     else:  # the gate holds: the detections' wrong axis stays
         assert err > 1.0
+
+
+def test_region_edge_flags_footprints_reaching_the_border() -> None:
+    frame = synthetic_frame("r1", 0.0, Pose2D(0.0, 0.0, 0.0), Boxes.empty("map"))  # x [0, 10)
+    # (x, y, z, w, l, h, yaw) in the sensor frame
+    params = np.array(
+        [
+            [5.0, 0.0, 0.5, 0.8, 1.2, 1.0, 0.0],  # well inside
+            [9.35, 0.0, 0.5, 0.8, 1.2, 1.0, 0.0],  # reaches 9.95: within the margin of 10
+            [9.35, 0.0, 0.5, 1.2, 0.5, 1.0, math.pi / 2],  # turned: w along x, reaches 9.95
+            [9.35, 0.0, 0.5, 0.5, 1.1, 1.0, math.pi / 2],  # turned: reaches only 9.6
+            [5.0, 4.5, 0.5, 0.6, 0.6, 1.0, math.pi / 4],  # the diagonal reaches y 4.92
+            [0.2, 0.0, 0.5, 0.6, 0.6, 1.0, 0.0],  # behind the sensor's edge x = 0
+        ]
+    )
+    cut = at_region_edge(params, [frame], np.zeros(len(params), np.int64), margin=0.1)
+    assert cut.tolist() == [False, True, True, False, True, True]
+    assert not at_region_edge(params, [frame], np.zeros(len(params), np.int64), 0.0)[1]
+
+
+@pytest.mark.parametrize("edge_weight", [0.5, 1.0])
+def test_a_box_cut_by_the_region_edge_pulls_the_instance_less(
+    hall: StaticMap, edge_weight: float
+) -> None:
+    # a pallet box at (9.5, 3): r1 (at x 0 looking +x) sees it cut by its region's far
+    # edge x = 10 (the box it reports is pulled 0.15 m in), r2 (looking +y) sees it whole
+    poses = {"r1": Pose2D(0.0, 3.0, 0.0), "r2": Pose2D(9.5, -2.0, math.pi / 2)}
+    cfg = MappingConfig(edge_weight=edge_weight)
+    b = MapBuilder(hall, cfg)
+    for k in range(30):
+        t = 0.1 * k
+        cut = synthetic_frame("r1", t, poses["r1"], box(3, 9.35, 3.0, w=0.8, l=1.3))
+        whole = synthetic_frame("r2", t + 0.01, poses["r2"], box(3, 9.5, 3.0, w=0.8, l=1.2))
+        b.submit(cut)
+        b.submit(whole)
+        b.step(t + 0.05)
+    (pallet,) = objects(b)
+    # score-weighted mean of 9.35 (weight 0.9 x edge_weight) and 9.5 (weight 0.9)
+    expected = (9.35 * edge_weight + 9.5) / (edge_weight + 1)
+    assert pallet.x == pytest.approx(expected, abs=0.01)
+    assert b.stats["at_region_edge"] == (30 if edge_weight < 1 else 0)

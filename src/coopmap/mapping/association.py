@@ -128,7 +128,12 @@ def new_area_fraction(new: np.ndarray, old: np.ndarray) -> np.ndarray:
 
 @dataclass(eq=False)
 class Detections:
-    """All usable detections of a cycle, map frame: (D,) arrays, metres / radians / s."""
+    """All usable detections of a cycle, map frame: (D,) arrays, metres / radians / s.
+
+    ``score`` is the network's (existence and birth use it); ``weight`` is what the
+    detection counts in the state and class estimates: its score, times ``edge_weight``
+    where its box reaches its region's border (:func:`at_region_edge`).
+    """
 
     cls: np.ndarray
     xy: np.ndarray  # (D, 2)
@@ -139,6 +144,7 @@ class Detections:
     stamp: np.ndarray
     frame: np.ndarray  # index into the cycle's frames
     yaw_conf: np.ndarray  # (D,) direction confidence in [0, 1] (Boxes.yaw_conf)
+    weight: np.ndarray  # (D,) score x edge factor
 
     @cached_property
     def ray(self) -> np.ndarray:
@@ -203,6 +209,13 @@ def to_world(
     stats["low_confidence"] += low
     if low:
         p, s, c, q, fr = p[keep], s[keep], c[keep], q[keep], fr[keep]
+    weight = s
+    if cfg.edge_weight < 1 and len(s):
+        cut = at_region_edge(p, frames, fr, cfg.edge_margin)
+        n_cut = int(np.count_nonzero(cut))
+        if n_cut:
+            stats["at_region_edge"] += n_cut
+            weight = np.where(cut, s * cfg.edge_weight, s)
     pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
@@ -210,7 +223,7 @@ def to_world(
     xy[:, 0] = pose[:, 0] + cs * x - sn * y
     xy[:, 1] = pose[:, 1] + sn * x + cs * y
     yaw = wrap_angles(p[:, 6] + pose[:, 2])
-    det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr, q)
+    det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr, q, weight)
     if cfg.drop_in_static and len(det):
         inside = _in_static(static_map, det.xy)
         n_inside = int(np.count_nonzero(inside))
@@ -218,6 +231,26 @@ def to_world(
             stats["in_static_map"] += n_inside
             det = _subset(det, ~inside)
     return det
+
+
+def at_region_edge(
+    params: np.ndarray, frames: list[RobotFrame], frame: np.ndarray, margin: float
+) -> np.ndarray:
+    """(D,) bool: the footprint of detection ``params[k]`` (D, 7) (sensor frame of
+    ``frames[frame[k]]``, m, rad) reaches within ``margin`` m of that frame's BEV region
+    border, where the network saw only part of the object: its box is pulled into the
+    region and shrunk."""
+    lo = np.array([(f.geometry.min_x, f.geometry.min_y) for f in frames]).reshape(-1, 2)[frame]
+    hi = np.array([(f.geometry.max_x, f.geometry.max_y) for f in frames]).reshape(-1, 2)[frame]
+    c, s = np.abs(np.cos(params[:, 6])), np.abs(np.sin(params[:, 6]))
+    half_w, half_l = params[:, 3] / 2, params[:, 4] / 2
+    ext = np.empty((len(params), 2))  # the footprint's half extents along x, y
+    ext[:, 0] = c * half_l + s * half_w
+    ext[:, 1] = s * half_l + c * half_w
+    ext += margin
+    xy = params[:, :2]
+    cut: np.ndarray = ((xy - ext < lo) | (xy + ext > hi)).any(axis=1)
+    return cut
 
 
 def _in_static(static_map: StaticMap, xy: np.ndarray) -> np.ndarray:
@@ -243,6 +276,7 @@ def _subset(det: Detections, keep: np.ndarray) -> Detections:
         det.stamp[keep],
         det.frame[keep],
         det.yaw_conf[keep],
+        det.weight[keep],
     )
 
 

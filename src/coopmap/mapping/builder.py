@@ -7,7 +7,9 @@ order and runs the paper's algorithm on them, one module per stage:
    (:mod:`~coopmap.mapping.tracks`);
 2. the detections are checked against the sanity limits, dropped below
    ``min_confidence`` and transformed to the map frame, each with its ray
-   ``(w + l) / 2`` (:mod:`~coopmap.mapping.association`);
+   ``(w + l) / 2`` (:mod:`~coopmap.mapping.association`); a box that reaches the border
+   of its robot's BEV region (the network saw part of the object) weighs less in the
+   estimates below (``edge_weight``);
 3. they are matched to the instances, class-agnostically, one optimal assignment per
    source; lost instances are re-identified within a growing ray (association);
 4. unmatched detections that are not doubles start new, tentative instances (tracks);
@@ -151,13 +153,13 @@ class MapBuilder:
                     det, pairs, *new_detection_groups(det, pairs, st, cfg, stats)
                 )
             r, s = pairs.rows, pairs.slots
-            changed = self.classes.vote(s, det.cls[r], det.score[r], det.stamp[r], stats)
+            changed = self.classes.vote(s, det.cls[r], det.weight[r], det.stamp[r], stats)
             if len(changed):  # class mismatch resolved by votes
                 self.estimator.set_class_noise(changed)
             upd = ~pairs.init & ~st.is_robot[s]  # fix yaw, re-id, update the pose
             u, v = r[upd], s[upd]
             self.estimator.update(
-                v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.score[u], stats,
+                v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.weight[u], stats,
                 self.occupancy_model.shape_axes(v), det.yaw_conf[u],
             )  # fmt: skip
             self.occupancy_model.crop(frames, det, pairs)  # update the id's occupancy

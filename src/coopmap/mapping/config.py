@@ -461,6 +461,19 @@ class MappingConfig(StrictModel):
         description="the heading of an unseen track turns at its filtered yaw rate this long, "
         "then holds, s (a rate from a few noisy detections must not turn a hidden robot round)",
     )
+    edge_margin: float = Field(
+        default=0.2,
+        ge=0,
+        description="a detection whose footprint reaches this close to the border of its "
+        "frame's BEV region may be cut by it, m",
+    )
+    edge_weight: float = Field(
+        default=0.25,
+        ge=0,
+        le=1,
+        description="such a detection's score counts this much in every update (position, "
+        "size, heading, existence, class); 1: off",
+    )
     tentative_timeout: float = Field(
         default=0.5, gt=0, description="an unconfirmed instance unseen this long is deleted, s"
     )
