@@ -53,6 +53,7 @@ SCENARIO_PRESETS: tuple[str, ...] = (
     "hall_groups",
     "hall_mix",
     "hall_cross",
+    "hall_dock",
 )
 """Scenarios shipped under ``configs/scenarios/``."""
 
