@@ -416,3 +416,31 @@ def test_a_box_cut_by_the_region_edge_pulls_the_instance_less(
     expected = (9.35 * edge_weight + 9.5) / (edge_weight + 1)
     assert pallet.x == pytest.approx(expected, abs=0.01)
     assert b.stats["at_region_edge"] == (30 if edge_weight < 1 else 0)
+
+
+def _cart_corner_errors(hall: StaticMap, moving_q: float | None) -> np.ndarray:
+    """A pushed cart drives +x at 0.6 m/s, turns by 90 degrees at 4 s and drives +y: its
+    heading errors (modulo pi: a cart is yaw-symmetric) over 1-3 s after the turn."""
+    cfg = MappingConfig.model_validate({"yaw": {"moving_accel_noise": moving_q}})
+    b = MapBuilder(hall, cfg)
+
+    def at(t: float) -> Boxes:
+        if t < 4.0:
+            return box(6, 2.0 + 0.6 * t, 1.0, yaw=0.0, w=0.6, l=1.0)
+        return box(6, 4.4, 1.0 + 0.6 * (t - 4.0), yaw=math.pi / 2, w=0.6, l=1.0)
+
+    errors = []
+    for t in feed(b, at, t1=7.0, sigma_xy=0.01, sigma_yaw=0.02):
+        if 5.0 <= t <= 7.0:
+            (cart,) = objects(b)
+            errors.append(abs(math.remainder(cart.yaw - math.pi / 2, math.pi)))
+    return np.array(errors)
+
+
+def test_a_moving_cart_follows_a_sharp_turn_within_a_second(hall: StaticMap) -> None:
+    # an object's heading filter barely turns (its class group's q, 0.001 rad^2/s^3): it
+    # lagged and then overshot the turn for seconds; a moving object turns like a robot
+    fast = _cart_corner_errors(hall, 1.0)
+    slow = _cart_corner_errors(hall, None)
+    assert fast.max() < 0.1
+    assert slow.mean() > 2 * fast.mean()

@@ -337,6 +337,13 @@ class YawConfig(StrictModel):
         description="q of the heading filter of an instance slower than patch.follow_speed "
         "(at most its class group's), rad^2/s^3 (null: the class group's)",
     )
+    moving_accel_noise: float | None = Field(
+        default=1.0,
+        ge=0,
+        description="q of the heading filter of an instance faster than patch.follow_speed "
+        "(at least its class group's), rad^2/s^3: a pushed cart or pallet jack turns like a "
+        "robot (null: the class group's)",
+    )
     shape_sigma: float = Field(
         default=0.05, gt=0, description="std of the patch-shape axis as a measurement, rad"
     )

@@ -557,9 +557,11 @@ class StateEstimator:
         speed = np.hypot(v[:, 0], v[:, 1])
         # a standing instance turns slowly: its heading filter averages the network's noise
         q_yaw = st.q_yaw[s]
+        still = speed <= self.config.patch.follow_speed
         if ycfg.still_accel_noise is not None:
-            still = speed <= self.config.patch.follow_speed
             q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
+        if ycfg.moving_accel_noise is not None:  # a moving object turns like a robot
+            q_yaw = np.where(still, q_yaw, np.maximum(q_yaw, ycfg.moving_accel_noise))
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
         res = fold_angles(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
