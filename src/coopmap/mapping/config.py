@@ -252,7 +252,8 @@ class YawConfig(StrictModel):
     than the network's yaw; the detections still vote for the direction along it. A
     standing instance turns slowly: its heading filter's process noise is at most
     ``still_accel_noise`` and a jump beyond ``still_flip_threshold`` from its heading is
-    a flip.
+    a flip; a moving one (a pushed cart too) turns like a robot: its process noise is at
+    least ``moving_accel_noise``.
 
     With ``still_histogram`` a standing instance also keeps a circular histogram of its
     detections' headings (``histogram_bins`` bins, each detection weighted like its
@@ -478,8 +479,8 @@ class MappingConfig(StrictModel):
         default=0.25,
         ge=0,
         le=1,
-        description="such a detection's score counts this much in every update (position, "
-        "size, heading, existence, class); 1: off",
+        description="such a detection's score counts this much in the position, size, "
+        "heading and class estimates (existence and birth take its full score); 1: off",
     )
     tentative_timeout: float = Field(
         default=0.5, gt=0, description="an unconfirmed instance unseen this long is deleted, s"
