@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -114,6 +115,27 @@ def test_person_turning_round_unseen_keeps_its_id(builder: MapBuilder) -> None:
     assert abs(person.x - x_at(4.95)) < 0.3 and person.vx < -0.5
 
 
+def _corner(
+    cls: int,
+    start: tuple[float, float],
+    speed: float,
+    t_turn: float,
+    w: float,
+    l: float,  # noqa: E741
+) -> Callable[[float], Boxes]:
+    """The box of an object going +x from ``start`` at ``speed`` m/s that turns by 90
+    degrees at ``t_turn`` s and goes on +y (an instant turn, facing its travel)."""
+    x0, y0 = start
+
+    def at(t: float) -> Boxes:
+        if t < t_turn:
+            return box(cls, x0 + speed * t, y0, yaw=0.0, w=w, l=l)
+        x1 = x0 + speed * t_turn
+        return box(cls, x1, y0 + speed * (t - t_turn), yaw=math.pi / 2, w=w, l=l)
+
+    return at
+
+
 def _corner_heading_errors(hall: StaticMap, gate: float) -> np.ndarray:
     """|heading - truth| (rad) of a person walking +x at 0.9 m/s who turns to +y at
     t = 3 s, seen with 0.12 rad yaw noise, at every step from 0.2 s to 1.5 s after
@@ -125,10 +147,7 @@ def _corner_heading_errors(hall: StaticMap, gate: float) -> np.ndarray:
     cfg.kalman.nis_instant = None
     b = MapBuilder(hall, cfg)
 
-    def world(t: float) -> Boxes:
-        if t < 3.0:
-            return box(0, 2.0 + 0.9 * t, 2.0, yaw=0.0, w=0.5, l=0.35)
-        return box(0, 4.7, 2.0 + 0.9 * (t - 3.0), yaw=math.pi / 2, w=0.5, l=0.35)
+    world = _corner(0, (2.0, 2.0), 0.9, 3.0, w=0.5, l=0.35)
 
     errors = []
     for k in range(45):
@@ -424,11 +443,7 @@ def _cart_corner_errors(hall: StaticMap, moving_q: float | None) -> np.ndarray:
     cfg = MappingConfig.model_validate({"yaw": {"moving_accel_noise": moving_q}})
     b = MapBuilder(hall, cfg)
 
-    def at(t: float) -> Boxes:
-        if t < 4.0:
-            return box(6, 2.0 + 0.6 * t, 1.0, yaw=0.0, w=0.6, l=1.0)
-        return box(6, 4.4, 1.0 + 0.6 * (t - 4.0), yaw=math.pi / 2, w=0.6, l=1.0)
-
+    at = _corner(6, (2.0, 1.0), 0.6, 4.0, w=0.6, l=1.0)
     errors = []
     for t in feed(b, at, t1=7.0, sigma_xy=0.01, sigma_yaw=0.02):
         if 5.0 <= t <= 7.0:
