@@ -54,6 +54,7 @@ SCENARIO_PRESETS: tuple[str, ...] = (
     "hall_mix",
     "hall_cross",
     "hall_dock",
+    "hall_aisle",
 )
 """Scenarios shipped under ``configs/scenarios/``."""
 
