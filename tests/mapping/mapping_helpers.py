@@ -29,7 +29,13 @@ def box(
     return Boxes([cls], [[x, y, 0.5, w, l, 1.0, yaw]], ids=[gid], frame="map", yaw_conf=[yaw_conf])
 
 
-def feed(
+def feed(builder, objects_at, **kwargs):  # type: ignore[no-untyped-def]
+    """Step ``builder`` at 10 Hz (:func:`feed_steps`, same arguments); returns the list
+    of step times, once all steps are done."""
+    return list(feed_steps(builder, objects_at, **kwargs))
+
+
+def feed_steps(
     builder,
     objects_at,
     t0=0.0,
@@ -44,11 +50,11 @@ def feed(
     """Step ``builder`` at 10 Hz from t0 to t1; ``objects_at(t)`` gives map-frame Boxes.
 
     Robot k's frame is stamped t + 0.01 k; ``poses`` (default :data:`POSES`) places
-    the robots; returns the list of step times.
+    the robots; yields each step's time after the step (the builder's state is that
+    step's while the caller looks).
     """
     rng = np.random.default_rng(seed)
     poses = POSES if poses is None else poses
-    times = []
     for t in np.arange(t0, t1 - 1e-9, 0.1):
         for k, name in enumerate(robots):
             stamp = float(t) + 0.01 * k
@@ -65,8 +71,7 @@ def feed(
                 )
             )
         builder.step(float(t) + 0.05)
-        times.append(float(t) + 0.05)
-    return times
+        yield float(t) + 0.05
 
 
 def objects(builder):  # type: ignore[no-untyped-def]

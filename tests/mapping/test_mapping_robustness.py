@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from mapping_helpers import AWAY, POSES, box, feed, objects
+from mapping_helpers import AWAY, POSES, box, feed, feed_steps, objects
 
 from coopmap.boxes import Boxes
 from coopmap.geometry import Pose2D
@@ -439,14 +439,14 @@ def test_a_box_cut_by_the_region_edge_pulls_the_instance_less(
 
 def _cart_corner_errors(hall: StaticMap, moving_q: float | None) -> np.ndarray:
     """A pushed cart drives +x at 0.6 m/s, turns by 90 degrees at 4 s and drives +y: its
-    heading errors (modulo pi: a cart is yaw-symmetric) over 1-3 s after the turn."""
+    heading errors (modulo pi: a cart is yaw-symmetric) at each step 1.5-3 s after the turn."""
     cfg = MappingConfig.model_validate({"yaw": {"moving_accel_noise": moving_q}})
     b = MapBuilder(hall, cfg)
 
     at = _corner(6, (2.0, 1.0), 0.6, 4.0, w=0.6, l=1.0)
     errors = []
-    for t in feed(b, at, t1=7.0, sigma_xy=0.01, sigma_yaw=0.02):
-        if 5.0 <= t <= 7.0:
+    for t in feed_steps(b, at, t1=7.0, sigma_xy=0.01, sigma_yaw=0.02):
+        if 5.5 <= t <= 7.0:
             (cart,) = objects(b)
             errors.append(abs(math.remainder(cart.yaw - math.pi / 2, math.pi)))
     return np.array(errors)
@@ -459,3 +459,73 @@ def test_a_moving_cart_follows_a_sharp_turn_within_a_second(hall: StaticMap) -> 
     slow = _cart_corner_errors(hall, None)
     assert fast.max() < 0.1
     assert slow.mean() > 2 * fast.mean()
+
+
+def _spin_errors(hall: StaticMap, turn_ratio: float | None) -> tuple[np.ndarray, int]:
+    """A youBot turning on the spot at 20 deg/s for 12 s whose detected yaw (5 cm / 0.05
+    rad noise) sticks to the nearest quarter turn in 40 % of the views, as a network's
+    yaw that prefers the grid's axes: its heading errors at each step after 3 s, and
+    the updates that found it turning."""
+    cfg = MappingConfig.model_validate({"yaw": {"turn_ratio": turn_ratio}})
+    b = MapBuilder(hall, cfg)
+    rng = np.random.default_rng(7)
+    rate = math.radians(20.0)
+
+    def spinning(t: float) -> Boxes:
+        yaw = rate * t
+        if rng.random() < 0.4:
+            yaw = round(yaw / (math.pi / 2)) * (math.pi / 2)
+        return box(8, 5.0, 3.0, yaw=yaw, w=0.38, l=0.58, yaw_conf=0.8)
+
+    errors = []
+    for t in feed_steps(b, spinning, t1=12.0, sigma_yaw=0.05):
+        if t >= 3.0:
+            (youbot,) = objects(b)
+            errors.append(abs(math.remainder(youbot.yaw - rate * t, 2 * math.pi)))
+    return np.array(errors), b.stats["turning"]
+
+
+def test_a_robot_turning_on_the_spot_is_not_taken_for_a_standing_one(hall: StaticMap) -> None:
+    # standing (speed 0), a robot turning in place got the standing machinery: a heading
+    # histogram whose stale modes (the detections' preferred angles) pulled the heading
+    # and set its front, flips beyond 1.75 rad: hall_aisle's youBot was pi off for seconds
+    errors, turning = _spin_errors(hall, 0.8)
+    stale, never = _spin_errors(hall, None)
+    assert turning > 20 and never == 0
+    assert errors.max() < 1.0  # never turned round
+    assert np.count_nonzero(stale > math.pi / 2) >= 3 and stale.max() > 3.0
+
+
+@pytest.mark.parametrize(
+    "name, cls, yaw, w, l, sigma, pick",
+    [
+        ("noisy table", 4, 0.3, 0.8, 1.6, 0.15, None),
+        ("square robot whose axis jumps by a quarter", 12, 0.4, 0.5, 0.51, 0.05, "quarter"),
+        ("round robot seen anywhere on the circle", 11, 0.7, 0.37, 0.37, 0.04, "anywhere"),
+    ],
+)
+def test_standing_objects_are_never_taken_for_turning(
+    hall: StaticMap,
+    name: str,
+    cls: int,
+    yaw: float,
+    w: float,
+    l: float,  # noqa: E741
+    sigma: float,
+    pick: str | None,
+) -> None:
+    b = MapBuilder(hall)
+    rng = np.random.default_rng(5)
+
+    def standing(t: float) -> Boxes:
+        y = yaw
+        if pick == "quarter" and rng.random() < 0.3:
+            y += math.pi / 2
+        elif pick == "anywhere" and rng.random() < 0.7:
+            y = rng.uniform(-math.pi, math.pi)
+        return box(cls, 5.0, 3.0, yaw=y, w=w, l=l, yaw_conf=0.5)
+
+    feed(b, standing, t1=20.0, sigma_yaw=sigma)
+    assert b.stats["turning"] == 0, name
+    (o,) = objects(b)
+    assert abs(math.remainder(o.yaw - yaw, 2 * math.pi)) < 0.1, name

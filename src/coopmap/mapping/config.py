@@ -253,7 +253,14 @@ class YawConfig(StrictModel):
     standing instance turns slowly: its heading filter's process noise is at most
     ``still_accel_noise`` and a jump beyond ``still_flip_threshold`` from its heading is
     a flip; a moving one (a pushed cart too) turns like a robot: its process noise is at
-    least ``moving_accel_noise``.
+    least ``moving_accel_noise``. A standing instance turning on the spot (a robot
+    rotating in place) is told by its detections' axis: about its own running mean
+    (weight ``turn_alpha``) it scatters with a mean near zero while the object stands, with
+    a steady sign while it turns (the running mean lags). Where the running mean of that
+    deviation (each clipped to +-0.6 rad; those beyond 1.2 rad, about a quarter turn,
+    left out) is at least ``turn_ratio`` of its RMS (at least
+    ``kalman.yaw_sigma``; once they hold about ``2 / turn_alpha`` updates), the instance counts as turning: it has a moving one's heading
+    process noise and flip threshold and keeps no heading histogram.
 
     With ``still_histogram`` a standing instance also keeps a circular histogram of its
     detections' headings (``histogram_bins`` bins, each detection weighted like its
@@ -344,6 +351,19 @@ class YawConfig(StrictModel):
         description="q of the heading filter of an instance faster than patch.follow_speed "
         "(at least its class group's), rad^2/s^3: a pushed cart or pallet jack turns like a "
         "robot (null: the class group's)",
+    )
+    turn_ratio: float | None = Field(
+        default=0.8,
+        gt=0,
+        lt=1,
+        description="a standing instance turns on the spot where the running mean of its "
+        "detections' axis deviation is this fraction of its RMS or more (null: never)",
+    )
+    turn_alpha: float = Field(
+        default=0.2,
+        gt=0,
+        le=1,
+        description="weight of a new detection in the turn test's running means",
     )
     shape_sigma: float = Field(
         default=0.05, gt=0, description="std of the patch-shape axis as a measurement, rad"

@@ -191,6 +191,10 @@ def _neighbours(n: int) -> np.ndarray:
     return _NEIGHBOURS[n]
 
 
+_TURN_CLIP, _TURN_QUARTER = 0.6, 1.2
+"""The turn test clips axis deviations to +-0.6 rad and leaves out those beyond 1.2 rad
+(about a quarter turn: a box turned by pi/2 is no turn)."""
+
 _MAP_FRAME, _TRAVEL_FRAME, _NO_FRAME = 0, 1, -1
 """Frames of a heading histogram (``InstanceStore.hist_frame``): headings in the map
 frame (standing), relative to the direction of travel (moving, ``yaw.travel_histogram``),
@@ -348,6 +352,7 @@ class StateEstimator:
         # for symmetric classes); smaller ones are real turns, taken as they are
         v = st.kx[slots, :, 1]
         still = np.hypot(v[:, 0], v[:, 1]) <= cfg.patch.follow_speed  # standing: turns slowly
+        still &= ~st.turning[slots]  # (unless turning on the spot)
         threshold = np.where(still, cfg.yaw.still_flip_threshold, cfg.yaw.flip_threshold)
         flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
         flips = int(np.count_nonzero(flip))
@@ -498,6 +503,7 @@ class StateEstimator:
         st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
         st.t_state[r] = m.t[lost]
         st.yaw_hist[r] = 0.0  # it may have been turned while nobody saw it
+        st.turn_axis[r], st.turn_mean[r], st.turn_msq[r], st.turn_weight[r] = np.nan, 0, 0, 0
         m.yaw = m.yaw.copy()
         m.yaw[lost] = axis
         m.vote = np.where(lost, 0.0, m.vote)
@@ -557,12 +563,14 @@ class StateEstimator:
         speed = np.hypot(v[:, 0], v[:, 1])
         # a standing instance turns slowly: its heading filter averages the network's noise
         q_yaw = st.q_yaw[s]
-        still = speed <= self.config.patch.follow_speed
+        still = (speed <= self.config.patch.follow_speed) & ~st.turning[s]
         if ycfg.still_accel_noise is not None:
             q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
         if ycfg.moving_accel_noise is not None:  # a moving object turns like a robot
             q_yaw = np.where(still, q_yaw, np.maximum(q_yaw, ycfg.moving_accel_noise))
         ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
+        if ycfg.turn_ratio is not None:
+            self._turn_test(s, m.yaw, stats)
         res = fold_angles(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
         yaw_r = st.yaw_r[s]
@@ -615,6 +623,29 @@ class StateEstimator:
             yaw, r_yaw = self._motion_heading(s, moving, ky, yp, h, yaw, r_yaw, m)
             stats["motion_heading"] += n_moving
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
+
+    def _turn_test(self, s: np.ndarray, axis: np.ndarray, stats: Counter[str]) -> None:
+        """Update the turn test of instances ``s`` (M,) with their detections' ``axis``
+        (M,) rad: ``turning`` where the axis keeps to one side of its running mean."""
+        st, ycfg = self.store, self.config.yaw
+        alpha = ycfg.turn_alpha
+        ref = st.turn_axis[s]
+        new = np.isnan(ref)
+        ref = np.where(new, axis, ref)
+        dev = fold_angles(axis - ref)
+        a = np.where(np.abs(dev) < _TURN_QUARTER, alpha, 0.0)  # a box turned by pi/2 is no turn
+        dev = np.minimum(np.maximum(dev, -_TURN_CLIP), _TURN_CLIP)
+        mean = (1 - a) * st.turn_mean[s] + a * dev
+        msq = (1 - a) * st.turn_msq[s] + a * dev**2
+        weight = (1 - a) * st.turn_weight[s] + a  # 1 - (1 - a)^n after n updates
+        st.turn_axis[s] = wrap_angles(ref + a * dev)
+        st.turn_mean[s], st.turn_msq[s], st.turn_weight[s] = mean, msq, weight
+        rms = np.sqrt(np.maximum(msq, self.config.kalman.yaw_sigma**2))
+        # (not before the means hold about 2 / alpha updates: a new track has no axis yet)
+        settled = weight >= 1.0 - (1.0 - alpha) ** (2.0 / alpha)
+        turning = settled & (np.abs(mean) >= ycfg.turn_ratio * rms)
+        st.turning[s] = turning
+        stats["turning"] += int(np.count_nonzero(turning))
 
     def _motion_heading(
         self,

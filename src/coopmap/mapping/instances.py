@@ -222,7 +222,9 @@ class InstanceStore:
             ``yaw_hist`` (N, B) an instance's histogram of detection headings (bin k
             covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)) in the frame ``hist_frame`` (0: the map's,
         1: relative to the direction of travel, -1: none, empty), ``gated_since`` (N,) s since when its motion heading has been outside the gate
-    (``yaw.motion_gate_time``; NaN: not gated), ``meas_xy`` (N, 2) the last fused
+    (``yaw.motion_gate_time``; NaN: not gated), ``turn_axis`` (N,) the running mean of the detections' axis, rad (NaN: none yet),
+    ``turn_mean`` / ``turn_msq`` (N,) that of the detections' axis about it and its mean square,
+    rad / rad^2, ``turn_weight`` (N,) the weight they hold, and ``turning`` (N,) bool the turn test's verdict (``yaw.turn_ratio``), ``meas_xy`` (N, 2) the last fused
             measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
             (N, P, P) float32 in the instance's own frame: patch row i, column j is the cell at
             u = (i - (P-1)/2) res along the heading, v = (j - (P-1)/2) res to its left.
@@ -254,9 +256,13 @@ class InstanceStore:
         "yaw_r",
         "patch_yaw",
         "gated_since",
+        "turn_axis",
+        "turn_mean",
+        "turn_msq",
+        "turn_weight",
     )
     _INT = ("ids", "cls", "hits", "hist_frame")
-    _BOOL = ("alive", "is_robot", "has_patch", "confirmed")
+    _BOOL = ("alive", "is_robot", "has_patch", "confirmed", "turning")
 
     def _alloc(self, capacity: int) -> None:
         old = self.capacity
@@ -304,6 +310,11 @@ class InstanceStore:
     yaw_r: np.ndarray
     patch_yaw: np.ndarray
     gated_since: np.ndarray
+    turn_axis: np.ndarray
+    turn_mean: np.ndarray
+    turn_msq: np.ndarray
+    turn_weight: np.ndarray
+    turning: np.ndarray
     ids: np.ndarray
     cls: np.ndarray
     hits: np.ndarray
@@ -344,6 +355,7 @@ class InstanceStore:
         ):
             getattr(self, name)[slots] = 0
         self.gated_since[slots] = np.nan
+        self.turn_axis[slots] = np.nan
         self.alive[slots] = True
         for s in slots.tolist():
             self.seen_by[s] = set()

@@ -56,6 +56,8 @@ yaw:
   shape_sigma: 0.05          # ... takes its axis from its patch's shape (rad std)
   still_accel_noise: 0.01    # rad^2/s^3, heading q of an instance slower than patch.follow_speed
   moving_accel_noise: 1.0    # rad^2/s^3, heading q at least, of an instance faster (a pushed cart turns)
+  turn_ratio: 0.8            # innovations' running mean / RMS from which a standing instance turns on the spot
+  turn_alpha: 0.2            # weight of a new innovation in the turn test
   noise_alpha: 0.1           # weight of a new squared innovation in the learnt yaw noise
   still_histogram: true      # a standing instance's axis is the mode of its detections' headings
   histogram_min_mass: 5.0    # ... once they weigh this much (sum of score x direction confidence)
