@@ -21,8 +21,7 @@ operations over all (detection, instance) pairs of the cycle.
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -57,7 +56,7 @@ def close_pairs(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarray
         return EMPTY, EMPTY
     if len(a) * len(b) <= _DENSE_LIMIT:
         d2 = (a[:, None, 0] - b[None, :, 0]) ** 2 + (a[:, None, 1] - b[None, :, 1]) ** 2
-        i, j = np.nonzero(d2 <= radius * radius)
+        i, j = np.divmod(np.flatnonzero(d2 <= radius * radius), len(b))  # (row-major order)
         return i, j
     from scipy.spatial import cKDTree
 
@@ -145,16 +144,14 @@ class Detections:
     frame: np.ndarray  # index into the cycle's frames
     yaw_conf: np.ndarray  # (D,) direction confidence in [0, 1] (Boxes.yaw_conf)
     weight: np.ndarray  # (D,) score x edge factor
+    ray: np.ndarray = field(init=False)  # (D,) the paper's matching radius (w + l) / 2, m
 
-    @cached_property
-    def ray(self) -> np.ndarray:
-        """(D,) the paper's matching radius (w + l) / 2, m (computed once)."""
-        reach: np.ndarray = (self.w + self.l) / 2
-        return reach
+    def __post_init__(self) -> None:
+        self.ray = (self.w + self.l) / 2
 
     def box(self, rows: np.ndarray) -> np.ndarray:
         """(K, 5) (x, y, w, l, yaw)."""
-        return box_rows(self.xy[rows], self.w[rows], self.l[rows], self.yaw[rows])
+        return box_rows(self.xy.take(rows, axis=0), self.w[rows], self.l[rows], self.yaw[rows])
 
     def __len__(self) -> int:
         return len(self.cls)
@@ -216,7 +213,7 @@ def to_world(
         if n_cut:
             stats["at_region_edge"] += n_cut
             weight = np.where(cut, s * cfg.edge_weight, s)
-    pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4)[fr]
+    pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4).take(fr, axis=0)
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
     xy = np.empty((len(p), 2))
@@ -240,8 +237,10 @@ def at_region_edge(
     ``frames[frame[k]]``, m, rad) reaches within ``margin`` m of that frame's BEV region
     border, where the network saw only part of the object: its box is pulled into the
     region and shrunk."""
-    lo = np.array([(f.geometry.min_x, f.geometry.min_y) for f in frames]).reshape(-1, 2)[frame]
-    hi = np.array([(f.geometry.max_x, f.geometry.max_y) for f in frames]).reshape(-1, 2)[frame]
+    g = [f.geometry for f in frames]
+    bounds = np.array([(b.min_x, b.min_y, b.max_x, b.max_y) for b in g]).reshape(-1, 4)
+    bounds = bounds.take(frame, axis=0)
+    lo, hi = bounds[:, :2], bounds[:, 2:]
     c, s = np.abs(np.cos(params[:, 6])), np.abs(np.sin(params[:, 6]))
     half_w, half_l = params[:, 3] / 2, params[:, 4] / 2
     ext = np.empty((len(params), 2))  # the footprint's half extents along x, y
@@ -249,7 +248,8 @@ def at_region_edge(
     ext[:, 1] = s * half_l + c * half_w
     ext += margin
     xy = params[:, :2]
-    cut: np.ndarray = ((xy - ext < lo) | (xy + ext > hi)).any(axis=1)
+    out = (xy - ext < lo) | (xy + ext > hi)
+    cut: np.ndarray = out[:, 0] | out[:, 1]
     return cut
 
 
@@ -282,8 +282,10 @@ def _subset(det: Detections, keep: np.ndarray) -> Detections:
 
 def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np.ndarray:
     """(K,) the class posterior of instance ``slots[k]`` for class ``cls[k]``."""
-    total = store.cls_votes[slots].sum(axis=1)
-    out: np.ndarray = store.cls_votes[slots, cls] / np.maximum(total, 1e-12)
+    votes = store.cls_votes
+    total = votes.take(slots, axis=0).sum(axis=1)
+    own = votes.reshape(-1).take(slots * votes.shape[1] + cls)  # votes[slots, cls]
+    out: np.ndarray = own / np.maximum(total, 1e-12)
     voted = total > 0
     if np.count_nonzero(voted) < len(voted):  # no votes yet: 1 for its own class
         out = np.where(voted, out, (store.cls[slots] == cls).astype(np.float64))
@@ -316,7 +318,7 @@ def match(
     t_ref = float(det.stamp.max())
     ray = det.ray
     # the instances' columns, gathered once: (M, 2, 2) filter, (M,) times
-    kx, last_seen, t_state = st.kx[act], st.last_seen[act], st.t_state[act]
+    kx, last_seen, t_state = st.kx.take(act, axis=0), st.last_seen[act], st.t_state[act]
     ray_m = (st.w[act] + st.l[act]) / 2
     unseen = t_ref - last_seen
     # an unseen instance's ray grows with the time it has been gone, at its last speed
@@ -325,17 +327,18 @@ def match(
     grown = np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate))
     pred = _predicted(kx, last_seen, t_state, t_ref, cfg.coast_time)
     # how far the prediction is from the last fused position and the last measurement, m
-    meas = st.meas_xy[act]
+    meas = st.meas_xy.take(act, axis=0)
     ahead = np.maximum(np.hypot(*(pred - kx[:, :, 0]).T), np.hypot(*(pred - meas).T))
     reach = acfg.gate_scale * max(float(ray.max()), float(grown.max())) + 0.2
     i, j = close_pairs(det.xy, pred, reach + float(ahead.max()))
     slot = act[j]
-    kx_j, last_seen_j, stamp_i = kx[j], last_seen[j], det.stamp[i]
+    kx_j, last_seen_j, stamp_i = kx.take(j, axis=0), last_seen[j], det.stamp[i]
     pxy = _predicted(kx_j, last_seen_j, t_state[j], stamp_i, cfg.coast_time)  # at each stamp
     # the nearer of the prediction and the last fused position: an object that turned
     # round while unseen is behind its prediction, within its grown ray of where it was
-    last, seen = kx_j[:, :, 0], st.meas_xy[slot]
-    x_i, y_i = det.xy[i, 0], det.xy[i, 1]
+    last, seen = kx_j[:, :, 0], meas.take(j, axis=0)
+    xy_i = det.xy.take(i, axis=0)
+    x_i, y_i = xy_i[:, 0], xy_i[:, 1]
     dist = np.minimum(
         np.minimum(
             np.hypot(x_i - pxy[:, 0], y_i - pxy[:, 1]),
@@ -431,16 +434,17 @@ def new_detection_groups(
     act = st.active()
     recent = act[(float(det.stamp.max()) - st.last_seen[act]) <= cfg.double_detection_dt]
     ray = det.ray
-    a, b = close_pairs(det.xy[u], st.kx[recent, :, 0], float(ray[u].max()) + 1.5)
+    xy_u, pos = det.xy.take(u, axis=0), st.kx[:, :, 0]
+    a, b = close_pairs(xy_u, pos.take(recent, axis=0), float(ray[u].max()) + 1.5)
     if len(a):
         s, ua = recent[b], u[a]
         cand = np.abs(det.stamp[ua] - st.last_seen[s]) <= cfg.double_detection_dt
-        cand &= np.hypot(*(det.xy[ua] - st.kx[s, :, 0]).T) <= np.maximum(
+        cand &= np.hypot(*(xy_u.take(a, axis=0) - pos.take(s, axis=0)).T) <= np.maximum(
             ray[ua], (st.w[s] + st.l[s]) / 2
         )
         if np.count_nonzero(cand):
             s, ac = s[cand], a[cand]
-            old = box_rows(st.kx[s, :, 0], st.w[s], st.l[s], st.ky[s, 0, 0])
+            old = box_rows(pos.take(s, axis=0), st.w[s], st.l[s], st.ky[:, 0, 0].take(s))
             dbl = new_area_fraction(det.box(u[ac]), old) <= cfg.double_new_fraction
             drop = np.zeros(len(u), bool)
             drop[ac[dbl]] = True

@@ -53,7 +53,7 @@ class ClassEstimator:
         t_new = np.zeros(len(uslots))
         np.maximum.at(t_new, inv, t)
         age = np.maximum(t_new - st.t_votes[uslots], 0.0)
-        votes = st.cls_votes[uslots]  # (U, 14), a copy: decayed and added to here
+        votes = st.cls_votes.take(uslots, axis=0)  # (U, 14), a copy: decayed and added to here
         fresh = votes.sum(axis=1) <= 0
         votes *= np.where(fresh, 1.0, np.exp(-age / self.config.classes.memory))[:, None]
         np.add.at(votes, (inv, cls), score)

@@ -68,6 +68,7 @@ _SWAPPABLE = np.abs(_ELONG) > 0.32 * _NOMINAL.max(axis=1)  # clearly elongated c
 _ELONG_SIGN = np.sign(_ELONG)  # (14,) +1: nominally longer than wide
 _SUM_COLUMNS = np.arange(8)  # the columns of the per-instance sums in StateEstimator.update
 _FEW_ROBOTS = 8  # robot_update filters this many robots one by one in Python floats
+_NO_ANGLES = np.zeros(0)  # (0,) float64: a _Measurement's unset angle columns (never written)
 
 
 def coast_dt(
@@ -91,7 +92,7 @@ def predicted_xy(
 ) -> np.ndarray:
     """(M, 2) filter positions at ``t`` (held after ``coast_time`` unseen), m."""
     dt = _horizon(st, slots, t, coast_time)
-    kx = st.kx[slots]  # (M, 2, 2), gathered once
+    kx = st.kx.take(slots, axis=0)  # (M, 2, 2), gathered once
     xy: np.ndarray = kx[:, :, 0] + dt[:, None] * kx[:, :, 1]
     return xy
 
@@ -101,7 +102,7 @@ def predicted_axis(
 ) -> np.ndarray:
     """(M,) the filtered box axis at ``t`` (held after ``coast_time`` unseen), rad."""
     dt = _horizon(st, slots, t, coast_time)
-    ky = st.ky[slots, 0]  # (M, 2) axis, rate
+    ky = st.ky.take(slots, axis=0)[:, 0]  # (M, 2) axis, rate
     return wrap_angles(ky[:, 0] + dt * ky[:, 1])
 
 
@@ -149,46 +150,67 @@ def heading_modes(
     rows = (mass >= min_mass).nonzero()[0]
     if not len(rows):
         return axis, ok, front, dominance
-    h = hist[rows]
+    h = hist.take(rows, axis=0)
     r = np.arange(len(rows))
     # the axis: folded bin j holds the headings theta and theta + pi; its doubled angle
     # 2 theta (a full circle again) has its centre at (2 j + 1) 2pi / B
     folded = h[:, :half] + h[:, half:]
-    win, k, mean2 = _strongest_window(folded, (2 * np.arange(half) + 1) * (2 * np.pi / b))
+    win, k, mean2 = _strongest_window(folded, _circle(half, folded=True))
     axis[rows] = wrap_angles(mean2) / 2
-    ok[rows] = win[r, k] >= min_share * mass[rows]
+    ok[rows] = win[r, k] >= min_share * mass.take(rows)
     # the front: the strongest window of the full circle against the opposite one
-    win, k, front[rows] = _strongest_window(h, -np.pi + (np.arange(b) + 0.5) * (2 * np.pi / b))
+    win, k, front[rows] = _strongest_window(h, _circle(b, folded=False))
     peak, opposite = win[r, k], win[r, (k + half) % b]
     dominance[rows] = np.where(opposite > 0, peak / np.maximum(opposite, 1e-300), np.inf)
     dominance[~ok] = 0.0
     return axis, ok, wrap_angles(front), dominance
 
 
-def _strongest_window(
-    h: np.ndarray, centres: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Circular histograms ``h`` (n, B) with bin ``centres`` (B,) rad: the three-bin
-    window sums (n, B), the strongest window's middle bin (n,) and its weighted circular
-    mean (n,) rad."""
-    nb = _neighbours(h.shape[1])
-    win = h[:, nb].sum(axis=2)
-    k = win.argmax(axis=1)
-    idx = nb[k]  # (n, 3)
-    wk, ang = h[np.arange(len(h))[:, None], idx], centres[idx]
-    mean = np.arctan2((wk * np.sin(ang)).sum(1), (wk * np.cos(ang)).sum(1))
-    return win, k, mean
+@dataclass(frozen=True, eq=False)
+class _Circle:
+    """A circular histogram's bins, tabulated once per size: (n, 3) int64 neighbours
+    i - 1, i, i + 1 (also as (n,) columns ``prev``, ``next``) and the (n,) sine and
+    cosine of the bin centres."""
+
+    neighbours: np.ndarray
+    prev: np.ndarray
+    next: np.ndarray
+    sin: np.ndarray
+    cos: np.ndarray
 
 
-_NEIGHBOURS: dict[int, np.ndarray] = {}
+_CIRCLES: dict[tuple[int, bool], _Circle] = {}
 
 
-def _neighbours(n: int) -> np.ndarray:
-    """(n, 3) int64 circular bin indices i - 1, i, i + 1 (cached per n)."""
-    if n not in _NEIGHBOURS:
+def _circle(n: int, folded: bool) -> _Circle:
+    """The :class:`_Circle` of ``n`` bins: centres -pi + (i + 1/2) 2pi / n (the full
+    circle of headings) or, ``folded``, (2 i + 1) 2pi / (2 n) (the doubled angles of
+    the headings modulo pi), rad; cached."""
+    key = (n, folded)
+    if key not in _CIRCLES:
         i = np.arange(n)
-        _NEIGHBOURS[n] = np.stack([(i - 1) % n, i, (i + 1) % n], axis=1)
-    return _NEIGHBOURS[n]
+        centres = (
+            (2 * i + 1) * (2 * np.pi / (2 * n)) if folded else -np.pi + (i + 0.5) * (2 * np.pi / n)
+        )
+        nb = np.stack([(i - 1) % n, i, (i + 1) % n], axis=1)
+        _CIRCLES[key] = _Circle(
+            nb, nb[:, 0].copy(), nb[:, 2].copy(), np.sin(centres), np.cos(centres)
+        )
+    return _CIRCLES[key]
+
+
+def _strongest_window(h: np.ndarray, circle: _Circle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Circular histograms ``h`` (n, B) on the bins of ``circle``: the three-bin window
+    sums (n, B), the strongest window's middle bin (n,) and its weighted circular mean
+    (n,) rad."""
+    win = h.take(circle.prev, axis=1)  # (h[i - 1] + h[i]) + h[i + 1], summed in place
+    win += h
+    win += h.take(circle.next, axis=1)
+    k = win.argmax(axis=1)
+    idx = circle.neighbours.take(k, axis=0)  # (n, 3)
+    wk = h.reshape(-1).take(idx + (np.arange(len(h)) * h.shape[1])[:, None])
+    mean = np.arctan2((wk * circle.sin.take(idx)).sum(1), (wk * circle.cos.take(idx)).sum(1))
+    return win, k, mean
 
 
 _MAP_FRAME, _TRAVEL_FRAME, _NO_FRAME = 0, 1, -1
@@ -253,10 +275,12 @@ class StateEstimator:
             self._robot_update_few(slots, t, pose, t_state)
             return
         dt = np.maximum(t - t_state, 0.0)
-        kx, kp = cv_predict(st.kx[slots], st.kP[slots], dt, st.q[slots])
+        kx, kp = cv_predict(st.kx.take(slots, axis=0), st.kP.take(slots, axis=0), dt, st.q[slots])
         st.kx[slots], st.kP[slots] = cv_update(kx, kp, pose[:, :2], k.robot_pos_sigma**2)
         st.meas_xy[slots] = pose[:, :2]
-        ky, yp = cv_predict(st.ky[slots], st.yP[slots], dt, st.q_yaw[slots])
+        ky, yp = cv_predict(
+            st.ky.take(slots, axis=0), st.yP.take(slots, axis=0), dt, st.q_yaw[slots]
+        )
         st.ky[slots], st.yP[slots] = cv_update(ky, yp, pose[:, 2:], k.robot_yaw_sigma**2, wrap=True)
         st.t_state[slots] = st.last_seen[slots] = np.maximum(t_state, t)
 
@@ -266,7 +290,7 @@ class StateEstimator:
         """:meth:`robot_update` of a few robots, filter by filter (:func:`cv_step`)."""
         st, k = self.store, self.config.kalman
         r_pos, r_yaw = k.robot_pos_sigma**2, k.robot_yaw_sigma**2
-        kx, kp, ky, yp = (a[slots].tolist() for a in (st.kx, st.kP, st.ky, st.yP))
+        kx, kp, ky, yp = (a.take(slots, axis=0).tolist() for a in (st.kx, st.kP, st.ky, st.yP))
         q, q_yaw = st.q[slots].tolist(), st.q_yaw[slots].tolist()
         for i, (ti, t0, (x, y, yaw)) in enumerate(
             zip(t.tolist(), t_state.tolist(), pose.tolist(), strict=True)
@@ -346,8 +370,9 @@ class StateEstimator:
         d = wrap_angles(yaw - axis - np.pi * (behind & ~sym))  # against the heading
         # a jump beyond flip_threshold is the network's 180-degree flip (always modulo pi
         # for symmetric classes); smaller ones are real turns, taken as they are
-        v = st.kx[slots, :, 1]
-        still = np.hypot(v[:, 0], v[:, 1]) <= cfg.patch.follow_speed  # standing: turns slowly
+        v = st.kx[:, :, 1].take(slots, axis=0)  # (K, 2) velocities, m/s
+        speed = np.hypot(v[:, 0], v[:, 1])
+        still = speed <= cfg.patch.follow_speed  # standing: turns slowly
         threshold = np.where(still, cfg.yaw.still_flip_threshold, cfg.yaw.flip_threshold)
         flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
         flips = int(np.count_nonzero(flip))
@@ -391,6 +416,9 @@ class StateEstimator:
                 minlength=n,
             ),
             weight=wsum,
+            shape=_NO_ANGLES,
+            mode=_NO_ANGLES,
+            front=_NO_ANGLES,
         )
         first = np.zeros(len(uslots), np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
@@ -402,8 +430,7 @@ class StateEstimator:
             frame = np.where(still, _MAP_FRAME, _NO_FRAME)
             if cfg.yaw.travel_histogram:
                 # the heading relative to the (predicted) direction of travel
-                speed = np.hypot(v[:, 0], v[:, 1])
-                vel_std = np.sqrt(np.maximum(st.kP[slots, 1, 1], 0.0))
+                vel_std = np.sqrt(np.maximum(st.kP[:, 1, 1].take(slots), 0.0))
                 travel = ~still & ~self.motion[cls] & (vel_std < 0.5 * speed)
                 if np.count_nonzero(travel):
                     frame = np.where(travel, _TRAVEL_FRAME, frame)
@@ -438,7 +465,7 @@ class StateEstimator:
         vote = np.minimum(np.maximum(st.dir_vote[s] * forget + m.vote, -cap), cap)
         if m.front_ok is not None and np.count_nonzero(m.front_ok):
             # the histogram's clear front sets the direction along the filtered axis
-            behind = np.abs(wrap_angles(m.front - st.ky[s, 0, 0])) > np.pi / 2
+            behind = np.abs(wrap_angles(m.front - st.ky[:, 0, 0].take(s))) > np.pi / 2
             strength = np.maximum(np.abs(vote), 1.0)
             vote = np.where(m.front_ok, np.where(behind, -strength, strength), vote)
             stats["mode_front"] += int(np.count_nonzero(m.front_ok))
@@ -463,7 +490,7 @@ class StateEstimator:
         forget = np.exp(-np.maximum(m.t - t_state, 0.0) / ycfg.histogram_memory)
         # a histogram in another frame than this measurement's starts again
         forget = np.where(st.hist_frame[s] == frame, forget, 0.0)
-        hist = st.yaw_hist[s] * forget[:, None] + m.hist
+        hist = st.yaw_hist.take(s, axis=0) * forget[:, None] + m.hist
         hist[frame == _NO_FRAME] = 0.0  # a moving object may be turning: the filter follows it
         st.yaw_hist[s], st.hist_frame[s] = hist, frame
         axis, ok, front, dominance = heading_modes(
@@ -512,10 +539,11 @@ class StateEstimator:
         velocities, m/s, and (M,) velocity variances, m^2/s^2."""
         st, k = self.store, self.config.kalman
         r_pos = k.pos_sigma**2 / np.maximum(m.weight, 1e-3)
-        nis_old, q_min = st.nis[s], st.q_min[s]
+        nis_old, q_min, q_max = st.nis[s], st.q_min[s], st.q[s]
+        kx_old, kp_old = st.kx.take(s, axis=0), st.kP.take(s, axis=0)
         lam = np.minimum(np.maximum((nis_old - k.nis_low) / (k.nis_high - k.nis_low), 0.0), 1.0)
-        q = q_min * (st.q[s] / q_min) ** lam
-        kx, kp = cv_predict(st.kx[s], st.kP[s], dt, q)
+        q = q_min * (q_max / q_min) ** lam
+        kx, kp = cv_predict(kx_old, kp_old, dt, q)
         innov = m.xy - kx[:, :, 0]
         nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
         nis_avg = (1 - k.nis_alpha) * nis_old + k.nis_alpha * nis
@@ -528,9 +556,7 @@ class StateEstimator:
             )
             up = lam_now > lam
             if np.count_nonzero(up):
-                kx_up, kp_up = cv_predict(
-                    st.kx[s], st.kP[s], dt, q_min * (st.q[s] / q_min) ** lam_now
-                )
+                kx_up, kp_up = cv_predict(kx_old, kp_old, dt, q_min * (q_max / q_min) ** lam_now)
                 kx = np.where(up[:, None, None], kx_up, kx)
                 kp = np.where(up[:, None, None], kp_up, kp)
         kx, kp = cv_update(kx, kp, m.xy, r_pos)
@@ -562,7 +588,7 @@ class StateEstimator:
             q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
         if ycfg.moving_accel_noise is not None:  # a moving object turns like a robot
             q_yaw = np.where(still, q_yaw, np.maximum(q_yaw, ycfg.moving_accel_noise))
-        ky, yp = cv_predict(st.ky[s], st.yP[s], dt, q_yaw)
+        ky, yp = cv_predict(st.ky.take(s, axis=0), st.yP.take(s, axis=0), dt, q_yaw)
         res = fold_angles(m.yaw - ky[:, 0, 0])
         small = np.abs(res) < 0.6  # larger innovations are turns, not noise
         yaw_r = st.yaw_r[s]

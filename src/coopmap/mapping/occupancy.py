@@ -155,7 +155,7 @@ class Occupancy:
 
     def _moving(self, slots: np.ndarray) -> np.ndarray:
         """(K,) bool: the instance moves faster than ``patch.follow_speed``."""
-        v = self.store.kx[slots, :, 1]
+        v = self.store.kx[:, :, 1].take(slots, axis=0)
         moving: np.ndarray = np.hypot(v[:, 0], v[:, 1]) > self.config.patch.follow_speed
         return moving
 
@@ -196,7 +196,7 @@ class Occupancy:
         st = self.store
         geo = frames[0].geometry
         # the instance's pose in the source's sensor frame, at the source's stamp
-        pose = self._poses(frames)[src]  # (S, 3)
+        pose = self._poses(frames).take(src, axis=0)  # (S, 3)
         xy = predicted_xy(st, slots, stamp, self.config.coast_time)
         dx, dy = xy[:, 0] - pose[:, 0], xy[:, 1] - pose[:, 1]
         cr, sr = np.cos(pose[:, 2]), np.sin(pose[:, 2])
@@ -372,7 +372,7 @@ class Occupancy:
         act = act[~st.is_robot[act]]
         if not len(act) or not frames:
             return Sightings.empty()
-        v = st.kx[act, :, 1]
+        v = st.kx[:, :, 1].take(act, axis=0)
         act = act[np.hypot(v[:, 0], v[:, 1]) <= ecfg.max_speed]
         if not len(act):
             return Sightings.empty()
@@ -465,7 +465,7 @@ class Occupancy:
             self._stacked = (
                 frames[0].class_map[None]
                 if len(frames) == 1
-                else np.stack([f.class_map for f in frames])
+                else np.array([f.class_map for f in frames])
             )
         return self._stacked
 

@@ -206,8 +206,9 @@ class TrackManager:
         act = st.active()
         if not len(touched) or not len(act):
             return
-        ray = (st.w + st.l) / 2
-        a, b = close_pairs(st.kx[touched, :, 0], st.kx[act, :, 0], float(ray[act].max()))
+        pos = st.kx[:, :, 0]  # (capacity, 2) view
+        ray = (st.w[act] + st.l[act]) / 2
+        a, b = close_pairs(pos.take(touched, axis=0), pos.take(act, axis=0), float(ray.max()))
         a, b = touched[a], act[b]
         other = a != b  # (an instance is always near itself)
         a, b = a[other], b[other]
@@ -218,7 +219,7 @@ class TrackManager:
         # half of a box inside another needs the centres within half the longer side
         longest = np.maximum(st.l, st.w)  # (capacity,)
         reach = np.maximum(longest[a], longest[b]) / 2
-        cand &= np.hypot(*(st.kx[a, :, 0] - st.kx[b, :, 0]).T) <= reach + 0.05
+        cand &= np.hypot(*(pos.take(a, axis=0) - pos.take(b, axis=0)).T) <= reach + 0.05
         a, b = a[cand], b[cand]
         if not len(a):
             return
@@ -231,7 +232,7 @@ class TrackManager:
 
         both = np.concatenate([drop, keep])  # both boxes (x, y, w, l, axis) at once
         axis = predicted_axis(st, both, st.t_state[both], 0.0)
-        box = box_rows(st.kx[both, :, 0], st.w[both], st.l[both], axis)
+        box = box_rows(pos.take(both, axis=0), st.w[both], st.l[both], axis)
         n = len(drop)
         dbl = new_area_fraction(box[:n], box[n:]) <= cfg.double_new_fraction
         for k, d in zip(keep[dbl].tolist(), drop[dbl].tolist(), strict=True):
@@ -250,7 +251,7 @@ class TrackManager:
 
     def was_moving(self, slots: np.ndarray) -> np.ndarray:
         """(M,) bool: the filter's last velocity exceeds ``paint_lost_speed``."""
-        v = self.store.kx[slots, :, 1]
+        v = self.store.kx[:, :, 1].take(slots, axis=0)
         moving: np.ndarray = np.hypot(v[:, 0], v[:, 1]) > self.config.paint_lost_speed
         return moving
 
