@@ -48,7 +48,7 @@ from coopmap.classes import CLASS_NAMES, CLASSES, yaw_symmetric_mask
 from coopmap.geometry import fold_angles, wrap_angles
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.instances import InstanceStore, unique_slots
-from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
+from coopmap.mapping.kalman import cv_init, cv_predict, cv_predicted_variance, cv_step, cv_update
 
 __all__ = [
     "StateEstimator",
@@ -456,11 +456,12 @@ class StateEstimator:
         dt = coast_dt(last_seen, t_state, m.t, cfg.coast_time)  # (restarts keep last_seen)
         velocity, vel_var = self._fuse_position(s, dt, m)
         cls = st.cls[s]
+        age = np.maximum(m.t - t_state, 0.0)  # s since the filters' last update
         if m.hist is not None:
-            self._heading_histogram(s, cls, t_state, velocity, m)
+            self._heading_histogram(s, cls, age, velocity, m)
         dt_yaw = coast_dt(last_seen, t_state, m.t, cfg.heading_coast_time)
         self._fuse_heading(s, cls, dt_yaw, velocity, vel_var, m, stats)
-        forget = np.exp(-np.maximum(m.t - t_state, 0.0) / cfg.yaw.direction_memory)
+        forget = np.exp(-age / cfg.yaw.direction_memory)
         cap = cfg.yaw.direction_cap  # (np.clip with non-zero bounds, without its overhead)
         vote = np.minimum(np.maximum(st.dir_vote[s] * forget + m.vote, -cap), cap)
         if m.front_ok is not None and np.count_nonzero(m.front_ok):
@@ -478,20 +479,23 @@ class StateEstimator:
         st.last_seen[s] = np.maximum(last_seen, m.t)
 
     def _heading_histogram(
-        self, s: np.ndarray, cls: np.ndarray, t_state: np.ndarray, v: np.ndarray, m: _Measurement
+        self, s: np.ndarray, cls: np.ndarray, age: np.ndarray, v: np.ndarray, m: _Measurement
     ) -> None:
         """Fold the measurement's headings into the histograms of instances ``s``
-        (forgotten with ``yaw.histogram_memory``, cleared while moving faster than
-        ``patch.follow_speed``); ``m.mode`` / ``m.mode_ok`` are the standing ones' axis
-        modes where clear, ``m.front`` / ``m.front_ok`` their fronts where clear."""
+        (forgotten with ``yaw.histogram_memory`` over ``age`` (M,) s since their last
+        update, cleared while moving faster than ``patch.follow_speed``); ``m.mode`` /
+        ``m.mode_ok`` are the standing ones' axis modes where clear, ``m.front`` /
+        ``m.front_ok`` their fronts where clear."""
         st, ycfg = self.store, self.config.yaw
         assert m.hist is not None and m.hist_frame is not None
         frame = m.hist_frame
-        forget = np.exp(-np.maximum(m.t - t_state, 0.0) / ycfg.histogram_memory)
+        forget = np.exp(-age / ycfg.histogram_memory)
         # a histogram in another frame than this measurement's starts again
         forget = np.where(st.hist_frame[s] == frame, forget, 0.0)
         hist = st.yaw_hist.take(s, axis=0) * forget[:, None] + m.hist
-        hist[frame == _NO_FRAME] = 0.0  # a moving object may be turning: the filter follows it
+        no_frame = frame == _NO_FRAME
+        if np.count_nonzero(no_frame):  # a moving object may be turning: the filter follows it
+            hist[no_frame] = 0.0
         st.yaw_hist[s], st.hist_frame[s] = hist, frame
         axis, ok, front, dominance = heading_modes(
             hist, ycfg.histogram_min_mass, ycfg.histogram_min_share
@@ -502,7 +506,7 @@ class StateEstimator:
             axis, front = wrap_angles(axis + h), wrap_angles(front + h)
         # the axis: the mode modulo pi (front and back views of it agree on it); the
         # front where the full circle's mode clearly out-weighs the opposite one
-        m.mode, m.mode_ok = axis, ok & (frame != _NO_FRAME)
+        m.mode, m.mode_ok = axis, ok & ~no_frame
         ratio = ycfg.histogram_direction_ratio
         if ratio is not None:
             m.front = front
@@ -543,9 +547,12 @@ class StateEstimator:
         kx_old, kp_old = st.kx.take(s, axis=0), st.kP.take(s, axis=0)
         lam = np.minimum(np.maximum((nis_old - k.nis_low) / (k.nis_high - k.nis_low), 0.0), 1.0)
         q = q_min * (q_max / q_min) ** lam
-        kx, kp = cv_predict(kx_old, kp_old, dt, q)
-        innov = m.xy - kx[:, :, 0]
-        nis = (innov**2).sum(axis=1) / (kp[:, 0, 0] + r_pos)
+        # the innovation and its NIS from the predicted position and its variance alone
+        # (the predicted state does not depend on q; the full prediction follows once q
+        # is settled)
+        innov = m.xy - (kx_old[:, :, 0] + dt[:, None] * kx_old[:, :, 1])
+        sq = innov**2
+        nis = (sq[:, 0] + sq[:, 1]) / (cv_predicted_variance(kp_old, dt, q) + r_pos)
         nis_avg = (1 - k.nis_alpha) * nis_old + k.nis_alpha * nis
         st.nis[s] = nis_avg
         if k.nis_instant is not None:  # a sudden manoeuvre (a turn-around): q at once
@@ -556,9 +563,8 @@ class StateEstimator:
             )
             up = lam_now > lam
             if np.count_nonzero(up):
-                kx_up, kp_up = cv_predict(kx_old, kp_old, dt, q_min * (q_max / q_min) ** lam_now)
-                kx = np.where(up[:, None, None], kx_up, kx)
-                kp = np.where(up[:, None, None], kp_up, kp)
+                q = np.where(up, q_min * (q_max / q_min) ** lam_now, q)
+        kx, kp = cv_predict(kx_old, kp_old, dt, q)
         kx, kp = cv_update(kx, kp, m.xy, r_pos)
         st.kx[s], st.kP[s] = kx, kp
         st.meas_xy[s] = m.xy

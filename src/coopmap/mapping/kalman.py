@@ -23,7 +23,7 @@ import numpy as np
 
 from coopmap.geometry import wrap_angles
 
-__all__ = ["cv_init", "cv_predict", "cv_step", "cv_update"]
+__all__ = ["cv_init", "cv_predict", "cv_predicted_variance", "cv_step", "cv_update"]
 
 
 def cv_init(n: int, pos_var: np.ndarray | float, vel_var: np.ndarray | float) -> np.ndarray:
@@ -59,6 +59,17 @@ def cv_predict(
     new[:, 0, 1] = new[:, 1, 0] = p01 + dt * p11 + q * dt2 / 2
     new[:, 1, 1] = p11 + q * dt
     return out, new
+
+
+def cv_predicted_variance(cov: np.ndarray, dt: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(N,) the predicted position variance of N filters ``dt`` s ahead: the [0, 0]
+    entry of :func:`cv_predict`'s covariance, bit for bit (the same operations), without
+    the rest. ``cov`` (N, 2, 2), ``dt`` and ``q`` (N,) as there."""
+    dt = np.asarray(dt, dtype=np.float64)
+    dt2 = dt * dt
+    dt3 = dt2 * dt
+    var: np.ndarray = cov[:, 0, 0] + 2 * dt * cov[:, 0, 1] + dt2 * cov[:, 1, 1] + q * dt3 / 3
+    return var
 
 
 def cv_update(
