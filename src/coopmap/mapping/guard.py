@@ -102,8 +102,11 @@ def sane_arrays(
     cls = np.asarray(cls)
     w, length = p[:, 3], p[:, 4]
     lo, hi = limits.min_box_size, limits.max_box_size
-    numbers = np.isfinite(p).all(axis=1) & np.isfinite(score)
-    all_finite = np.count_nonzero(numbers) == n  # the usual case: no NaN to compare
+    # the usual case: no NaN to compare (counted over all values, no per-row reduction)
+    all_finite = (
+        np.count_nonzero(np.isfinite(p)) == p.size and np.count_nonzero(np.isfinite(score)) == n
+    )
+    numbers = np.ones(n, bool) if all_finite else np.isfinite(p).all(axis=1) & np.isfinite(score)
     with np.errstate(invalid="ignore") if not all_finite else contextlib.nullcontext():
         # NaN compares False: counted as non_finite first
         known = (cls >= 0) & (cls < NUM_CLASSES)

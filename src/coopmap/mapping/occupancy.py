@@ -52,7 +52,8 @@ def _bounds(frame: RobotFrame) -> tuple[float, float, float, float]:
 def _crop_batches(half_l: np.ndarray, half_w: np.ndarray, res: float) -> list[np.ndarray]:
     """Index arrays of the instances to crop together: by window size buckets (cells),
     one batch of the largest window when there are few."""
-    ni, nj = np.ceil(half_l.max() / res) + 1, np.ceil(half_w.max() / res) + 1
+    ni = math.ceil(float(half_l.max()) / res) + 1
+    nj = math.ceil(float(half_w.max()) / res) + 1
     if len(half_l) * (2 * ni + 1) * (2 * nj + 1) <= 20000:
         return [np.arange(len(half_l))]
     last = len(_WINDOW_STEPS) - 1  # a patch never exceeds the largest
@@ -107,6 +108,7 @@ class Occupancy:
         self._patch_res = float(self.patch_axis[1] - self.patch_axis[0])  # m (~ res)
         self._r2 = self.patch_axis[:, None] ** 2 + self.patch_axis[None, :] ** 2  # (P, P) m^2
         self._ones = np.ones(cells)  # (P,)
+        self._decay = np.array([1.0, config.patch.decay], np.float32)  # unobserved, observed
         self._cycle = 0
         self._maps_of: list[RobotFrame] | None = None  # the frames of self._stacked
         self._stacked = np.zeros((0, 0, 0), np.uint8)
@@ -240,7 +242,7 @@ class Occupancy:
         # the batch's largest extent: cells beyond it are never observed (|u| > half_l:
         # ceil(half_l / res) + 1 cells is one cell more than needed, kept as the reach of
         # the border test below, the window itself is the cells up to ceil(half_l / res))
-        ri, rj = int(np.ceil(half_l.max() / res)), int(np.ceil(half_w.max() / res))
+        ri, rj = math.ceil(float(half_l.max()) / res), math.ceil(float(half_w.max()) / res)
         hi, hj = min(ri, mid), min(rj, mid)
         u = axis[mid - hi : mid + hi + 1]  # (ni,) along the patch frame, m
         v = axis[mid - hj : mid + hj + 1]  # (nj,) to its left, m
@@ -264,8 +266,10 @@ class Occupancy:
         reach_c = (asy * u_end + acy * v_end) / geo.res_y
         inside = (r0 - reach_r >= 0) & (r0 + reach_r < geo.rows)
         inside &= (c0 - reach_c >= 0) & (c0 + reach_c < geo.cols)
-        if np.count_nonzero(inside) < len(inside):
-            obs &= (rowf >= 0) & (rowf < geo.rows) & (colf >= 0) & (colf < geo.cols)
+        out = (~inside).nonzero()[0]  # the windows that may reach beyond the class map
+        if len(out):
+            rf, cf = rowf[out], colf[out]
+            obs[out] &= (rf >= 0) & (rf < geo.rows) & (cf >= 0) & (cf < geo.cols)
         # in the grid, truncation is the floor (integer arithmetic, in place)
         lin = rowf.astype(np.int32)
         lin *= np.int32(geo.cols)
@@ -281,7 +285,7 @@ class Occupancy:
         # observed cells decay, the others are kept (x 1 and + 0 are exact; one factor
         # array for both is much cheaper than a masked multiply, ``where=obs``)
         win = (slots, slice(mid - hi, mid + hi + 1), slice(mid - hj, mid + hj + 1))
-        factor = np.where(obs, np.float32(pcfg.decay), np.float32(1.0))  # (S, ni, nj) float32
+        factor = self._decay.take(obs.view(np.uint8))  # (S, ni, nj) float32: decay or 1
         hits, seen = st.patch_hits[win], st.patch_obs[win]  # (copies)
         hits *= factor
         hits += hit
