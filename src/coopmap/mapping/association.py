@@ -56,7 +56,7 @@ def close_pairs(a: np.ndarray, b: np.ndarray, radius: float) -> tuple[np.ndarray
         return EMPTY, EMPTY
     if len(a) * len(b) <= _DENSE_LIMIT:
         d2 = (a[:, None, 0] - b[None, :, 0]) ** 2 + (a[:, None, 1] - b[None, :, 1]) ** 2
-        i, j = np.divmod(np.flatnonzero(d2 <= radius * radius), len(b))  # (row-major order)
+        i, j = np.nonzero(d2 <= radius * radius)
         return i, j
     from scipy.spatial import cKDTree
 
@@ -284,8 +284,7 @@ def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np
     """(K,) the class posterior of instance ``slots[k]`` for class ``cls[k]``."""
     votes = store.cls_votes
     total = votes.take(slots, axis=0).sum(axis=1)
-    own = votes.reshape(-1).take(slots * votes.shape[1] + cls)  # votes[slots, cls]
-    out: np.ndarray = own / np.maximum(total, 1e-12)
+    out: np.ndarray = votes[slots, cls] / np.maximum(total, 1e-12)
     voted = total > 0
     if np.count_nonzero(voted) < len(voted):  # no votes yet: 1 for its own class
         out = np.where(voted, out, (store.cls[slots] == cls).astype(np.float64))
