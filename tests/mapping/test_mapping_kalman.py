@@ -7,7 +7,13 @@ import pytest
 
 from coopmap.errors import ConfigError
 from coopmap.mapping import MappingConfig, load_mapping_config
-from coopmap.mapping.kalman import cv_init, cv_predict, cv_step, cv_update
+from coopmap.mapping.kalman import (
+    cv_init,
+    cv_predict,
+    cv_predicted_variance,
+    cv_step,
+    cv_update,
+)
 
 
 def _reference(
@@ -73,6 +79,19 @@ def test_scalar_step_is_the_vectorised_filter_bit_for_bit(axes: int, wrap: bool)
         )
         assert np.array(x).tobytes() == s2[i].tobytes()
         assert np.array(p).tobytes() == p2[i].tobytes()
+
+
+def test_predicted_variance_is_the_prediction_bit_for_bit() -> None:
+    """``cv_predicted_variance`` (the position filter's NIS before its q is settled) is
+    ``cv_predict``'s predicted position variance exactly."""
+    rng = np.random.default_rng(3)
+    n = 500
+    a = rng.normal(size=(n, 2, 2))
+    cov = a @ a.transpose(0, 2, 1) + 0.01 * np.eye(2)
+    dt = np.where(rng.random(n) < 0.1, 0.0, rng.uniform(0.0, 0.3, n))
+    q = rng.uniform(0.0, 4.0, n)
+    _, p = cv_predict(rng.normal(size=(n, 2, 2)), cov, dt, q)
+    assert cv_predicted_variance(cov, dt, q).tobytes() == p[:, 0, 0].copy().tobytes()
 
 
 def test_default_preset_equals_model_defaults() -> None:
