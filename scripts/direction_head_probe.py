@@ -103,6 +103,10 @@ def _right(yaw: np.ndarray, meta: np.ndarray) -> np.ndarray:
     return np.abs(np.angle(np.exp(1j * (yaw - meta[:, _YAW])))) < np.pi / 2
 
 
+def _mean(x: np.ndarray) -> str:
+    return f"{x.mean():.2f}" if len(x) else "-"
+
+
 def _head(arch: str, channels: int) -> tuple[nn.Module, int]:
     """The head and how many cells it trims off each side of the window."""
     if arch == "small":
@@ -166,13 +170,11 @@ def train(train_paths: list[Path], test_paths: list[Path], arch: str, epochs: in
     cls = m_te[:, _CLS].astype(int)
     for c in [*np.unique(cls).tolist(), None]:
         sel = np.ones(len(cls), bool) if c is None else cls == c
-        wrong = sel & ~base
         table.add_row(
             "all" if c is None else CLASS_NAMES[c],
             str(int(sel.sum())),
             f"{base[sel].mean():.3f}",
-            f"{conf[sel & base].mean():.2f} / "
-            + (f"{conf[wrong].mean():.2f}" if wrong.any() else "-"),
+            f"{_mean(conf[sel & base])} / {_mean(conf[sel & ~base])}",
             f"{new[sel].mean():.3f}",
         )
     Console().print(table)
