@@ -414,14 +414,16 @@ def test_region_edge_flags_footprints_reaching_the_border() -> None:
     assert not at_region_edge(params, [frame], np.zeros(len(params), np.int64), 0.0)[1]
 
 
-@pytest.mark.parametrize("edge_weight", [0.5, 1.0])
+@pytest.mark.parametrize(
+    ("edge_weight", "edge_sigma"), [(0.5, None), (0.5, 0.3), (1.0, None), (1.0, 0.1)]
+)
 def test_a_box_cut_by_the_region_edge_pulls_the_instance_less(
-    hall: StaticMap, edge_weight: float
+    hall: StaticMap, edge_weight: float, edge_sigma: float | None
 ) -> None:
     # a pallet box at (9.5, 3): r1 (at x 0 looking +x) sees it cut by its region's far
     # edge x = 10 (the box it reports is pulled 0.15 m in), r2 (looking +y) sees it whole
     poses = {"r1": Pose2D(0.0, 3.0, 0.0), "r2": Pose2D(9.5, -2.0, math.pi / 2)}
-    cfg = MappingConfig(edge_weight=edge_weight)
+    cfg = MappingConfig(edge_weight=edge_weight, edge_sigma=edge_sigma)
     b = MapBuilder(hall, cfg)
     for k in range(30):
         t = 0.1 * k
@@ -431,10 +433,14 @@ def test_a_box_cut_by_the_region_edge_pulls_the_instance_less(
         b.submit(whole)
         b.step(t + 0.05)
     (pallet,) = objects(b)
-    # score-weighted mean of 9.35 (weight 0.9 x edge_weight) and 9.5 (weight 0.9)
-    expected = (9.35 * edge_weight + 9.5) / (edge_weight + 1)
-    assert pallet.x == pytest.approx(expected, abs=0.01)
-    assert b.stats["at_region_edge"] == (30 if edge_weight < 1 else 0)
+    # the position: the mean of 9.35 and 9.5 weighted 0.9 x f and 0.9, where the cut box's
+    # factor f is edge_weight or, with edge_sigma, at most (pos_sigma / edge_sigma)^2
+    f = edge_weight if edge_sigma is None else min(edge_weight, (0.05 / edge_sigma) ** 2)
+    assert pallet.x == pytest.approx((9.35 * f + 9.5) / (f + 1), abs=0.005)
+    # the size takes edge_weight alone
+    assert pallet.l == pytest.approx((1.3 * edge_weight + 1.2) / (edge_weight + 1), abs=0.01)
+    cut = edge_weight < 1 or edge_sigma is not None
+    assert b.stats["at_region_edge"] == (30 if cut else 0)
 
 
 def _cart_corner_errors(hall: StaticMap, moving_q: float | None) -> np.ndarray:

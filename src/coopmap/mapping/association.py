@@ -131,7 +131,10 @@ class Detections:
 
     ``score`` is the network's (existence and birth use it); ``weight`` is what the
     detection counts in the state and class estimates: its score, times ``edge_weight``
-    where its box reaches its region's border (:func:`at_region_edge`).
+    where its box reaches its region's border (:func:`at_region_edge`); ``pos_weight``
+    what it counts in the position filter, where a cut box's centre is known only to
+    ``edge_sigma`` (its score times ``(kalman.pos_sigma / edge_sigma)^2``, at most its
+    ``weight``).
     """
 
     cls: np.ndarray
@@ -144,6 +147,7 @@ class Detections:
     frame: np.ndarray  # index into the cycle's frames
     yaw_conf: np.ndarray  # (D,) direction confidence in [0, 1] (Boxes.yaw_conf)
     weight: np.ndarray  # (D,) score x edge factor
+    pos_weight: np.ndarray  # (D,) score x edge factor of the position filter
     ray: np.ndarray = field(init=False)  # (D,) the paper's matching radius (w + l) / 2, m
 
     def __post_init__(self) -> None:
@@ -206,13 +210,17 @@ def to_world(
     stats["low_confidence"] += low
     if low:
         p, s, c, q, fr = p[keep], s[keep], c[keep], q[keep], fr[keep]
-    weight = s
-    if cfg.edge_weight < 1 and len(s):
+    weight = pos_weight = s
+    if (cfg.edge_weight < 1 or cfg.edge_sigma is not None) and len(s):
         cut = at_region_edge(p, frames, fr, cfg.edge_margin)
         n_cut = int(np.count_nonzero(cut))
         if n_cut:
             stats["at_region_edge"] += n_cut
             weight = np.where(cut, s * cfg.edge_weight, s)
+            factor = cfg.edge_weight
+            if cfg.edge_sigma is not None:
+                factor = min(factor, (cfg.kalman.pos_sigma / cfg.edge_sigma) ** 2)
+            pos_weight = np.where(cut, s * factor, s)
     pose = np.array([(*f.pose.as_tuple(), f.stamp) for f in frames]).reshape(-1, 4).take(fr, axis=0)
     cs, sn = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     x, y = p[:, 0], p[:, 1]
@@ -220,7 +228,9 @@ def to_world(
     xy[:, 0] = pose[:, 0] + cs * x - sn * y
     xy[:, 1] = pose[:, 1] + sn * x + cs * y
     yaw = wrap_angles(p[:, 6] + pose[:, 2])
-    det = Detections(c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr, q, weight)
+    det = Detections(
+        c, xy, yaw, p[:, 3].copy(), p[:, 4].copy(), s, pose[:, 3], fr, q, weight, pos_weight
+    )
     if cfg.drop_in_static and len(det):
         inside = _in_static(static_map, det.xy)
         n_inside = int(np.count_nonzero(inside))
@@ -277,6 +287,7 @@ def _subset(det: Detections, keep: np.ndarray) -> Detections:
         det.frame[keep],
         det.yaw_conf[keep],
         det.weight[keep],
+        det.pos_weight[keep],
     )
 
 

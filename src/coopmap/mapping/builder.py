@@ -9,7 +9,8 @@ order and runs the paper's algorithm on them, one module per stage:
    ``min_confidence`` and transformed to the map frame, each with its ray
    ``(w + l) / 2`` (:mod:`~coopmap.mapping.association`); a box that reaches the border
    of its robot's BEV region (the network saw part of the object) weighs less in the
-   estimates below (``edge_weight``);
+   estimates below (``edge_weight``), and its centre is known only to ``edge_sigma``
+   in the position filter;
 3. they are matched to the instances, class-agnostically, one optimal assignment per
    source; lost instances are re-identified within a growing ray (association);
 4. unmatched detections that are not doubles start new, tentative instances (tracks);
@@ -160,7 +161,7 @@ class MapBuilder:
             u, v = r[upd], s[upd]
             self.estimator.update(
                 v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.weight[u], stats,
-                self.occupancy_model.shape_axes(v), det.yaw_conf[u],
+                self.occupancy_model.shape_axes(v), det.yaw_conf[u], det.pos_weight[u],
             )  # fmt: skip
             self.occupancy_model.crop(frames, det, pairs)  # update the id's occupancy
             seen = (det.frame[r], s)

@@ -502,6 +502,13 @@ class MappingConfig(StrictModel):
         description="such a detection's score counts this much in the position, size, "
         "heading and class estimates (existence and birth take its full score); 1: off",
     )
+    edge_sigma: float | None = Field(
+        default=0.3,
+        gt=0,
+        description="the position filter takes such a detection's centre as known to this "
+        "std, m (about an object's half length: the cut moves the centre that far; null: "
+        "edge_weight alone)",
+    )
     tentative_timeout: float = Field(
         default=0.5, gt=0, description="an unconfirmed instance unseen this long is deleted, s"
     )

@@ -347,9 +347,13 @@ class StateEstimator:
         stats: Counter[str],
         shape_axis: tuple[np.ndarray, np.ndarray] | None = None,
         yaw_conf: np.ndarray | None = None,
+        pos_weight: np.ndarray | None = None,
     ) -> None:
         """Fuse K detections (map frame) into instances ``slots`` (K,), several per slot
         allowed: one score-weighted measurement per instance.
+
+        ``pos_weight``: (K,) what each detection weighs in the position filter instead of
+        ``score`` (``Detections.pos_weight``: a box cut by its view's border; None: ``score``).
 
         ``yaw_conf``: (K,) the detector's direction confidence in [0, 1]
         (``Boxes.yaw_conf``; None: 1); a detection's direction vote is its score times
@@ -421,10 +425,19 @@ class StateEstimator:
                 minlength=n,
             ),
             weight=wsum,
+            pos_weight=wsum,
             shape=_NO_ANGLES,
             mode=_NO_ANGLES,
             front=_NO_ANGLES,
         )
+        if pos_weight is not None and np.count_nonzero(pos_weight != score):
+            # the position: weighted by what the detections tell of the centre
+            pw = np.bincount(inv, weights=pos_weight, minlength=n)
+            px = np.bincount(inv, weights=pos_weight * xy[:, 0], minlength=n)
+            py = np.bincount(inv, weights=pos_weight * xy[:, 1], minlength=n)
+            safe = np.maximum(pw, 1e-12)
+            m.xy = np.stack([px / safe, py / safe], axis=1)
+            m.pos_weight = pw
         first = np.zeros(len(uslots), np.int64)
         first[inv[::-1]] = np.arange(len(inv))[::-1]
         if cfg.yaw.still_histogram:  # each detection's heading, weighted like its vote
@@ -548,7 +561,7 @@ class StateEstimator:
         this update's own innovation). Returns the updated (M, 2)
         velocities, m/s, and (M,) velocity variances, m^2/s^2."""
         st, k = self.store, self.config.kalman
-        r_pos = k.pos_sigma**2 / np.maximum(m.weight, 1e-3)
+        r_pos = k.pos_sigma**2 / np.maximum(m.pos_weight, 1e-3)
         nis_old, q_min, q_max = st.nis[s], st.q_min[s], st.q[s]
         kx_old, kp_old = st.kx.take(s, axis=0), st.kP.take(s, axis=0)
         lam = np.minimum(np.maximum((nis_old - k.nis_low) / (k.nis_high - k.nis_low), 0.0), 1.0)
@@ -724,6 +737,7 @@ class _Measurement:
     score: np.ndarray
     vote: np.ndarray
     weight: np.ndarray
+    pos_weight: np.ndarray  # (M,) sum of the detections' position weights
     shape: np.ndarray = field(default_factory=lambda: np.zeros(0))
     shape_ok: np.ndarray | None = None
     hist: np.ndarray | None = None  # (M, B) heading-histogram weights of this measurement
