@@ -500,7 +500,8 @@ class MappingConfig(StrictModel):
         ge=0,
         le=1,
         description="such a detection's score counts this much in the position, size, "
-        "heading and class estimates (existence and birth take its full score); 1: off",
+        "heading and class estimates (existence and birth take its full score; the position "
+        "at most what edge_sigma allows); 1 with edge_sigma null: off",
     )
     edge_sigma: float | None = Field(
         default=0.3,

@@ -11,7 +11,7 @@ reid_max_gate: 4.0           # m, the largest re-identification radius
 coast_time: 1.0              # the Kalman filter predicts an unseen track this long, then holds it
 heading_coast_time: 0.3      # ... and its heading turns at its yaw rate this long, then holds
 edge_margin: 0.2             # a box reaching this close to its BEV region's border may be cut by it ...
-edge_weight: 0.25            # ... and weighs this much in the estimates and class votes (1: off)
+edge_weight: 0.25            # ... and weighs this much in the estimates and class votes (1: full)
 edge_sigma: 0.3              # m, its centre's std in the position filter (null: edge_weight alone)
 tentative_timeout: 0.5       # an unconfirmed instance unseen this long is deleted
 paint_lost_speed: 0.1        # m/s: a lost instance last seen faster is not painted ...
