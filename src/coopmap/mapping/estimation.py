@@ -380,8 +380,7 @@ class StateEstimator:
         # for symmetric classes); smaller ones are real turns, taken as they are
         v = st.kx[:, :, 1].take(slots, axis=0)  # (K, 2) velocities, m/s
         speed = np.hypot(v[:, 0], v[:, 1])
-        still = speed <= cfg.patch.follow_speed  # standing: turns slowly
-        still &= ~st.turning[slots]  # (unless turning on the spot)
+        still = self._standing(slots, speed)
         threshold = np.where(still, cfg.yaw.still_flip_threshold, cfg.yaw.flip_threshold)
         flip = np.abs(d) > np.where(sym, np.pi / 2, threshold)
         flips = int(np.count_nonzero(flip))
@@ -608,7 +607,7 @@ class StateEstimator:
         speed = np.hypot(v[:, 0], v[:, 1])
         # a standing instance turns slowly: its heading filter averages the network's noise
         q_yaw = st.q_yaw[s]
-        still = (speed <= self.config.patch.follow_speed) & ~st.turning[s]
+        still = self._standing(s, speed)
         if ycfg.still_accel_noise is not None:
             q_yaw = np.where(still, np.minimum(q_yaw, ycfg.still_accel_noise), q_yaw)
         if ycfg.moving_accel_noise is not None:  # a moving object turns like a robot
@@ -668,6 +667,13 @@ class StateEstimator:
             yaw, r_yaw = self._motion_heading(s, moving, ky, yp, h, yaw, r_yaw, m)
             stats["motion_heading"] += n_moving
         st.ky[s], st.yP[s] = cv_update(ky, yp, yaw[:, None], r_yaw, wrap=True)
+
+    def _standing(self, slots: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """(K,) bool: instances ``slots`` (K,) at ``speed`` (K,) m/s that stand (no faster
+        than ``patch.follow_speed``) and do not turn on the spot: they turn slowly."""
+        slow = speed <= self.config.patch.follow_speed
+        standing: np.ndarray = slow & ~self.store.turning[slots]
+        return standing
 
     def _turn_test(self, s: np.ndarray, axis: np.ndarray, stats: Counter[str]) -> None:
         """Update the turn test of instances ``s`` (M,) with their detections' ``axis``
