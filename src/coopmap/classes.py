@@ -21,6 +21,7 @@ __all__ = [
     "DETECTION_ROBOT",
     "DETECTION_ROBOT_DIMS",
     "DETECTION_ROBOT_ID",
+    "DETECTION_ROBOT_SENSOR_OFFSET",
     "NUM_CLASSES",
     "NUM_SEG_CLASSES",
     "OBSTACLE",
@@ -249,6 +250,10 @@ DETECTION_ROBOT_ID: int = DETECTION_ROBOT.id
 """Class id of the detection robots (9)."""
 DETECTION_ROBOT_DIMS: tuple[float, float] = DETECTION_ROBOT.dims[:2]
 """Nominal footprint ``(w, l)`` of a detection robot, m (0.67 x 0.76)."""
+DETECTION_ROBOT_SENSOR_OFFSET: float = 0.3
+"""Nominal distance of a detection robot's LiDAR ahead of its base centre, m (the
+simulator's mount, ``RobotSpec.sensor_offset``): the robots report their sensor frame's
+pose, their footprint is centred on the base."""
 
 
 def class_info(class_id: int) -> ClassInfo:

@@ -57,6 +57,7 @@ from coopmap.classes import (
     CLASSES,
     DETECTION_ROBOT_DIMS,
     DETECTION_ROBOT_ID,
+    DETECTION_ROBOT_SENSOR_OFFSET,
     NUM_CLASSES,
     NUM_SEG_CLASSES,
     OBSTACLE,
@@ -440,6 +441,7 @@ def frame_from_messages(
     max_side: int | None = None,
     robot_class: int = DETECTION_ROBOT_ID,
     robot_dims: tuple[float, float] = DETECTION_ROBOT_DIMS,
+    sensor_offset: float = DETECTION_ROBOT_SENSOR_OFFSET,
 ) -> RobotFrame:
     """The map builder node's input: one robot's PoseArray + Image -> a RobotFrame.
 
@@ -452,6 +454,8 @@ def frame_from_messages(
         shape: the expected (rows, cols) of the class map; None accepts any.
         max_side: the largest image side accepted (None: any).
         robot_class, robot_dims: the robot's own class id and footprint (w, l) m.
+        sensor_offset: the LiDAR's distance ahead of the robot's base centre, m (the
+            PoseArray's pose is the sensor's; the robot's footprint sits on its base).
 
     Raises:
         MessageError: a malformed message (``part`` "detections" or "segmentation").
@@ -478,6 +482,7 @@ def frame_from_messages(
         geometry,
         robot_class,
         (float(robot_dims[0]), float(robot_dims[1])),
+        float(sensor_offset),
     )
 
 

@@ -10,6 +10,7 @@ import pytest
 from mapping_helpers import POSES, box, feed, objects
 
 from coopmap.boxes import Boxes
+from coopmap.classes import DETECTION_ROBOT_SENSOR_OFFSET
 from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 from coopmap.mapping import MapBuilder, RobotFrame, StaticMap
@@ -74,8 +75,8 @@ def test_a_pose_jump_restarts_the_robot_and_is_warned(
         builder.submit(synthetic_frame("r1", 1.0, far, Boxes.empty("map")))
         builder.step(1.05)
     assert builder.stats["pose_jumps"] == 1 and "jumped" in caplog.text
-    pose = builder.robot_pose("r1")
-    assert (pose.x, pose.y) == pytest.approx((100.0, -40.0), abs=1e-6)
+    pose, base = builder.robot_pose("r1"), far @ Pose2D(-DETECTION_ROBOT_SENSOR_OFFSET, 0, 0)
+    assert (pose.x, pose.y) == pytest.approx((base.x, base.y), abs=1e-6)
 
 
 def test_late_frames_are_dropped_and_warned_once(

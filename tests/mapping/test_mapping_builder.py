@@ -20,11 +20,39 @@ def test_robots_are_instances_with_their_class(builder: MapBuilder) -> None:
     feed(builder, lambda t: Boxes.empty("map"), t1=0.5)
     robots = {i.robot: i for i in builder.instances if i.is_robot}
     assert set(robots) == {"r1", "r2"}
-    assert robots["r2"].cls == 9 and robots["r2"].x == pytest.approx(10.0, abs=1e-6)
+    # on its base, 0.3 m behind the sensor pose (10, 3) it reports, facing -x
+    assert robots["r2"].cls == 9 and robots["r2"].x == pytest.approx(10.3, abs=1e-6)
     assert robots["r2"].yaw == pytest.approx(-math.pi, abs=1e-6) or robots[
         "r2"
     ].yaw == pytest.approx(math.pi, abs=1e-6)
     assert len({i.id for i in builder.instances}) == 2
+
+
+def test_a_robot_is_placed_on_its_base_behind_its_sensor(builder: MapBuilder) -> None:
+    # r1's LiDAR sits 0.3 m ahead of its base, facing +y; r2 sees r1's body where it is
+    sensor = Pose2D(2.0, 1.0, math.pi / 2)
+    body = box(9, 2.0, 0.7, yaw=math.pi / 2, w=0.67, l=0.76)
+    for t in np.arange(0, 1.0, 0.1):
+        r1 = RobotFrame("r1", t, sensor, Boxes.empty("sensor"), np.zeros((152, 152), np.uint8))
+        assert r1.sensor_offset == 0.3  # the simulated fleet's mount is the default
+        builder.submit(r1)
+        builder.submit(synthetic_frame("r2", t + 0.01, Pose2D(6.0, 0.7, math.pi), body))
+        builder.step(t + 0.05)
+    (kairos,) = [i for i in builder.instances if i.cls == 9 and i.robot == "r1"]
+    assert (kairos.x, kairos.y) == pytest.approx((2.0, 0.7), abs=1e-6)
+    assert "r2" in kairos.seen_by  # r2's box of its body is r1's instance, not a second one
+    assert len([i for i in builder.instances if i.cls == 9]) == 2
+    painted = builder.semantic_grid() == 9 + 1  # r1's footprint is painted on its base
+    centres = builder.static_map.cell_centres()[painted]
+    near = np.hypot(centres[:, 0] - 2.0, centres[:, 1] - 0.7) < 1.0
+    assert near.sum() > 100 and centres[near].mean(axis=0) == pytest.approx((2.0, 0.7), abs=0.05)
+
+
+def test_a_sensor_offset_that_is_not_finite_is_refused() -> None:
+    frame = RobotFrame("r1", 0.0, Pose2D(), Boxes.empty("sensor"), np.zeros((152, 152), np.uint8))
+    frame.sensor_offset = float("nan")
+    with pytest.raises(MappingError, match=r"'r1': sensor_offset must be finite.*nan"):
+        frame.validate()
 
 
 def test_moving_object_seen_by_two_robots_keeps_one_id(builder: MapBuilder) -> None:
@@ -325,9 +353,9 @@ def test_submit_rejects_bad_frames(builder: MapBuilder) -> None:
 
 
 def test_robot_seen_by_another_is_not_doubled(builder: MapBuilder) -> None:
-    # r2 sees r1's body (an rbkairos) standing at r1's reported pose
+    # r2 sees r1's body (an rbkairos) standing on r1's base, 0.3 m behind its sensor
     def world(t: float) -> Boxes:
-        return box(9, 0.0, 3.0, w=0.67, l=0.76)
+        return box(9, -0.3, 3.0, w=0.67, l=0.76)
 
     rng = np.random.default_rng(0)
     for t in np.arange(0, 1.0, 0.1):
@@ -341,7 +369,7 @@ def test_robot_seen_by_another_is_not_doubled(builder: MapBuilder) -> None:
     kairos = [i for i in builder.instances if i.cls == 9]
     assert sorted(i.robot or "" for i in kairos) == ["r1", "r2"]
     r1 = next(i for i in kairos if i.robot == "r1")
-    assert "r2" in r1.seen_by and r1.x == pytest.approx(0.0, abs=1e-6)
+    assert "r2" in r1.seen_by and r1.x == pytest.approx(-0.3, abs=1e-6)
 
 
 def test_walking_person_reidentified_after_three_seconds_out_of_view(builder: MapBuilder) -> None:

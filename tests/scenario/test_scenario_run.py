@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -71,6 +72,20 @@ def test_short_paper1_run_gives_sane_metrics(paper1_run) -> None:
         "youbot",
     }
     assert m["localization"]["matched"] >= 45  # 5 objects x 10 scored ticks (after the 1 s warm-up)
+
+
+def test_detection_robots_are_mapped_on_their_bases(paper1_run) -> None:
+    # the robots report their LiDAR's pose, 0.3 m ahead of the base; the footprint that
+    # the map and /instances carry is the base's (the ground truth's body)
+    result, _ = paper1_run
+    truth, builder = result.final_truth, result.builder
+    robots = {i.robot: i for i in builder.instances if i.is_robot}
+    assert set(robots) == {
+        n for n, r in zip(truth.names, truth.is_detection_robot, strict=True) if r
+    }
+    for name, inst in robots.items():
+        x, y = truth.objects.params[truth.index(name), :2]
+        assert math.hypot(inst.x - x, inst.y - y) < 1e-6, name
 
 
 def test_outputs_are_what_they_claim(paper1_run) -> None:

@@ -282,7 +282,8 @@ class MapBuilder:
         }
 
     def robot_pose(self, name: str) -> Pose2D:
-        """The filtered pose of reporting robot ``name``."""
+        """The filtered pose of reporting robot ``name``'s base centre (its frames' pose
+        moved back by their ``sensor_offset``)."""
         slot = self.tracks.robot_slot.get(name)
         if slot is None:
             raise MappingError(f"unknown robot {name!r}; known: {sorted(self.tracks.robot_slot)}")

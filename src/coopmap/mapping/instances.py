@@ -18,6 +18,7 @@ from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.classes import (
     CLASS_NAMES,
+    DETECTION_ROBOT_SENSOR_OFFSET,
     NUM_CLASSES,
     NUM_SEG_CLASSES,
     OBSTACLE,
@@ -72,8 +73,8 @@ class RobotFrame:
     Attributes:
         robot: the robot's name (its key in the instance table).
         stamp: acquisition time of the scan, s.
-        pose: the robot's sensor frame in the map frame (x, y, yaw); the robot's own
-            instance is placed here.
+        pose: the robot's sensor frame in the map frame (x, y, yaw): the origin of the
+            detections and of the rays the free-space test follows.
         detections: boxes in the sensor frame with class and score (z, h unused).
         class_map: (rows, cols) uint8 segmentation values (0 background, id + 1;
             :data:`~coopmap.classes.OBSTACLE` = returns above the floor the network
@@ -81,6 +82,9 @@ class RobotFrame:
         geometry: the grid of ``class_map`` (default 152 x 152 over x [0, 10), y [-5, 5)).
         robot_class: the robot's own class id (9, rbkairos).
         robot_dims: the robot's footprint (w, l), m.
+        sensor_offset: the sensor frame's distance ahead of the robot's base centre
+            along its x axis, m; the robot's own instance (its footprint) is placed at
+            :attr:`base_pose`, ``sensor_offset`` behind ``pose``.
     """
 
     robot: str
@@ -91,6 +95,15 @@ class RobotFrame:
     geometry: BEVGeometry = field(default_factory=lambda: _DEFAULT_GEOMETRY)
     robot_class: int = 9
     robot_dims: tuple[float, float] = (0.67, 0.76)
+    sensor_offset: float = DETECTION_ROBOT_SENSOR_OFFSET
+
+    @property
+    def base_pose(self) -> Pose2D:
+        """The robot's base centre in the map frame (``pose`` moved back by
+        ``sensor_offset``): where its footprint is."""
+        if not self.sensor_offset:
+            return self.pose
+        return self.pose @ Pose2D(-self.sensor_offset, 0.0, 0.0)
 
     def validate(self) -> None:
         """Raise MappingError naming the bad field and value."""
@@ -131,6 +144,11 @@ class RobotFrame:
         if len(self.robot_dims) != 2 or min(self.robot_dims) <= 0:
             raise MappingError(
                 f"RobotFrame {self.robot!r}: robot_dims must be (w, l) > 0, got {self.robot_dims!r}"
+            )
+        if not math.isfinite(self.sensor_offset) or abs(self.sensor_offset) > max(self.robot_dims):
+            raise MappingError(
+                f"RobotFrame {self.robot!r}: sensor_offset must be finite and within the "
+                f"footprint (|offset| <= {max(self.robot_dims):g} m), got {self.sensor_offset!r}"
             )
 
 

@@ -69,13 +69,16 @@ class TrackManager:
 
     # step 1 ---------------------------------------------------------------------------
     def place_robots(self, frames: list[RobotFrame]) -> np.ndarray:
-        """Put each frame's robot in the table at its reported pose; (F,) slots."""
+        """Put each frame's robot in the table at its reported pose (its base centre,
+        :attr:`RobotFrame.base_pose`); (F,) slots."""
         st = self.store
         found = [self._robot_slot(f) for f in frames]
         slots = np.array([slot for slot, _ in found], np.int64)
         cls = np.array([f.robot_class for f in frames], np.int64)
         # (F, 6) stamp, pose (x, y, yaw) and footprint (w, l) of every frame, in one array
-        rows = np.array([(f.stamp, *f.pose.as_tuple(), *f.robot_dims) for f in frames], np.float64)
+        rows = np.array(
+            [(f.stamp, *f.base_pose.as_tuple(), *f.robot_dims) for f in frames], np.float64
+        )
         stamps, pose = rows[:, 0], rows[:, 1:4]
         st.cls[slots] = cls
         st.w[slots], st.l[slots] = rows[:, 4], rows[:, 5]
@@ -84,7 +87,7 @@ class TrackManager:
         self.estimator.set_class_noise(slots)
         for f, (slot, restart) in zip(frames, found, strict=True):
             if restart:
-                self.estimator.place_robot(slot, f.pose.as_tuple(), True)
+                self.estimator.place_robot(slot, f.base_pose.as_tuple(), True)
             st.seen_by[slot].add(f.robot)
         st.dir_vote[slots] = 1e6  # a robot's own heading is never turned
         st.conf[slots] = 1.0
@@ -115,7 +118,8 @@ class TrackManager:
             st.robot[slot] = f.robot
             return slot, True
         dt = max(f.stamp - float(st.t_state[slot]), 1e-3)
-        jump = math.hypot(f.pose.x - st.kx[slot, 0, 0], f.pose.y - st.kx[slot, 1, 0])
+        base = f.base_pose
+        jump = math.hypot(base.x - st.kx[slot, 0, 0], base.y - st.kx[slot, 1, 0])
         if jump <= lim.max_robot_speed * dt + 0.5:
             return slot, False
         self.stats["pose_jumps"] += 1
@@ -133,7 +137,8 @@ class TrackManager:
         act = act[~st.is_robot[act] & (st.cls[act] == frame.robot_class)]
         if not len(act):
             return None
-        d = np.hypot(st.kx[act, 0, 0] - frame.pose.x, st.kx[act, 1, 0] - frame.pose.y)
+        base = frame.base_pose
+        d = np.hypot(st.kx[act, 0, 0] - base.x, st.kx[act, 1, 0] - base.y)
         i = int(np.argmin(d))
         return int(act[i]) if d[i] <= sum(frame.robot_dims) / 2 else None
 

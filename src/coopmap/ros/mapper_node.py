@@ -30,7 +30,9 @@ Parameters: ``robots`` (names), ``slop`` (0.05 s), ``rate`` (10 Hz), ``static_ma
 ([rows, cols] of the class maps; [0, 0] = take them as they come), ``bev_region``
 ([min_x, max_x, min_y, max_y] m of the sensor's BEV region), ``max_wait`` (0.5 s: how
 long the builder waits for a robot's frames before it steps without them),
-``robot_class`` (9, rbkairos) and ``robot_dims`` ([w, l] m) of the detection robots.
+``robot_class`` (9, rbkairos), ``robot_dims`` ([w, l] m) and ``robot_sensor_offset`` (0.3 m:
+the LiDAR ahead of the base centre; the robots' footprints are painted on their bases) of
+the detection robots.
 
 Decoding a pair is the core's :func:`coopmap.messages.frame_from_messages` (the demo's
 message path runs it too). Scheduling (pairing, per-robot order, watermark, stale robots)
@@ -57,7 +59,11 @@ from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from coopmap.bev.geometry import BEVGeometry
-from coopmap.classes import DETECTION_ROBOT_DIMS, DETECTION_ROBOT_ID
+from coopmap.classes import (
+    DETECTION_ROBOT_DIMS,
+    DETECTION_ROBOT_ID,
+    DETECTION_ROBOT_SENSOR_OFFSET,
+)
 from coopmap.errors import CoopmapError
 from coopmap.mapping.cycle import CyclePolicy
 from coopmap.mapping.guard import RateLimitedWarner
@@ -100,6 +106,9 @@ class MapperNode(Node):
         self.robot_class = int(self.declare_parameter("robot_class", DETECTION_ROBOT_ID).value)
         dims = [float(v) for v in self._list_param("robot_dims", list(DETECTION_ROBOT_DIMS))]
         self.robot_dims = (dims[0], dims[1])
+        self.sensor_offset = float(
+            self.declare_parameter("robot_sensor_offset", DETECTION_ROBOT_SENSOR_OFFSET).value
+        )
         if not robots or len(set(robots)) != len(robots):
             raise CoopmapError(f"parameter robots must name distinct robots, got {robots}")
         if rate <= 0:
@@ -171,7 +180,7 @@ class MapperNode(Node):
         try:
             frame = frame_from_messages(
                 robot, detections, segmentation, self.region, self.seg_shape,
-                self.max_image_side, self.robot_class, self.robot_dims,
+                self.max_image_side, self.robot_class, self.robot_dims, self.sensor_offset,
             )  # fmt: skip
             if not self.builder.submit(frame):
                 self.dropped[f"/{robot} late"] = self.dropped.get(f"/{robot} late", 0) + 1

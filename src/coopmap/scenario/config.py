@@ -26,7 +26,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from coopmap.classes import CLASS_NAMES, class_by_name
+from coopmap.classes import CLASS_NAMES, DETECTION_ROBOT_SENSOR_OFFSET, class_by_name
 from coopmap.config import StrictModel, load_config, preset_path
 from coopmap.errors import ConfigError, ScenarioError
 
@@ -141,7 +141,7 @@ class RobotSpec(StrictModel):
     """LiDAR preset name or YAML file (``coopmap.sim.lidar.lidar_profile``)."""
     sensor_height: float = Field(default=0.5, gt=0)
     """Height of the LiDAR above the floor, m."""
-    sensor_offset: float = 0.3
+    sensor_offset: float = DETECTION_ROBOT_SENSOR_OFFSET
     """The LiDAR's distance ahead of the base centre, m."""
 
 

@@ -225,7 +225,15 @@ def _frames(
         pose = pose_errors[k].apply(scan.pose, scan.stamp)
         frames.append(
             RobotFrame(
-                scan.robot, scan.stamp, pose, boxes, class_map, source.geometry, 9, (w, length)
+                scan.robot,
+                scan.stamp,
+                pose,
+                boxes,
+                class_map,
+                source.geometry,
+                9,
+                (w, length),
+                world.robot_specs[k].sensor_offset,
             )
         )
     return frames
