@@ -443,6 +443,41 @@ def test_a_box_cut_by_the_region_edge_pulls_the_instance_less(
     assert b.stats["at_region_edge"] == (30 if cut else 0)
 
 
+AWAY_BOX = box(8, 50.0, 50.0)  # outside every view
+
+
+def _turn_back_errors(hall: StaticMap, edge_still_time: float) -> np.ndarray:
+    """A youBot drives +x at 0.5 m/s until its centre is 0.1 m beyond r1's far border
+    (x = 10) and back; r1 sees only its part before the border (cut boxes while it turns
+    round). Its x errors, m, at each step from 8 to 9.5 s (the turn at 8.2 s)."""
+    length = 0.58
+
+    def truth(t: float) -> float:
+        return 6.0 + 0.5 * t if t <= 8.2 else 10.1 - 0.5 * (t - 8.2)
+
+    def seen(t: float) -> Boxes:
+        lo, hi = truth(t) - length / 2, min(truth(t) + length / 2, 9.999)
+        return box(8, (lo + hi) / 2, 3.0, w=0.38, l=hi - lo) if hi - lo >= 0.15 else AWAY_BOX
+
+    b = MapBuilder(hall, MappingConfig(edge_still_time=edge_still_time))
+    errors = []
+    for t in feed_steps(b, seen, t1=9.5, sigma_xy=0.01, seed=3, robots=("r1",)):
+        if t >= 8.0:
+            (youbot,) = objects(b)
+            errors.append(youbot.x - truth(t))
+    return np.array(errors)
+
+
+def test_a_robot_turning_round_at_a_views_border_is_followed(hall: StaticMap) -> None:
+    # cut boxes weigh (pos_sigma / edge_sigma)^2 in a parked instance's position; a moving
+    # one that turns round where only its cut part is seen kept going for a second (an
+    # RB-Kairos of another fleet in hall_dock lagged 0.5 m for seconds)
+    default = np.abs(_turn_back_errors(hall, 2.0))
+    parked = np.abs(_turn_back_errors(hall, 0.0))  # edge_sigma for every instance
+    assert default.max() < 0.35 and parked.max() > 0.5
+    assert parked.mean() > 1.5 * default.mean()
+
+
 def _cart_corner_errors(hall: StaticMap, moving_q: float | None) -> np.ndarray:
     """A pushed cart drives +x at 0.6 m/s, turns by 90 degrees at 4 s and drives +y: its
     heading errors (modulo pi: a cart is yaw-symmetric) at each step 1.5-3 s after the turn."""

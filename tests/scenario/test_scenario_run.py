@@ -125,6 +125,36 @@ def test_outputs_are_what_they_claim(paper1_run) -> None:
     assert "| 9: RB-Kairos |" not in report and "| 13: Lift |" not in report  # no absent rows
 
 
+OTHER_FLEET = {
+    "name": "other_fleet",
+    "duration": 2.0,
+    "hall": {"size_x": 14.0, "size_y": 10.0, "centre": [5.0, 0.0], "seed": 3},
+    "robots": [{"name": "r1", "motion": {"type": "static", "pose": [0.0, 0.0, 0.0]}}],
+    "actors": [
+        {"name": "visitor", "class_name": "rbkairos",
+         "motion": {"type": "waypoints", "points": [[4.0, -1.0], [4.0, 2.0]], "speed": 0.5, "mode": "once"}},
+        {"name": "box", "class_name": "pallet_box", "motion": {"type": "static", "pose": [6.0, 1.0, 0.0]}},
+    ],
+    "evaluation": {"warmup": 0.5, "map_every": 5, "gif_every": 100},
+}  # fmt: skip
+
+
+def test_another_fleets_robot_is_scored_apart_from_table3(
+    tmp_path: Path, light_lidar: str, paper1_run
+) -> None:
+    data = {**OTHER_FLEET, "robots": [{**OTHER_FLEET["robots"][0], "lidar": light_lidar}]}
+    world = World(config_from_dict(ScenarioConfig, data))
+    m = run_scenario(world, make_source("oracle"), tmp_path, progress=False).metrics
+    other = m["localization_other_robots"]
+    assert other["matched"] >= 10 and other["x_err"] < 0.05 and other["y_err"] < 0.05
+    assert "rbkairos" not in m["localization"]["per_class"]  # not in Table 3
+    assert "Robots of another fleet" in (tmp_path / "report.md").read_text()
+    # paper1 has no robot of another fleet: nothing scored, nothing said
+    result, out = paper1_run
+    assert result.metrics["localization_other_robots"] is None
+    assert "another fleet" not in (out / "report.md").read_text()
+
+
 REID = {
     "name": "reid_short",
     "duration": 8.0,

@@ -507,8 +507,16 @@ class MappingConfig(StrictModel):
         default=0.3,
         gt=0,
         description="the position filter takes such a detection's centre as known to this "
-        "std, m (about an object's half length: the cut moves the centre that far; null: "
-        "edge_weight alone)",
+        "std, m (about an object's half length: the cut moves the centre that far), except "
+        "for an instance that moved within edge_still_time; null: edge_weight alone",
+    )
+    edge_still_time: float = Field(
+        default=2.0,
+        ge=0,
+        description="an instance that moved (faster than patch.follow_speed) at an update "
+        "within this long, s, takes its cut boxes with edge_weight in its position too: they "
+        "may be all that shows its motion (a turn-around at a view's border); 0: edge_sigma "
+        "for all",
     )
     tentative_timeout: float = Field(
         default=0.5, gt=0, description="an unconfirmed instance unseen this long is deleted, s"

@@ -353,7 +353,9 @@ class StateEstimator:
         allowed: one score-weighted measurement per instance.
 
         ``pos_weight``: (K,) what each detection weighs in the position filter instead of
-        ``score`` (``Detections.pos_weight``: a box cut by its view's border; None: ``score``).
+        ``score`` (``Detections.pos_weight``: a box cut by its view's border; None:
+        ``score``) unless its instance moved within ``edge_still_time``: the position of
+        those takes ``score``.
 
         ``yaw_conf``: (K,) the detector's direction confidence in [0, 1]
         (``Boxes.yaw_conf``; None: 1); a detection's direction vote is its score times
@@ -429,6 +431,11 @@ class StateEstimator:
             mode=_NO_ANGLES,
             front=_NO_ANGLES,
         )
+        moved = np.where(still, st.moved_at[slots], t)
+        st.moved_at[slots] = moved
+        if pos_weight is not None:  # the cut boxes of one that moves or just stopped may be
+            # all that shows its motion: no less weight (NaN: never moved, parked)
+            pos_weight = np.where(t - moved < cfg.edge_still_time, score, pos_weight)
         if pos_weight is not None and np.count_nonzero(pos_weight != score):
             # the position: weighted by what the detections tell of the centre
             pw = np.bincount(inv, weights=pos_weight, minlength=n)
@@ -547,6 +554,7 @@ class StateEstimator:
         st.t_state[r] = m.t[lost]
         st.yaw_hist[r] = 0.0  # it may have been turned while nobody saw it
         st.turn_axis[r], st.turn_mean[r], st.turn_msq[r], st.turn_weight[r] = np.nan, 0, 0, 0
+        st.moved_at[r] = np.nan
         m.yaw = m.yaw.copy()
         m.yaw[lost] = axis
         m.vote = np.where(lost, 0.0, m.vote)

@@ -240,7 +240,7 @@ class InstanceStore:
             ``yaw_hist`` (N, B) an instance's histogram of detection headings (bin k
             covers [-pi + k 2pi/B, -pi + (k+1) 2pi/B)) in the frame ``hist_frame`` (0: the map's,
         1: relative to the direction of travel, -1: none, empty), ``gated_since`` (N,) s since when its motion heading has been outside the gate
-    (``yaw.motion_gate_time``; NaN: not gated), ``turn_axis`` (N,) the running mean of the detections' axis, rad (NaN: none yet),
+    (``yaw.motion_gate_time``; NaN: not gated), ``moved_at`` (N,) s the last update at which it moved (faster than ``patch.follow_speed``; NaN: never), ``turn_axis`` (N,) the running mean of the detections' axis, rad (NaN: none yet),
     ``turn_mean`` / ``turn_msq`` (N,) that of the detections' axis about it and its mean square,
     rad / rad^2, ``turn_weight`` (N,) the weight they hold, and ``turning`` (N,) bool the turn test's verdict (``yaw.turn_ratio``), ``meas_xy`` (N, 2) the last fused
             measurement's position, m (where the object was seen, ahead of a filter that lags). Occupancy patch evidence ``patch_hits`` / ``patch_obs``
@@ -274,6 +274,7 @@ class InstanceStore:
         "yaw_r",
         "patch_yaw",
         "gated_since",
+        "moved_at",
         "turn_axis",
         "turn_mean",
         "turn_msq",
@@ -328,6 +329,7 @@ class InstanceStore:
     yaw_r: np.ndarray
     patch_yaw: np.ndarray
     gated_since: np.ndarray
+    moved_at: np.ndarray
     turn_axis: np.ndarray
     turn_mean: np.ndarray
     turn_msq: np.ndarray
@@ -372,7 +374,7 @@ class InstanceStore:
             "patch_obs",
         ):
             getattr(self, name)[slots] = 0
-        self.gated_since[slots] = np.nan
+        self.gated_since[slots] = self.moved_at[slots] = np.nan
         self.turn_axis[slots] = np.nan
         self.alive[slots] = True
         for s in slots.tolist():

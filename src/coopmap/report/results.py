@@ -155,6 +155,9 @@ class ScenarioMetrics:
             in class-id order; None when the metrics predate the field.
         map, localization, tracking: Table 3 and the MOT scores (None: not scored).
         velocity: mean |v - v_gt| per class name, m/s; speed_err: over all classes.
+        other_robots: ``x_err`` / ``y_err`` (m), ``yaw_err`` (rad), ``matched``,
+            ``missed`` of the robots of the detection robots' class that are not of the
+            fleet (another fleet's; not in Table 3); None when the scenario has none.
         goals: goal text -> :class:`Goal`.
         timings: step -> :class:`StepTiming`; wall_s: the run's wall time, s.
         pose_error: the robots' localisation error model (``PoseErrorSpec`` fields) when
@@ -177,6 +180,7 @@ class ScenarioMetrics:
     timings: dict[str, StepTiming] = field(default_factory=dict)
     wall_s: float = 0.0
     pose_error: dict[str, Any] | None = None
+    other_robots: dict[str, float] | None = None
 
     @property
     def robot_poses(self) -> str:
@@ -209,6 +213,9 @@ class ScenarioMetrics:
             tracking=Tracking.from_dict(m.get("tracking") or {}),
             velocity={str(k): float(v) for k, v in (vel.get("per_class") or {}).items()},
             speed_err=_f(vel, "speed_err"),
+            other_robots=None
+            if not m.get("localization_other_robots")
+            else {str(k): float(v) for k, v in m["localization_other_robots"].items()},
             goals={str(k): _from_fields(Goal, g) for k, g in (m.get("goals") or {}).items()},
             timings={
                 str(k): _from_fields(StepTiming, v)

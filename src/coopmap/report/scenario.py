@@ -55,6 +55,20 @@ def _velocity(m: ScenarioMetrics) -> list[Block]:
     ]
 
 
+def _other_robots(m: ScenarioMetrics) -> list[Block]:
+    o = m.other_robots
+    if not o:
+        return []
+    return [
+        Paragraph(
+            "Robots of another fleet (of the detection robots' class, RB-Kairos, so not in "
+            f"Table 3; beyond the paper): x / y error {o['x_err']:.4f} / {o['y_err']:.4f} m, "
+            f"yaw error {o['yaw_err']:.3f} rad over {int(o['matched'])} matches "
+            f"({int(o['missed'])} missed)."
+        )
+    ]
+
+
 def scenario_report(metrics: ScenarioMetrics | Mapping[str, Any], figures: bool = True) -> Report:
     """The document of a run: maps (file names of a run folder), Table 3, tracking,
     velocities, goals and timings.
@@ -80,7 +94,13 @@ def scenario_report(metrics: ScenarioMetrics | Mapping[str, Any], figures: bool 
                 ],
             )
         )
-    t3: list[Block] = [table3_intro(m), *table3(m), *tracking_table(m), *_velocity(m)]
+    t3: list[Block] = [
+        table3_intro(m),
+        *table3(m),
+        *tracking_table(m),
+        *_velocity(m),
+        *_other_robots(m),
+    ]
     report.sections.append(Section("Table 3: merged map semantic evaluation and localisation", t3))
     goals = goals_table(m)
     if goals:

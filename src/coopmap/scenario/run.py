@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from coopmap.boxes import Boxes
-from coopmap.classes import CLASS_NAMES
+from coopmap.classes import CLASS_NAMES, DETECTION_ROBOT_ID
 from coopmap.errors import ScenarioError
 from coopmap.mapping import (
     LocalizationAccumulator,
@@ -121,6 +121,10 @@ class _Scorer:
         self.world = world
         self.ev = world.config.evaluation
         self.loc = LocalizationAccumulator(max_dist=self.ev.match_distance)
+        # another fleet's robots: of the detection robots' class, left out of Table 3
+        self.loc_robots = LocalizationAccumulator(
+            exclude_classes=(), max_dist=self.ev.match_distance
+        )
         self.mot: list[Any] = []
         self.pred_maps: list[np.ndarray] = []
         self.gt_maps: list[np.ndarray] = []
@@ -151,6 +155,10 @@ class _Scorer:
         truth, instances = tick.truth, builder.instances
         objects = truth.objects[~truth.is_detection_robot]
         self.loc.update(instances, objects)
+        others = objects.cls == DETECTION_ROBOT_ID
+        if np.count_nonzero(others):
+            fleet = [i for i in instances if i.cls == DETECTION_ROBOT_ID and not i.is_robot]
+            self.loc_robots.update(fleet, objects[others])
         e = localization_errors(instances, objects, max_dist=self.ev.match_distance)
         self.errors.append(
             {"stamp": tick.stamp, **{k: e[k] for k in ("x_err", "y_err", "yaw_err", "matched")}}
@@ -178,6 +186,15 @@ class _Scorer:
                 err = float(np.hypot(*(v[j] - velocity[k])))
                 self.speed.setdefault(int(objects.cls[k]), []).append(err)
 
+    def _other_robots(self) -> dict[str, Any] | None:
+        """Localisation of the robots of the detection robots' class that are not of the
+        fleet (another fleet's: actors, not in Table 3); None when the scenario has none."""
+        acc = self.loc_robots
+        if not acc.matched and not acc.missed:
+            return None
+        s = acc.summary()
+        return {k: s[k] for k in ("x_err", "y_err", "yaw_err", "matched", "missed")}
+
     def metrics(self, builder: MapBuilder, truth: GroundTruth, n_ticks: int) -> dict[str, Any]:
         """The scores as ``metrics.json`` holds them."""
         if self.pred_maps:
@@ -189,6 +206,7 @@ class _Scorer:
         return {
             "map": {**scores, "snapshots": len(self.pred_maps) or 1, "final": final},
             "localization": self.loc.summary(),
+            "localization_other_robots": self._other_robots(),
             "velocity": {
                 "speed_err": float(np.mean(speeds)) if speeds else 0.0,
                 "per_class": {

@@ -12,7 +12,8 @@ coast_time: 1.0              # the Kalman filter predicts an unseen track this l
 heading_coast_time: 0.3      # ... and its heading turns at its yaw rate this long, then holds
 edge_margin: 0.2             # a box reaching this close to its BEV region's border may be cut by it ...
 edge_weight: 0.25            # ... and weighs this much in the estimates and class votes (1: full)
-edge_sigma: 0.3              # m, its centre's std in the position filter (null: edge_weight alone)
+edge_sigma: 0.3              # m, its centre's std in the position filter (null: edge_weight alone) ...
+edge_still_time: 2.0         # s, ... unless the instance moved this recently (a turn-around at the border)
 tentative_timeout: 0.5       # an unconfirmed instance unseen this long is deleted
 paint_lost_speed: 0.1        # m/s: a lost instance last seen faster is not painted ...
 lost_dynamic_max_age: 10.0   # ... and is deleted after this long unseen (null: never)
