@@ -413,6 +413,27 @@ def test_removed_object_leaves_the_map_within_a_second(hall: StaticMap) -> None:
     assert b.stats["removed_free_space"] == 1
 
 
+@pytest.mark.parametrize("offset", [0.0, 0.15])
+def test_an_object_seen_only_by_its_near_face_is_not_free_space(
+    hall: StaticMap, offset: float
+) -> None:
+    # the detector loses a pallet box for 2 s; the LiDAR sees only its face towards r1 (a
+    # line of OBSTACLE cells; the rest is hidden behind it), and the instance sits up to
+    # 0.15 m beyond the box (where its last boxes had put it): still support
+    b = MapBuilder(hall)
+    feed(b, lambda t: box(3, 5.0 + offset, 3.0, w=0.8, l=1.2), t1=3.0, robots=("r1",))
+    pallet = box(3, 5.0, 3.0, w=0.8, l=1.2)  # l along x: its near face at x = 4.4
+    for t in np.arange(3.0, 5.0 - 1e-9, 0.1):
+        f = synthetic_frame("r1", float(t), POSES["r1"], pallet)
+        rows = np.nonzero(f.class_map.any(axis=1))[0]
+        cm = np.zeros_like(f.class_map)
+        cm[rows[0]] = np.where(f.class_map[rows[0]] > 0, OBSTACLE, 0)  # the near face
+        assert b.submit(RobotFrame(f.robot, f.stamp, f.pose, f.detections[:0], cm, f.geometry))
+        b.step(float(t) + 0.05)
+    (kept,) = objects(b)
+    assert kept.existence > 0.95 and b.stats["free_space"] == 0 and b.stats["misses"] >= 19
+
+
 def test_object_the_network_misses_but_the_lidar_sees_is_not_free_space(hall: StaticMap) -> None:
     # the detector loses the pallet box for 2 s, but its returns are in the published
     # segmentation as OBSTACLE (255): that is support, not free space

@@ -173,8 +173,8 @@ class ExistenceConfig(StrictModel):
     region with ``border`` to spare, within ``max_range`` of the sensor, not hidden
     behind the static map or another object, and moving slower than ``max_speed``) but
     which none of that robot's detections matched loses ``miss``, and ``free`` more when
-    that robot's segmentation shows (almost) no object in its footprint (fewer than
-    ``support_fraction`` of the cells): free-space evidence. The log-odds are clipped to
+    that robot's segmentation shows (almost) no object in its footprint grown by
+    ``support_margin`` (fewer than ``support_cells`` cells): free-space evidence. The log-odds are clipped to
     ``[delete, cap]``; an instance is confirmed (painted, published, in the instance
     table) once it reaches ``confirm`` and deleted when it falls to ``delete``.
     """
@@ -196,8 +196,17 @@ class ExistenceConfig(StrictModel):
     free: float = Field(
         default=0.8, ge=0, description="log-odds lost more when that robot's segmentation is empty"
     )
-    support_fraction: float = Field(
-        default=0.1, ge=0, le=1, description="footprint cells with an object that count as support"
+    support_cells: int = Field(
+        default=3,
+        ge=1,
+        description="class-map cells with an object or obstacle in the grown footprint that "
+        "count as support (about one side of an object seen as a line of cells)",
+    )
+    support_margin: float = Field(
+        default=0.2,
+        ge=0,
+        description="the footprint is grown by this on every side for the support test, m "
+        "(the instance's position error; a seen face may lie just outside it)",
     )
     max_range: float = Field(
         default=8.0, gt=0, description="free-space evidence only within this range of a sensor, m"

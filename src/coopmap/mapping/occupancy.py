@@ -41,7 +41,7 @@ _EMPTY = np.zeros(0, np.int64)
 _WINDOW_STEPS = np.array(
     [4, 6, 9, 13, 18, 24, 32, 48, 64]
 )  # half-window sizes of crop batches, cells
-_FOOTPRINT = (np.arange(5) - 2) / 5.0  # 5 x 5 samples of a footprint, fractions of w / l
+_SUPPORT_MAX_SAMPLES = 128  # per side of a footprint in the support test
 
 
 def _bounds(frame: RobotFrame) -> tuple[float, float, float, float]:
@@ -66,9 +66,10 @@ def _crop_batches(half_l: np.ndarray, half_w: np.ndarray, res: float) -> list[np
 
 def _grid_values(
     geo: BEVGeometry, maps: np.ndarray, src: np.ndarray | int, px: np.ndarray, py: np.ndarray
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray]:
     """int64 values of class maps ``maps`` (F, rows, cols) on grid ``geo`` at sensor-frame
-    points (``px``, ``py``) of map ``src`` (broadcast to them); 0 outside the grid."""
+    points (``px``, ``py``) of map ``src`` (broadcast to them), 0 outside the grid, and
+    their cells (row x cols + col; -1 outside)."""
     r = np.floor((px - geo.min_x) / geo.res_x).astype(np.int64)
     q = np.floor((py - geo.min_y) / geo.res_y).astype(np.int64)
     rows, cols = maps.shape[1:]
@@ -76,7 +77,8 @@ def _grid_values(
     vals = np.zeros(r.shape, np.int64)
     idx = (np.broadcast_to(src, r.shape)[ok], r[ok], q[ok])
     vals[ok] = maps[idx]
-    return vals
+    cell = np.where(ok, r * cols + q, -1)
+    return vals, cell
 
 
 class Sightings:
@@ -366,10 +368,14 @@ class Occupancy:
         the sensor; the instance moves slower than ``existence.max_speed``; the line of
         sight from the sensor to the footprint crosses no occupied static-map cell, no
         other instance and no segmented pixel (samples every ``occlusion_step`` m).
-        Support: at least ``support_fraction`` of 5 x 5 samples of the footprint show an
-        object or an :data:`~coopmap.classes.OBSTACLE` (returns above the floor) in the
-        class map: free space is a footprint the robot sees empty, not one its network
-        misses. Obstacle cells block the line of sight like segmented ones.
+        Support: at least ``support_cells`` class-map cells of the footprint, grown by
+        ``support_margin`` on every side, show an object or an
+        :data:`~coopmap.classes.OBSTACLE` (returns above the floor) in the class map: free
+        space is a footprint the robot sees empty, not one its network misses. A LiDAR
+        sees only an object's near faces (its far part is hidden behind them, empty in the
+        class map) and the instance may sit a little off them: a face reaching through
+        the grown footprint is support. Obstacle cells block the line of sight like
+        segmented ones.
         """
         ecfg, st = self.config.existence, self.store
         act = st.active()
@@ -422,34 +428,46 @@ class Occupancy:
         lyaw: np.ndarray,
         slots: np.ndarray,
     ) -> np.ndarray:
-        """(K,) bool: the class map of frame ``fk`` shows an object in the footprint."""
-        st = self.store
-        u = _FOOTPRINT[None, :, None] * st.l[slots, None, None]  # (K, 5, 1) along
-        v = _FOOTPRINT[None, None, :] * st.w[slots, None, None]  # (K, 1, 5) left
+        """(K,) bool: the class map of frame ``fk`` (K,) shows an object in ``slots``'
+        footprints (K,), grown by ``existence.support_margin``, at sensor-frame ``lx``,
+        ``ly`` (K,) m, heading ``lyaw`` (K,) rad: ``existence.support_cells`` cells or
+        more (sampled at half the finest cell size)."""
+        st, ecfg = self.store, self.config.existence
+        res = 0.5 * min(min(f.geometry.res_x, f.geometry.res_y) for f in frames)
+        half_l = st.l[slots] / 2 + ecfg.support_margin  # (K,)
+        half_w = st.w[slots] / 2 + ecfg.support_margin
+        nu = min(2 * math.ceil(float(half_l.max()) / res) + 1, _SUPPORT_MAX_SAMPLES)
+        nv = min(2 * math.ceil(float(half_w.max()) / res) + 1, _SUPPORT_MAX_SAMPLES)
+        u = np.linspace(-1.0, 1.0, nu)[None, :, None] * half_l.max()  # (1, nu, 1) along
+        v = np.linspace(-1.0, 1.0, nv)[None, None, :] * half_w.max()  # (1, 1, nv) left
+        inside = (np.abs(u) <= half_l[:, None, None]) & (np.abs(v) <= half_w[:, None, None])
         c, s = np.cos(lyaw)[:, None, None], np.sin(lyaw)[:, None, None]
-        px = lx[:, None, None] + c * u - s * v
+        px = lx[:, None, None] + c * u - s * v  # (K, nu, nv)
         py = ly[:, None, None] + s * u + c * v
-        occ = self._class_map_values(frames, fk, px, py) > 0
-        support: np.ndarray = (
-            occ.reshape(len(fk), -1).sum(axis=1) / occ[0].size
-            >= self.config.existence.support_fraction
-        )
+        vals, cells = self._class_map_values(frames, fk, px, py)
+        hit = (vals > 0) & inside
+        k = np.broadcast_to(np.arange(len(fk))[:, None, None], hit.shape)[hit]
+        ncell = max(f.geometry.rows * f.geometry.cols for f in frames)
+        distinct = np.unique(k * ncell + cells[hit]) // ncell  # (sighting of each cell)
+        support: np.ndarray = np.bincount(distinct, minlength=len(fk)) >= ecfg.support_cells
         return support
 
     def _class_map_values(
         self, frames: list[RobotFrame], fk: np.ndarray, px: np.ndarray, py: np.ndarray
-    ) -> np.ndarray:
-        """Class-map values of frame ``fk`` (K,) at sensor-frame points (K, ...); 0
-        outside the grid."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Class-map values of frame ``fk`` (K,) at sensor-frame points (K, ...), 0
+        outside the grid, and each point's cell (row x cols + col of its frame's grid;
+        -1 outside)."""
         out = np.zeros(px.shape, np.int64)
+        where = np.full(px.shape, -1, np.int64)
         geo = frames[0].geometry
         if any(f.geometry is not geo and f.geometry != geo for f in frames):  # one by one
             for k in np.flatnonzero(np.bincount(fk)).tolist():
                 sel = fk == k
-                out[sel] = _grid_values(
+                out[sel], where[sel] = _grid_values(
                     frames[k].geometry, frames[k].class_map[None], 0, px[sel], py[sel]
                 )
-            return out
+            return out, where
         src = fk.reshape(fk.shape + (1,) * (px.ndim - 1))
         return _grid_values(geo, self._maps(frames), src, px, py)
 
@@ -497,7 +515,7 @@ class Occupancy:
         ux, uy = lx / np.maximum(dist, 1e-9), ly / np.maximum(dist, 1e-9)
         px, py = ux[:, None] * f[None, :], uy[:, None] * f[None, :]
         # segmented pixels (something the LiDAR saw) between sensor and footprint
-        blocked = (self._class_map_values(frames, fk, px, py) > 0) & valid
+        blocked = (self._class_map_values(frames, fk, px, py)[0] > 0) & valid
         # the static map (walls, racks)
         pose = self._poses(frames)[fk]
         c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]

@@ -55,6 +55,7 @@ SCENARIO_PRESETS: tuple[str, ...] = (
     "hall_cross",
     "hall_dock",
     "hall_aisle",
+    "hall_shift",
 )
 """Scenarios shipped under ``configs/scenarios/``."""
 

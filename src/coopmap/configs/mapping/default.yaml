@@ -35,7 +35,8 @@ existence:                   # log-odds: birth, support, free space, deletion
   delete: -1.0               # deleted here
   miss: 0.0                  # lost per robot that should see it, does not detect it, but segments it
   free: 0.8                  # lost per robot that should see it and segments its footprint empty
-  support_fraction: 0.1      # footprint samples with an object that count as support
+  support_cells: 3           # class-map cells with an object in the grown footprint that count as support
+  support_margin: 0.2        # m, the footprint grown by this on every side for that test
   max_range: 8.0             # m, free-space evidence only this close to a sensor
   border: 0.3                # m the footprint must lie inside the BEV region
   max_speed: 0.3             # m/s: no free-space evidence for faster instances

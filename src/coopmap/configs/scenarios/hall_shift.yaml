@@ -1,6 +1,7 @@
-# A shift change at a workshop, written in session 16 before any map-builder change of that
-# session and run once as the untuned check of the defaults (the ninth scenario; nothing in
-# the map builder was chosen on it): three people leaving side by side, one pushing past
+# A shift change at a workshop, written in session 16 by a helper who had not read the map
+# builder and run once as the untuned check of the defaults (the ninth scenario; nothing in
+# the map builder was chosen on it): after that session's robot-base fix (unscored robots
+# only), before its edge change. Three people leaving side by side, one pushing past
 # slowly, one standing at a table with two chairs, a pallet jack and a cart on the move, a
 # Robotino and a youBot driving (the youBot a loop), a lift and a Pioneer 3-DX standing,
 # two pallet boxes side by side and a trash can. Map frame = hall frame; metres, seconds,
