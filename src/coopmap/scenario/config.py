@@ -56,6 +56,7 @@ SCENARIO_PRESETS: tuple[str, ...] = (
     "hall_dock",
     "hall_aisle",
     "hall_shift",
+    "hall_charge",
 )
 """Scenarios shipped under ``configs/scenarios/``."""
 
