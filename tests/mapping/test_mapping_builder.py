@@ -28,6 +28,29 @@ def test_robots_are_instances_with_their_class(builder: MapBuilder) -> None:
     assert len({i.id for i in builder.instances}) == 2
 
 
+@pytest.mark.parametrize("with_stale_box", [False, True])
+def test_two_poor_pairs_never_beat_one_good_one(hall: StaticMap, with_stale_box: bool) -> None:
+    # a standing person at (5, 3); at 1.0 s the network reports a pallet box once 1.07 m
+    # away (a tentative instance, never seen again); at 1.3 s a false person 0.55 m
+    # beside the real one, inside her gate. Most matches (true -> box, false -> person)
+    # would give her the false box and the box her own detection.
+    b = MapBuilder(hall)
+    person = box(0, 5.0, 3.0, w=0.5, l=0.6)
+    feed(b, lambda t: person, t1=1.0, robots=("r1",))
+    (before,) = objects(b)
+    stale = box(3, 5.76, 3.76, w=0.8, l=1.2) if with_stale_box else Boxes.empty("map")
+    for t, world in ((1.0, stale), (1.1, person), (1.2, person)):
+        b.submit(synthetic_frame("r1", t, POSES["r1"], world))
+        b.step(t + 0.05)
+    false = box(0, 5.0, 2.45, w=0.5, l=0.6, gid=2)
+    b.submit(synthetic_frame("r1", 1.3, POSES["r1"], Boxes.concat([person, false])))
+    b.step(1.35)
+    people = [i for i in b.instances if i.cls == 0]
+    kept = next(i for i in people if i.id == before.id)
+    assert (kept.x, kept.y) == pytest.approx((5.0, 3.0), abs=0.02)  # her own detection
+    assert all(i.cls == 0 for i in objects(b))  # the box is no person
+
+
 def test_a_robot_is_placed_on_its_base_behind_its_sensor(builder: MapBuilder) -> None:
     # r1's LiDAR sits 0.3 m ahead of its base, facing +y; r2 sees r1's body where it is
     sensor = Pose2D(2.0, 1.0, math.pi / 2)

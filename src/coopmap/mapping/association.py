@@ -362,8 +362,9 @@ def match(
     ok = (dist <= gate) & (~lost_p | (post >= acfg.reid_min_probability))
     ok &= slot != robot_slots[det.frame[i]]  # a robot does not detect itself
     i, slot = i[ok], slot[ok]
-    cost = dist[ok] + acfg.class_cost * (1.0 - post[ok]) + acfg.lost_cost * lost_p[ok]
-    r_all, s_all = _assign(i, slot, cost, det.frame[i], len(det), st.capacity)
+    penalty = acfg.class_cost * (1.0 - post[ok]) + acfg.lost_cost * lost_p[ok]
+    cost, limit = dist[ok] + penalty, gate[ok] + penalty  # (limit: the pair's cost at its gate)
+    r_all, s_all = _assign(i, slot, cost, limit, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
 
@@ -379,12 +380,20 @@ def _predicted(
 
 
 def _assign(
-    i: np.ndarray, slot: np.ndarray, cost: np.ndarray, src: np.ndarray, rows: int, capacity: int
+    i: np.ndarray,
+    slot: np.ndarray,
+    cost: np.ndarray,
+    limit: np.ndarray,
+    src: np.ndarray,
+    rows: int,
+    capacity: int,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One optimal assignment per source of the gated (K,) pairs (detection row ``i`` of
     ``rows``, instance ``slot`` of ``capacity``, ``cost``, source ``src``); a source
-    whose detections and instances pair up uniquely needs no solver. Returns the
-    matched (rows, slots)."""
+    whose detections and instances pair up uniquely needs no solver. A detection may stay
+    unmatched (it starts a new object or is a double) at the cost of its largest gated
+    pair's ``limit`` (that pair's cost at its gate), so the solver never takes two poor
+    pairs for one good one: most matches is not best. Returns the matched (rows, slots)."""
     if not len(i):
         return EMPTY, EMPTY
     row_dup = np.bincount(i)[i] > 1
@@ -397,21 +406,20 @@ def _assign(
     contested[src[dup]] = True
     keep = ~contested[src]
     rows_out, slots_out = [i[keep]], [slot[keep]]
-    finite = bool(np.isfinite(cost).all())  # (gated costs are finite, far below 1e9)
+    big = 1e9  # (gated costs are finite, far below it)
     for k in contested.nonzero()[0].tolist():
         sel = (src == k).nonzero()[0]
         ur, ri = unique_slots(i[sel], rows)
         uc, ci = unique_slots(slot[sel], capacity)
-        if finite:  # unpaired entries cost 1e9: never a real pair's cost
-            dense = np.full((len(ur), len(uc)), 1e9)
-            dense[ri, ci] = cost[sel]
-            r, c = linear_sum_assignment(dense)
-            good = dense[r, c] != 1e9
-        else:
-            dense = np.full((len(ur), len(uc)), np.inf)
-            dense[ri, ci] = cost[sel]
-            r, c = linear_sum_assignment(np.where(np.isfinite(dense), dense, 1e9))
-            good = np.isfinite(dense[r, c])
+        nr, nc = len(ur), len(uc)
+        # (nr, nc + nr): the pairs, then one "unmatched" column per detection
+        dense = np.full((nr, nc + nr), big)
+        dense[ri, ci] = np.where(np.isfinite(cost[sel]), cost[sel], big)
+        unmatched = np.zeros(nr)
+        np.maximum.at(unmatched, ri, np.where(np.isfinite(limit[sel]), limit[sel], big / 2))
+        dense[np.arange(nr), nc + np.arange(nr)] = unmatched + 1e-9  # (a tie: the pair)
+        r, c = linear_sum_assignment(dense)
+        good = (c < nc) & (dense[r, np.minimum(c, nc + nr - 1)] < big)
         rows_out.append(ur[r[good]])
         slots_out.append(uc[c[good]])
     return np.concatenate(rows_out), np.concatenate(slots_out)
