@@ -363,7 +363,8 @@ def match(
     ok &= slot != robot_slots[det.frame[i]]  # a robot does not detect itself
     i, slot = i[ok], slot[ok]
     penalty = acfg.class_cost * (1.0 - post[ok]) + acfg.lost_cost * lost_p[ok]
-    cost, limit = dist[ok] + penalty, gate[ok] + penalty  # (limit: the pair's cost at its gate)
+    cost = dist[ok] + penalty
+    limit = acfg.unmatched_factor * (gate[ok] + penalty)  # (x the pair's cost at its gate)
     r_all, s_all = _assign(i, slot, cost, limit, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
@@ -392,8 +393,8 @@ def _assign(
     ``rows``, instance ``slot`` of ``capacity``, ``cost``, source ``src``); a source
     whose detections and instances pair up uniquely needs no solver. A detection may stay
     unmatched (it starts a new object or is a double) at the cost of its largest gated
-    pair's ``limit`` (that pair's cost at its gate), so the solver never takes two poor
-    pairs for one good one: most matches is not best. Returns the matched (rows, slots)."""
+    pair's ``limit`` (``association.unmatched_factor`` x that pair's cost at its gate), so
+    the solver never takes two poor pairs for one good one: most matches is not best. Returns the matched (rows, slots)."""
     if not len(i):
         return EMPTY, EMPTY
     row_dup = np.bincount(i)[i] > 1

@@ -156,6 +156,13 @@ class AssociationConfig(StrictModel):
     lost_cost: float = Field(
         default=0.3, ge=0, description="assignment cost added for a lost instance, m"
     )
+    unmatched_factor: float = Field(
+        default=1.0,
+        gt=0,
+        description="a detection stays unmatched in a contested assignment at this x its "
+        "largest gated pair's cost at the gate (the solver never takes two poor pairs for one "
+        "good one)",
+    )
     reid_min_probability: float = Field(
         default=0.2,
         ge=0,

@@ -25,6 +25,7 @@ association:                 # class-agnostic gating: a class flip never opens a
   gate_scale: 1.0            # gate = this x the larger ray (w + l) / 2
   class_cost: 0.3            # m added x (1 - posterior of the detection's class)
   lost_cost: 0.3             # m added for a lost instance
+  unmatched_factor: 1.0      # a detection stays unmatched at this x its largest gated pair's cost at the gate
   reid_min_probability: 0.2  # a lost instance is re-identified only by a class it holds this likely
 existence:                   # log-odds: birth, support, free space, deletion
   hit: 1.0                   # per detection, x (score - score_floor) / (1 - score_floor)
