@@ -394,7 +394,8 @@ def _assign(
     whose detections and instances pair up uniquely needs no solver. A detection may stay
     unmatched (it starts a new object or is a double) at the cost of its largest gated
     pair's ``limit`` (``association.unmatched_factor`` x that pair's cost at its gate), so
-    the solver never takes two poor pairs for one good one: most matches is not best. Returns the matched (rows, slots)."""
+    the solver never takes two poor pairs for one good one: most matches is not best.
+    Returns the matched (rows, slots)."""
     if not len(i):
         return EMPTY, EMPTY
     row_dup = np.bincount(i)[i] > 1
