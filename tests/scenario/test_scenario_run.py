@@ -212,10 +212,29 @@ def test_merged_table3_pools_the_runs() -> None:
         {"lift": {"x_err": 0.04, "y_err": 0.01, "yaw_err": 0.0, "samples": 300}},
         1,
     )
+    assert merge_metrics([a, b])["localization_other_robots"] is None  # neither has one
+    a["localization_other_robots"] = {
+        "x_err": 0.1,
+        "y_err": 0.2,
+        "yaw_err": 0.3,
+        "matched": 30,
+        "missed": 2,
+    }
+    b["localization_other_robots"] = {
+        "x_err": 0.3,
+        "y_err": 0.2,
+        "yaw_err": 0.1,
+        "matched": 10,
+        "missed": 0,
+    }
     m = merge_metrics([a, b])
+    other = m["localization_other_robots"]
+    assert other["x_err"] == pytest.approx((0.1 * 30 + 0.3 * 10) / 40)  # pooled over matches
+    assert (other["matched"], other["missed"]) == (40, 2)
     assert m["scenario"] == "paper1+paper2" and list(m["map"]["per_class"]) == ["person", "lift"]
     assert m["map"]["mean_iou"] == pytest.approx(0.7)
     assert m["localization"]["x_err"] == pytest.approx((0.02 * 100 + 0.04 * 300) / 400)  # pooled
     assert m["tracking"]["id_switches"] == 1 and not m["goals"]["tracking.id_switches == 0"]["met"]
     report = write_report(m)
     assert "| 0: Person | 80.00 (63.92)" in report and "| 13: Lift | 100.00 (91.06)" in report
+    assert "Robots of another fleet" in report and "over 40 matches (2 missed)" in report

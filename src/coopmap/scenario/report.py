@@ -67,7 +67,8 @@ def merge_metrics(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
     Per class, scores of a class seen in several runs are averaged weighted by their
     samples; the map means are over the merged classes, the localisation totals pooled
-    over all matched samples; tracking counts are summed and its rates averaged.
+    over all matched samples (another fleet's robots apart, pooled the same way);
+    tracking counts are summed and its rates averaged.
     """
     from coopmap.scenario.run import check_goals
 
@@ -110,11 +111,27 @@ def merge_metrics(runs: list[dict[str, Any]]) -> dict[str, Any]:
             "snapshots": sum(m["map"]["snapshots"] for m in runs),
         },
         "localization": {**{k: pooled[k] for k in loc_keys}, "per_class": per_loc},
+        "localization_other_robots": _merged_other_robots(runs),
         "tracking": tracking,
         "runs": {m["scenario"]: m["goals"] for m in runs},
     }
     merged["goals"] = check_goals(merged)
     return merged
+
+
+def _merged_other_robots(runs: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """Another fleet's robots over the runs that have them: errors pooled over the matches,
+    matches and misses summed (None when no run has any)."""
+    rows = [o for m in runs if (o := m.get("localization_other_robots"))]
+    if not rows:
+        return None
+    n = sum(int(o["matched"]) for o in rows)
+    out: dict[str, Any] = {
+        k: sum(float(o[k]) * int(o["matched"]) for o in rows) / n if n else 0.0
+        for k in ("x_err", "y_err", "yaw_err")
+    }
+    out["matched"], out["missed"] = n, sum(int(o["missed"]) for o in rows)
+    return out
 
 
 def _merged_classes(runs: list[dict[str, Any]]) -> list[str] | None:
