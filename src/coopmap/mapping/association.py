@@ -421,7 +421,7 @@ def _assign(
         np.maximum.at(unmatched, ri, np.where(np.isfinite(limit[sel]), limit[sel], big / 2))
         dense[np.arange(nr), nc + np.arange(nr)] = unmatched + 1e-9  # (a tie: the pair)
         r, c = linear_sum_assignment(dense)
-        good = (c < nc) & (dense[r, np.minimum(c, nc + nr - 1)] < big)
+        good = (c < nc) & (dense[r, c] < big)
         rows_out.append(ur[r[good]])
         slots_out.append(uc[c[good]])
     return np.concatenate(rows_out), np.concatenate(slots_out)
