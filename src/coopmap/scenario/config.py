@@ -57,6 +57,7 @@ SCENARIO_PRESETS: tuple[str, ...] = (
     "hall_aisle",
     "hall_shift",
     "hall_charge",
+    "hall_pick",
 )
 """Scenarios shipped under ``configs/scenarios/``."""
 
@@ -276,20 +277,28 @@ class ScenarioConfig(StrictModel):
 
 
 def load_scenario_config(name_or_path: str | Path) -> ScenarioConfig:
-    """A shipped scenario by name (``paper1``, ``paper2``, ``reid``) or a YAML file.
+    """A shipped scenario by name (``paper1``, ``paper2``, ``reid``, ...), a random hall
+    (``random:<seed>``, :mod:`coopmap.scenario.procedural`) or a YAML file.
 
     Raises:
-        ScenarioError: neither a shipped name nor an existing YAML file.
+        ScenarioError: neither a shipped name, a ``random:<seed>`` nor an existing YAML
+            file.
         ConfigError: the file is invalid (names the file, field and value).
     """
     key = str(name_or_path)
     if key in SCENARIO_PRESETS:
         return load_config(ScenarioConfig, preset_path(key, "scenarios"))
+    from coopmap.scenario.procedural import parse_random_name, random_scenario
+
+    seed = parse_random_name(key)
+    if seed is not None:
+        return random_scenario(seed)
     path = Path(key)
     if path.suffix in (".yaml", ".yml"):
         if not path.is_file():
             raise ConfigError(f"scenario file {path} does not exist")
         return load_config(ScenarioConfig, path)
     raise ScenarioError(
-        f"unknown scenario {key!r}; expected one of {', '.join(SCENARIO_PRESETS)} or a .yaml file"
+        f"unknown scenario {key!r}; expected one of {', '.join(SCENARIO_PRESETS)}, "
+        f"random:<seed> or a .yaml file"
     )

@@ -71,6 +71,7 @@ OUTPUT_FILES: tuple[str, ...] = (
     "errors.png",
     "static_map.yaml",
     "static_map.pgm",
+    "scenario.yaml",
 )
 """Files every run with an output folder writes (observers may add more: ``run.gif``)."""
 
@@ -403,8 +404,9 @@ def run_scenario(
         ``map_instance.png``, ``map_semantic.png``, ``map_semantic_gt.png``,
         ``map_occupancy.png``, ``tracks.csv`` (the instance table at every tick),
         ``errors.csv`` / ``errors.png`` (the localisation errors over time, the paper's
-        Figure 5), ``static_map.yaml`` / ``.pgm`` (map_server), and what the observers
-        write (``run.gif`` with a GifSink).
+        Figure 5), ``static_map.yaml`` / ``.pgm`` (map_server), ``scenario.yaml`` (the
+        scenario as run: its seed, duration and pose error; ``--scenario`` reads it
+        back) and what the observers write (``run.gif`` with a GifSink).
     """
     from coopmap.mapping.config import load_mapping_config
 
@@ -436,7 +438,20 @@ def _static_map(world: World, out: Path | None, files: dict[str, Path]) -> Stati
     files["static_map.yaml"] = out / "static_map.yaml"
     files["static_map.pgm"] = out / "static_map.pgm"
     world.static_map.save(files["static_map.yaml"])
+    files["scenario.yaml"] = out / "scenario.yaml"
+    _write_scenario(world, files["scenario.yaml"])
     return StaticMap.from_yaml(files["static_map.yaml"])
+
+
+def _write_scenario(world: World, path: Path) -> None:
+    """The scenario as this run uses it (a ``random:<seed>`` hall written out; the
+    world's seed in place of the file's), readable by ``load_scenario_config``."""
+    import yaml
+
+    data = world.config.model_dump(mode="json", exclude_none=True)  # (None = the default)
+    data["seed"] = world.seed
+    text = f"# the scenario of this run (coopmap map), {world.config.name}\n"
+    path.write_text(text + yaml.safe_dump(data, sort_keys=False, default_flow_style=None))
 
 
 def check_goals(m: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -455,7 +470,10 @@ def check_goals(m: dict[str, Any]) -> dict[str, dict[str, Any]]:
         table["tracking.mota >= 0.85"] = (trk["mota"], trk["mota"] >= 0.85)
     if "final_table" in m:
         phantom = m["final_table"]["phantom_classes"]
-        table["final table: no class absent from the scenario"] = (len(phantom), not phantom)
+        table["final table: no instance of a class the scenario lacks"] = (
+            len(phantom),
+            not phantom,
+        )
     return {k: {"value": v, "met": bool(ok)} for k, (v, ok) in table.items()}
 
 
