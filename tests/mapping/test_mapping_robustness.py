@@ -570,3 +570,137 @@ def test_standing_objects_are_never_taken_for_turning(
     assert b.stats["turning"] == 0, name
     (o,) = objects(b)
     assert abs(math.remainder(o.yaw - yaw, 2 * math.pi)) < 0.1, name
+
+
+def _jack_seen_by_its_handle(
+    hall: StaticMap, part_area_ratio: float | None, moving: bool
+) -> tuple[MapBuilder, list[tuple[float, float]]]:
+    """A pallet jack (1.5 m long along y) standing at (5, 3), or driving at 0.5 m/s along
+    y when ``moving``; after 2 s of whole boxes the network sees it whole in one frame in
+    ten and otherwise reports its handle end, 0.45 m from its centre, as a trash bin
+    (0.37 x 0.37 m, score 0.35). Returns the builder and the jack's true centre over time."""
+    cfg = MappingConfig.model_validate({"association": {"part_area_ratio": part_area_ratio}})
+    b = MapBuilder(hall, cfg)
+    speed = 0.5 if moving else 0.0
+    truth = []
+    for k in range(80):
+        t = 0.1 * k
+        y = 1.5 + speed * t if moving else 3.0
+        jack = box(7, 5.0, y, yaw=math.pi / 2, w=0.6, l=1.5)
+        f = synthetic_frame("r1", t, POSES["r1"], jack)  # the class map shows the whole jack
+        if t >= 2.0 and k % 10:
+            handle = box(1, 5.0, y + 0.45, w=0.37, l=0.37)
+            handle = handle.transform(POSES["r1"].inverse(), "sensor")
+            f.detections = handle.with_(score=np.array([0.35], np.float32))
+        b.submit(f)
+        b.step(t + 0.05)
+        truth.append((t + 0.05, y))
+    return b, truth
+
+
+def test_a_part_of_a_standing_object_seen_as_a_small_object_does_not_pull_it(
+    hall: StaticMap,
+) -> None:
+    # random_1 (a random hall): a standing pallet jack seen from 9 m mostly as a trash bin
+    # at its handle end: the instance slid 0.5 m onto the handle and became a trash bin
+    b, _ = _jack_seen_by_its_handle(hall, 0.35, moving=False)
+    (jack,) = objects(b)
+    assert jack.cls == 7 and math.hypot(jack.x - 5.0, jack.y - 3.0) < 0.05
+    assert b.stats["parts"] > 40 and jack.state == "tracked"
+    off, _ = _jack_seen_by_its_handle(hall, None, moving=False)
+    (pulled,) = objects(off)
+    assert off.stats["parts"] == 0 and pulled.y - 3.0 > 0.25
+
+
+def test_a_moving_object_is_never_held_by_parts(hall: StaticMap) -> None:
+    # a pallet jack pulled along: its boxes are updates whatever they look like
+    b, truth = _jack_seen_by_its_handle(hall, 0.35, moving=True)
+    (jack,) = objects(b)
+    assert b.stats["parts"] == 0
+    assert jack.y > truth[-1][1] - 0.1 and jack.state == "tracked"  # followed, not held
+
+
+@pytest.mark.parametrize(("ratio", "flickers"), [(1.3, False), (1.0, True)])
+def test_a_class_the_network_confuses_half_the_time_does_not_flicker(
+    hall: StaticMap, ratio: float, flickers: bool
+) -> None:
+    # random_2 (a random hall): a table the network calls a cart in about half the scans
+    # was shown as a cart whenever the two votes crossed
+    cfg = MappingConfig.model_validate({"classes": {"switch_ratio": ratio}})
+    b = MapBuilder(hall, cfg)
+    rng = np.random.default_rng(3)
+    shown = []
+
+    def table(t: float) -> Boxes:  # seen as a table for a second, then confused
+        return box(6 if t >= 1.0 and rng.random() < 0.5 else 4, 5.0, 3.0, w=0.8, l=1.2)
+
+    for _ in feed_steps(b, table, t1=10.0):
+        shown += [o.cls for o in objects(b)]
+    assert len(b.instances) == 3  # two robots and the table
+    assert (b.stats["class_switches"] >= 3) == flickers
+    if not flickers:
+        assert set(shown) == {4} and b.stats["class_switches"] == 0
+
+
+@pytest.mark.parametrize(("growth", "same_id"), [(None, False), (0.5, True)])
+def test_a_standing_object_unseen_for_seconds_is_not_found_in_another_one(
+    hall: StaticMap, growth: float | None, same_id: bool
+) -> None:
+    # random_3 (a random hall): a trash bin unseen for 2.3 s took the id of another trash
+    # bin seen for the first time 1.4 m from it (a lost instance's ray grew at 0.5 m/s)
+    cfg = MappingConfig.model_validate({} if growth is None else {"reid_object_growth": growth})
+    b = MapBuilder(hall, cfg)
+    feed(b, lambda t: box(1, 5.0, 3.0, w=0.4, l=0.4), t1=2.0)
+    (first,) = objects(b)
+    feed(b, lambda t: box(1, 5.0, 3.0, w=0.4, l=0.4), t0=2.0, t1=4.3, poses=AWAY)
+    feed(b, lambda t: box(1, 5.0, 4.4, w=0.4, l=0.4), t0=4.3, t1=5.0)
+    ids = {o.id for o in objects(b) if abs(o.y - 4.4) < 0.1}
+    assert len(ids) == 1
+    assert (first.id in ids) == same_id
+
+
+@pytest.mark.parametrize("after_birth", [True, False])
+def test_a_walker_first_seen_again_as_another_class_gets_her_id_back(
+    hall: StaticMap, after_birth: bool
+) -> None:
+    # random_3 (a random hall): a walker lost behind an obstacle came out as a youBot
+    # (score 0.36) for one scan: a new instance the lost one could not take (its class);
+    # the next scans said person, and another walker 4 m away later took the lost id
+    cfg = MappingConfig.model_validate({"association": {"reid_after_birth": after_birth}})
+    b = MapBuilder(hall, cfg)
+
+    def walker(t: float) -> Boxes:
+        cls = 8 if 4.0 <= t < 4.05 else 0  # the first scan after the gap: a youBot
+        return box(cls, 3.0 + 0.8 * t, 3.0, w=0.5, l=0.35)
+
+    feed(b, walker, t1=2.0)
+    (first,) = objects(b)
+    feed(b, walker, t0=2.0, t1=4.0, poses=AWAY)  # hidden for 2 s
+    feed(b, walker, t0=4.0, t1=5.0, robots=("r1",))
+    seen = [o for o in objects(b) if abs(o.x - (3.0 + 0.8 * 4.95)) < 0.2]
+    assert len(seen) == 1 and seen[0].cls == 0
+    assert (seen[0].id == first.id) == after_birth
+    assert len(objects(b)) == (1 if after_birth else 2)  # (else the lost one stays too)
+    assert b.stats["reidentified_late"] == int(after_birth)
+
+
+def test_a_walker_who_turned_round_out_of_sight_is_turned_back_at_once(
+    hall: StaticMap,
+) -> None:
+    # random_3: a walker unseen for 3.6 s, who had turned round meanwhile, kept her old
+    # front for a second after she was seen again (her direction vote was kept whole)
+    def x_at(t: float) -> float:
+        return 2.0 + 1.0 * t if t < 3.5 else 5.5 - 1.0 * (t - 3.5)
+
+    def walker(t: float) -> Boxes:
+        return box(0, x_at(t), 3.0, yaw=0.0 if t < 3.5 else math.pi, w=0.5, l=0.35)
+
+    b = MapBuilder(hall)
+    feed(b, walker, t1=2.0, robots=("r1",))
+    feed(b, walker, t0=2.0, t1=5.0, robots=("r1",), poses=AWAY)
+    errors = []
+    for _ in feed_steps(b, walker, t0=5.0, t1=6.0, robots=("r1",)):
+        (person,) = objects(b)
+        errors.append(abs(math.remainder(person.yaw - math.pi, 2 * math.pi)))
+    assert b.stats["reidentified"] == 1
+    assert max(errors[2:]) < 0.3, np.round(errors, 2)  # right from the third scan on

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from coopmap.classes import CLASSES
 from coopmap.geometry import wrap_angles
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import coast_dt
@@ -39,14 +40,17 @@ __all__ = [
     "box_rows",
     "close_pairs",
     "firsts",
+    "lost_match",
     "match",
     "new_area_fraction",
     "new_detection_groups",
+    "part_of_instance",
     "ranks",
     "to_world",
 ]
 
 EMPTY = np.zeros(0, np.int64)
+_OBJECT = np.array([c.group == "object" for c in CLASSES])  # (14,) moved only by someone
 _DENSE_LIMIT = 4096  # pair searches smaller than this are done densely, larger by KD-tree
 
 
@@ -291,6 +295,50 @@ def _subset(det: Detections, keep: np.ndarray) -> Detections:
     )
 
 
+def part_of_instance(
+    det: Detections, pairs: Pairs, store: InstanceStore, cfg: MappingConfig
+) -> np.ndarray:
+    """(P,) bool per pair of ``pairs``: the detection is a part of its instance.
+
+    A part: the instance stands (no faster than ``patch.follow_speed``) and is not a
+    robot, the pair is not a birth, the detection's class has a posterior below
+    ``association.part_probability`` in the instance, its footprint (w x l) is smaller
+    than ``association.part_area_ratio`` times the instance's and its centre lies inside
+    the instance's filtered box. The network reports a piece of a large object as a
+    small object of another class (the handle of a pallet jack as a trash bin, from
+    9 m): fused, its centre and class pull the instance off the object.
+    """
+    acfg, st = cfg.association, store
+    out = np.zeros(len(pairs.rows), bool)
+    if acfg.part_area_ratio is None or not len(out):
+        return out
+    r, s = pairs.rows, pairs.slots
+    area = st.w[s] * st.l[s]
+    cand = ~pairs.init & ~st.is_robot[s] & (det.w[r] * det.l[r] < acfg.part_area_ratio * area)
+    if not np.count_nonzero(cand):
+        return out
+    r, s = r[cand], s[cand]
+    v = st.kx[s, :, 1]
+    standing = np.hypot(v[:, 0], v[:, 1]) <= cfg.patch.follow_speed
+    d = det.xy[r] - st.kx[s, :, 0]
+    yaw = st.ky[s, 0, 0]
+    c, n = np.cos(yaw), np.sin(yaw)
+    along, across = c * d[:, 0] + n * d[:, 1], -n * d[:, 0] + c * d[:, 1]
+    inside = (np.abs(along) <= st.l[s] / 2) & (np.abs(across) <= st.w[s] / 2)
+    other = posterior_of(st, s, det.cls[r]) < acfg.part_probability
+    out[cand] = standing & inside & other
+    return out
+
+
+def _posterior(store: InstanceStore, slots: np.ndarray) -> np.ndarray:
+    """(K, 14) class posteriors of ``slots`` (one-hot of the class before any vote)."""
+    votes = store.cls_votes.take(slots, axis=0)
+    total = votes.sum(axis=1, keepdims=True)
+    onehot = np.eye(votes.shape[1])[store.cls[slots]]
+    out: np.ndarray = np.where(total > 0, votes / np.maximum(total, 1e-12), onehot)
+    return out
+
+
 def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np.ndarray:
     """(K,) the class posterior of instance ``slots[k]`` for class ``cls[k]``."""
     votes = store.cls_votes
@@ -315,8 +363,9 @@ def match(
     position, its last fused one or its last measurement, whichever is nearest (a
     filter lags a person who turns round on the spot: the detections go on from where
     she was last seen, not from the filter); an instance's ray grows with the
-    time it has been unseen, at its last speed (at least ``reid_growth``; a person who
-    turned round during a few missed frames is behind the prediction); a lost instance
+    time it has been unseen, at its last speed (at least ``reid_growth``, for the classes
+    that do not move by themselves ``reid_object_growth``; a person who turned round
+    during a few missed frames is behind the prediction); a lost instance
     matches only classes its posterior holds with at least ``reid_min_probability``.
     Cost: that distance + ``class_cost`` (1 - posterior of the detection's class) +
     ``lost_cost`` for a lost instance.
@@ -330,11 +379,9 @@ def match(
     # the instances' columns, gathered once: (M, 2, 2) filter, (M,) times
     kx, last_seen, t_state = st.kx.take(act, axis=0), st.last_seen[act], st.t_state[act]
     ray_m = (st.w[act] + st.l[act]) / 2
-    unseen = t_ref - last_seen
-    # an unseen instance's ray grows with the time it has been gone, at its last speed
-    # (at least reid_growth), up to reid_max_gate (an instance seen last cycle: + 0.1 s)
-    speed = np.maximum(np.hypot(kx[:, 0, 1], kx[:, 1, 1]), cfg.reid_growth)
-    grown = np.minimum(ray_m + speed * unseen, np.maximum(ray_m, cfg.reid_max_gate))
+    # an unseen instance's ray grows with the time it has been gone (an instance seen
+    # last cycle: + 0.1 s)
+    grown = _grown_ray(kx, ray_m, t_ref - last_seen, st.cls[act], cfg)
     pred = _predicted(kx, last_seen, t_state, t_ref, cfg.coast_time)
     # how far the prediction is from the last fused position and the last measurement, m
     meas = st.meas_xy.take(act, axis=0)
@@ -368,6 +415,75 @@ def match(
     r_all, s_all = _assign(i, slot, cost, limit, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
+
+
+def _grown_ray(
+    kx: np.ndarray, ray: np.ndarray, unseen: np.ndarray, cls: np.ndarray, cfg: MappingConfig
+) -> np.ndarray:
+    """(M,) the rays ``ray`` (M,) m of instances unseen for ``unseen`` (M,) s, grown at
+    their last speed (filters ``kx`` (M, 2, 2)), at least ``reid_growth``, up to
+    ``reid_max_gate``; the classes ``cls`` that do not move by themselves grow at least
+    ``reid_object_growth`` once lost (unseen beyond ``reid_timeout``)."""
+    speed = np.hypot(kx[:, 0, 1], kx[:, 1, 1])
+    least = cfg.reid_growth * unseen
+    if cfg.reid_object_growth != cfg.reid_growth:
+        lost = np.maximum(unseen - cfg.reid_timeout, 0.0)
+        slow = cfg.reid_growth * (unseen - lost) + cfg.reid_object_growth * lost
+        least = np.where(_OBJECT[cls], slow, least)
+    reach = np.maximum(speed * unseen, least)
+    grown: np.ndarray = np.minimum(ray + reach, np.maximum(ray, cfg.reid_max_gate))
+    return grown
+
+
+def lost_match(store: InstanceStore, slots: np.ndarray, cfg: MappingConfig) -> np.ndarray:
+    """(K,) for each new instance of ``slots`` (K,), the lost instance it is, or -1.
+
+    The re-identification :func:`match` makes for a detection, made for an instance
+    born since: a confirmed lost instance (not a robot) last seen before the new one's
+    first sighting (the two were never seen at once) and more than ``reid_timeout``
+    before its latest, whose grown ray (as in :func:`match`) reaches the new one's
+    position and whose class posterior and the new one's agree with a probability of at
+    least ``association.reid_min_probability`` (the sum over the classes of the two
+    posteriors' product); the cheapest by :func:`match`'s cost. A
+    detection of the wrong class (a walker seen as a youBot as she comes out from behind
+    something) starts a new instance that a lost one of hers could not take; once her
+    class is voted, she is found again.
+    """
+    st, acfg = store, cfg.association
+    out = np.full(len(slots), -1, np.int64)
+    act = st.active()
+    lost = act[~st.is_robot[act] & st.confirmed[act]]
+    if not len(slots) or not len(lost):
+        return out
+    taken: set[int] = set()
+    for k, s in enumerate(slots.tolist()):
+        t = float(st.last_seen[s])
+        c = lost[
+            (st.last_seen[lost] < st.first_seen[s]) & (t - st.last_seen[lost] > cfg.reid_timeout)
+        ]
+        if not len(c):
+            continue
+        kx = st.kx.take(c, axis=0)
+        ray = (st.w[c] + st.l[c]) / 2
+        grown = _grown_ray(kx, ray, t - st.last_seen[c], st.cls[c], cfg)
+        pred = _predicted(kx, st.last_seen[c], st.t_state[c], t, cfg.coast_time)
+        xy = st.kx[s, :, 0]
+        dist = np.minimum(
+            np.minimum(np.hypot(*(pred - xy).T), np.hypot(*(kx[:, :, 0] - xy).T)),
+            np.hypot(*(st.meas_xy.take(c, axis=0) - xy).T),
+        )
+        # the chance that the two are of one class (the detection's case: a one-hot)
+        post = _posterior(st, c) @ _posterior(st, np.array([s]))[0]
+        gate = acfg.gate_scale * np.maximum((st.w[s] + st.l[s]) / 2, grown)
+        ok = (dist <= gate) & (post >= acfg.reid_min_probability)
+        ok &= ~np.isin(c, list(taken))
+        if not np.count_nonzero(ok):
+            continue
+        cost = dist + acfg.class_cost * (1.0 - post)
+        best = int(c[ok][np.argmin(cost[ok])])
+        out[k] = best
+        taken.add(best)
+    return out
 
 
 def _predicted(

@@ -16,7 +16,8 @@ order and runs the paper's algorithm on them, one module per stage:
 4. unmatched detections that are not doubles start new, tentative instances (tracks);
 5. the class posterior takes the matched detections' score-weighted votes
    (:mod:`~coopmap.mapping.class_estimation`); position, axis, direction and footprint
-   are filtered (:mod:`~coopmap.mapping.estimation`);
+   are filtered (:mod:`~coopmap.mapping.estimation`); a small box of another class
+   inside a standing instance is a part of it: it only counts as a sighting;
 6. the matched instances' occupancy patches are cropped from the segmentation, and what
    every robot's segmentation shows where it should see an instance is read as support
    or free space (:mod:`~coopmap.mapping.occupancy`); existence follows (tracks).
@@ -51,7 +52,14 @@ from coopmap.errors import MappingError
 from coopmap.geometry import Pose2D
 from coopmap.mapping import render as _render
 from coopmap.mapping import tracks as _tracks
-from coopmap.mapping.association import EMPTY, Pairs, match, new_detection_groups, to_world
+from coopmap.mapping.association import (
+    EMPTY,
+    Pairs,
+    match,
+    new_detection_groups,
+    part_of_instance,
+    to_world,
+)
 from coopmap.mapping.class_estimation import ClassEstimator
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import StateEstimator, heading, predicted_xy
@@ -154,10 +162,15 @@ class MapBuilder:
                     det, pairs, *new_detection_groups(det, pairs, st, cfg, stats)
                 )
             r, s = pairs.rows, pairs.slots
-            changed = self.classes.vote(s, det.cls[r], det.weight[r], det.stamp[r], stats)
+            part = part_of_instance(det, pairs, st, cfg)  # seen, no measurement of it
+            whole = ~part
+            changed = self.classes.vote(
+                s[whole], det.cls[r[whole]], det.weight[r[whole]], det.stamp[r[whole]], stats
+            )
             if len(changed):  # class mismatch resolved by votes
                 self.estimator.set_class_noise(changed)
-            upd = ~pairs.init & ~st.is_robot[s]  # fix yaw, re-id, update the pose
+            self.estimator.seen(s[part], det.stamp[r[part]], stats)
+            upd = ~pairs.init & ~st.is_robot[s] & whole  # fix yaw, re-id, update the pose
             u, v = r[upd], s[upd]
             self.estimator.update(
                 v, det.stamp[u], det.xy[u], det.yaw[u], det.w[u], det.l[u], det.weight[u], stats,

@@ -4,7 +4,9 @@ The network's class is noisy (a youBot seen as a Pioneer 3-AT now and then); the
 flips an instance's class after repeated votes. Here every matched detection adds its
 score to its class's vote; the votes of an instance decay with time constant
 ``classes.memory`` (forgetting, so that a wrong start is outvoted); the instance's class
-is its largest vote and its posterior the normalised votes. Association does not
+is its largest vote, kept until another class's vote reaches ``classes.switch_ratio``
+times its own (no flicker between two classes the network confuses), and its posterior
+the normalised votes. Association does not
 depend on the class (:mod:`coopmap.mapping.association`), so a class flip changes votes,
 never the number of instances. Reporting robots keep their own class.
 """
@@ -59,9 +61,13 @@ class ClassEstimator:
         np.add.at(votes, (inv, cls), score)
         st.cls_votes[uslots] = votes
         st.t_votes[uslots] = np.maximum(st.t_votes[uslots], t_new)
-        new_cls = np.argmax(votes, axis=1)
-        changed = new_cls != st.cls[uslots]
+        best = np.argmax(votes, axis=1)
+        rows = np.arange(len(uslots))
         was_set = st.hits[uslots] > 0  # a new instance takes its first vote's class quietly
+        own = votes[rows, st.cls[uslots]]
+        keep = was_set & (votes[rows, best] < self.config.classes.switch_ratio * own)
+        new_cls = np.where(keep, st.cls[uslots], best)
+        changed = new_cls != st.cls[uslots]
         st.cls[uslots] = new_cls
         stats["class_switches"] += int(np.count_nonzero(changed & was_set))
         switched: np.ndarray = uslots[changed]

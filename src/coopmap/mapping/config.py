@@ -146,7 +146,8 @@ class AssociationConfig(StrictModel):
     the larger of the two rays ``(w + l) / 2``, whatever the classes; the cost is the
     distance plus ``class_cost`` times (1 - the instance's posterior probability of the
     detection's class), so that a class flip never opens a second instance but two
-    neighbours of different classes still get their own detections.
+    neighbours of different classes still get their own detections. A small box of
+    another class inside a standing instance is a part of it (``part_area_ratio``).
     """
 
     gate_scale: float = Field(default=1.0, gt=0, description="gate = this x the larger ray")
@@ -170,6 +171,23 @@ class AssociationConfig(StrictModel):
         description="a lost instance is re-identified only by a class it holds with this "
         "posterior probability",
     )
+    reid_after_birth: bool = Field(
+        default=True,
+        description="a new instance that, once confirmed, is a lost one (re-identified as a "
+        "detection would be) takes the lost one's id: its first detections were of a class "
+        "the lost one could not take (coopmap.mapping.association.lost_match)",
+    )
+    part_area_ratio: float | None = Field(
+        default=0.35,
+        gt=0,
+        le=1,
+        description="a detection of a class its standing instance holds with less than "
+        "part_probability, whose footprint is smaller than this x the instance's and whose "
+        "centre lies inside it, is a part of the instance (a pallet jack's handle seen as a "
+        "trash bin): it supports the instance's existence and tells nothing of its position, "
+        "size, heading or class (null: every match updates)",
+    )
+    part_probability: float = Field(default=0.5, ge=0, le=1, description="see part_area_ratio")
 
 
 class ExistenceConfig(StrictModel):
@@ -233,11 +251,19 @@ class ClassConfig(StrictModel):
     """The class posterior of an instance: score-weighted votes with forgetting.
 
     Each matched detection adds its score to the vote of its class; all votes decay
-    with time constant ``memory`` s; the class is the largest vote and the posterior
-    the normalised votes.
+    with time constant ``memory`` s; the class is the largest vote (kept until another
+    class's vote is ``switch_ratio`` times its own) and the posterior the normalised
+    votes.
     """
 
     memory: float = Field(default=4.0, gt=0, description="time constant of the votes, s")
+    switch_ratio: float = Field(
+        default=1.3,
+        ge=1,
+        description="an instance's class changes only when another class's vote reaches "
+        "this x its own (hysteresis: a table the network calls a cart half the time does not "
+        "flicker between the two; 1: the largest vote at once)",
+    )
 
 
 class YawConfig(StrictModel):
@@ -489,6 +515,14 @@ class MappingConfig(StrictModel):
         default=0.5,
         ge=0,
         description="least growth of a lost instance's ray per second unseen (else its last speed), m/s",
+    )
+    reid_object_growth: float = Field(
+        default=0.2,
+        ge=0,
+        description="reid_growth, once lost (unseen beyond reid_timeout), of the classes that "
+        "do not move by themselves (the 'object' group: furniture, bins, pallet boxes, carts, "
+        "pallet jacks, the lift): a standing one is moved only by someone, rarely far while "
+        "unseen for a few seconds, m/s",
     )
     reid_max_gate: float = Field(
         default=4.0, gt=0, description="largest re-identification radius, m"

@@ -335,6 +335,18 @@ class StateEstimator:
             swapped,
         )
 
+    def seen(self, slots: np.ndarray, t: np.ndarray, stats: Counter[str]) -> None:
+        """Instances ``slots`` (K,) were seen at ``t`` (K,) s without a measurement of
+        their state (a part of each: :func:`~coopmap.mapping.association.part_of_instance`):
+        their last sighting moves on and their filters hold (no prediction across it: a
+        standing instance seen only by a part does not coast on a stale velocity)."""
+        if not len(slots):
+            return
+        st = self.store
+        np.maximum.at(st.last_seen, slots, t)
+        np.maximum.at(st.t_state, slots, t)
+        stats["parts"] += len(slots)
+
     def update(
         self,
         slots: np.ndarray,
@@ -540,9 +552,13 @@ class StateEstimator:
         self, s: np.ndarray, lost: np.ndarray, m: _Measurement, stats: Counter[str]
     ) -> None:
         """Re-identified instances (unseen > ``reid_timeout``): same id, filters restarted
-        at the measurement, the direction they had kept (``m`` is updated in place)."""
+        at the measurement, the direction they had kept with its vote forgotten over the
+        time unseen (as if voted on meanwhile: one that turned round out of sight is
+        turned back by a few detections; ``m`` is updated in place)."""
         cfg, st, k = self.config, self.store, self.config.kalman
         r = s[lost]
+        forget = np.exp(-(m.t[lost] - st.last_seen[r]) / cfg.yaw.direction_memory)
+        behind = np.where(st.dir_vote[r] < 0, -1.0, 1.0)  # the heading was the axis + pi
         old = heading(st, r, m.t[lost], cfg.heading_coast_time)
         st.kx[r, :, 0], st.kx[r, :, 1] = m.xy[lost], 0.0
         st.kP[r] = cv_init(len(r), k.pos_sigma**2, k.init_vel_sigma**2)
@@ -550,14 +566,15 @@ class StateEstimator:
         st.ky[r, 0, 0], st.ky[r, 0, 1] = wrap_angles(axis), 0.0
         st.yP[r] = cv_init(len(r), k.yaw_sigma**2, 1.0)
         sym = _SYMMETRIC[st.cls[r]]
-        st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]), 0.1))
+        st.dir_vote[r] = np.where(sym, 0.0, np.maximum(np.abs(st.dir_vote[r]) * forget, 0.1))
         st.t_state[r] = m.t[lost]
         st.yaw_hist[r] = 0.0  # it may have been turned while nobody saw it
         st.turn_axis[r], st.turn_mean[r], st.turn_msq[r], st.turn_weight[r] = np.nan, 0, 0, 0
         st.moved_at[r] = np.nan
         m.yaw = m.yaw.copy()
         m.yaw[lost] = axis
-        m.vote = np.where(lost, 0.0, m.vote)
+        m.vote = m.vote.copy()  # this measurement's vote, along the restarted axis
+        m.vote[lost] *= behind
         stats["reidentified"] += len(r)
 
     def _fuse_position(

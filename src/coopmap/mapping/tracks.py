@@ -10,6 +10,8 @@ confirmation, doubles, deletion.
   :class:`~coopmap.mapping.config.ExistenceConfig`); it is confirmed (painted,
   published) at ``existence.confirm`` and deleted at ``existence.delete``: a removed
   object leaves the map within about a second of being seen empty;
+* re-identification after birth: a new instance that, once confirmed, is a lost one
+  (its first detections were of another class) takes the lost one's id;
 * ``unique_dict``: an instance touched this cycle that doubles another (both seen
   within ``double_detection_dt``, few new pixels; any classes) is merged into the older;
 * deletion: tentative instances unseen ``tentative_timeout``, lost moving ones unseen
@@ -29,6 +31,7 @@ from coopmap.mapping.association import (
     box_rows,
     close_pairs,
     firsts,
+    lost_match,
     new_area_fraction,
     ranks,
 )
@@ -192,12 +195,30 @@ class TrackManager:
         )
         exist = np.minimum(np.maximum(st.exist[touched], ecfg.delete), ecfg.cap)  # (np.clip)
         st.exist[touched] = exist
+        born = touched[~st.confirmed[touched] & (exist >= ecfg.confirm)]
         st.confirmed[touched] |= exist >= ecfg.confirm
-        gone = touched[exist <= ecfg.delete]
+        if len(born) and self.config.association.reid_after_birth:  # a lost one's id
+            self._stitch(born)
+        gone = touched[(exist <= ecfg.delete) & st.alive[touched]]
         if len(gone):
             self.stats["removed_free_space"] += int(np.count_nonzero(st.confirmed[gone]))
             self.stats["removed"] += len(gone)
             st.remove(gone)
+
+    def _stitch(self, born: np.ndarray) -> None:
+        """Instances ``born`` (just confirmed) that are lost ones
+        (:func:`~coopmap.mapping.association.lost_match`) take the lost one's id, its
+        first sighting and its robots; the lost instance is removed. Confirmation is
+        the first time an instance is published, so its own id is never shown."""
+        st = self.store
+        old = lost_match(st, born, self.config)
+        for b, o in zip(born[old >= 0].tolist(), old[old >= 0].tolist(), strict=True):
+            st.ids[b] = st.ids[o]
+            st.first_seen[b] = min(st.first_seen[b], st.first_seen[o])
+            st.seen_by[b] |= st.seen_by[o]
+            st.hits[b] += st.hits[o]
+            st.remove(np.array([o]))
+            self.stats["reidentified_late"] += 1
 
     # after all sources ----------------------------------------------------------------
     def merge_doubles(self, touched: np.ndarray) -> None:

@@ -6,6 +6,7 @@ double_detection_dt: 0.11    # sightings this close in time may be doubles
 double_new_fraction: 0.5     # ... when they add at most this fraction of new footprint
 reid_timeout: 1.0            # unseen longer: lost, re-identified by class within a growing ray
 reid_growth: 0.5             # m/s the ray of a lost instance grows at least (else at its last speed)
+reid_object_growth: 0.2      # ... once lost, for the 'object' group (furniture, bins, pallets, carts): moved only by someone
 reid_max_gate: 4.0           # m, the largest re-identification radius
 # Beyond the paper
 coast_time: 1.0              # the Kalman filter predicts an unseen track this long, then holds it
@@ -27,6 +28,9 @@ association:                 # class-agnostic gating: a class flip never opens a
   lost_cost: 0.3             # m added for a lost instance
   unmatched_factor: 1.0      # a detection stays unmatched at this x its largest gated pair's cost at the gate
   reid_min_probability: 0.2  # a lost instance is re-identified only by a class it holds this likely
+  reid_after_birth: true     # a new instance that, once confirmed, is a lost one takes its id
+  part_area_ratio: 0.35      # a box of another class, smaller than this x a standing instance and inside it,
+  part_probability: 0.5      # ... (posterior below this) is a part: a sighting, not a measurement
 existence:                   # log-odds: birth, support, free space, deletion
   hit: 1.0                   # per detection, x (score - score_floor) / (1 - score_floor)
   score_floor: 0.15          # a detection this doubtful adds no existence
@@ -44,6 +48,7 @@ existence:                   # log-odds: birth, support, free space, deletion
   occlusion_step: 0.2        # m between the samples of the line-of-sight test
 classes:
   memory: 4.0                # s, time constant of the score-weighted class votes
+  switch_ratio: 1.3          # the class changes only when another vote reaches this x its own
 yaw:
   flip_threshold: 2.356194490192345  # 3 pi / 4: a larger jump from the heading is a flip
   still_flip_threshold: 1.75 # ... for an instance slower than patch.follow_speed (turns slowly)
