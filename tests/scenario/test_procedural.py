@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from coopmap.errors import ScenarioError
-from coopmap.scenario import load_scenario, load_scenario_config, make_source, run_scenario
+from coopmap.scenario import (
+    World,
+    load_scenario,
+    load_scenario_config,
+    make_source,
+    run_scenario,
+)
 from coopmap.scenario.procedural import (
     MIN_VISIBLE,
     VIEW,
@@ -26,7 +32,6 @@ def drawn() -> dict[int, object]:
 
 
 def test_the_same_seed_draws_the_same_hall(drawn) -> None:
-    assert random_scenario(SEEDS[0]) == drawn[SEEDS[0]]
     assert load_scenario_config(f"random:{SEEDS[0]}") == drawn[SEEDS[0]]
     a, b = (drawn[s] for s in SEEDS)
     assert a.model_dump() != b.model_dump()
@@ -36,7 +41,7 @@ def test_the_same_seed_draws_the_same_hall(drawn) -> None:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_a_random_hall_is_a_full_physical_scenario(drawn, seed: int) -> None:
     cfg = drawn[seed]
-    world = load_scenario(f"random:{seed}")  # World.check: no overlap, in the hall, off racks
+    world = World(cfg)  # World.check: no overlap, in the hall, off racks
     assert len(cfg.robots) == 3
     assert {r.motion.type for r in cfg.robots} == {"static", "waypoints"}
     classes = {a.class_name for a in cfg.actors}
@@ -48,7 +53,7 @@ def test_a_random_hall_is_a_full_physical_scenario(drawn, seed: int) -> None:
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_every_actor_is_in_some_robots_view_most_of_the_run(drawn, seed: int) -> None:
-    world = load_scenario(f"random:{seed}")
+    world = World(drawn[seed])
     times = np.arange(0.0, world.config.duration, 0.5)
     robots = len(world.config.robots)
     seen = np.zeros(len(world.bodies) - robots)
@@ -86,3 +91,14 @@ def test_a_bad_random_name_is_refused_with_its_value(name: str, needle: str) -> 
     assert parse_random_name("paper1") is None
     with pytest.raises(ScenarioError, match="-1"):
         random_scenario(-1)
+
+
+def test_an_actor_that_no_lidar_sees_is_left_out(drawn) -> None:
+    # seed 5's first draw puts a chair behind a pallet box from every robot that faces
+    # it: in the views all run, in no scan (its visibility in a run: 0.0)
+    from coopmap.scenario.procedural import _draw
+
+    raw = {a.name for a in _draw(5, 0).actors}
+    kept = {a.name for a in drawn[5].actors}
+    assert raw - kept == {"chair_1"}
+    assert f"{len(kept)} actors" in drawn[5].description

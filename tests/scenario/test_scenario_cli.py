@@ -128,6 +128,14 @@ def test_saved_detections_replay_to_the_same_map(
     longer = [*args, "--duration", "2", "--out", str(tmp_path / "long")]
     assert run(longer) == 2
     assert "no detections of robot 'r1' at 1.000 s" in err(capsys)
+    # the same name and seed, an edited scenario (an actor moved): refused, not replayed
+    edited = tmp_path / "edited" / "tiny.yaml"
+    edited.parent.mkdir()
+    edited.write_text(TINY.format(lidar=lidar).replace("[4.0, 0.5, 10.0]", "[4.5, 0.5, 10.0]"))
+    assert edited.read_text() != scenario.read_text()
+    moved = ["map", "--scenario", str(edited), "--no-gif", "--seed", "3", "--detector", "replay"]
+    assert run([*moved, "--replay", str(rec), "--out", str(tmp_path / "moved")]) == 2
+    assert "recorded for another version of scenario 'tiny'" in err(capsys)
 
 
 def test_replay_arguments_and_bad_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

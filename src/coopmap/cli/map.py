@@ -273,15 +273,16 @@ def _run_one(
     live view)."""
     from coopmap.report import scenario_report
     from coopmap.scenario import GifSink, load_scenario, run_scenario
-    from coopmap.scenario.recording import DetectionRecorder, ReplaySource
+    from coopmap.scenario.recording import DetectionRecorder, ReplaySource, scene_fingerprint
 
     seed, duration, pose_error = overrides
     replay, save = recording
     world = load_scenario(name, seed=seed, duration=duration, pose_error=pose_error)
     run_out = out / world.config.name if several else out
+    scene = scene_fingerprint(world.config, world.seed)
     if replay is not None:
         path = _replay_file(replay, world.config.name, several)
-        source = ReplaySource(path, scenario=world.config.name, seed=world.seed)
+        source = ReplaySource(path, scenario=world.config.name, seed=world.seed, scene=scene)
         console.print(
             f"replaying {len(source)} frames of [bold]{source.recorded_by}[/] from {path}",
             highlight=False,
@@ -292,7 +293,7 @@ def _run_one(
     fresh = [GifSink() if isinstance(o, GifSink) else o for o in observers]
     result = run_scenario(world, source, run_out, mapping_config=mcfg, observers=fresh)
     if isinstance(source, DetectionRecorder):
-        saved = source.save(run_out / "detections.npz", world.config.name, world.seed)
+        saved = source.save(run_out / "detections.npz", world.config.name, world.seed, scene)
         result.files["detections"] = saved
     page = scenario_report(result.metrics).to_html(run_out)  # report.md's twin
     (run_out / "report.html").write_text(page)

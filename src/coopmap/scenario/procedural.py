@@ -16,8 +16,9 @@ How the draw keeps a scenario physical and scorable:
   circumscribed circle, the class's largest size). :class:`~coopmap.scenario.world.World`
   checks the result again at every tick with the real asset sizes.
 * Everything is seen: each actor's centre lies in some robot's BEV region (the network's
-  10 x 10 m ahead of its sensor, :data:`VIEW`) at least ``MIN_VISIBLE`` of the time (the
-  view only; a body may still hide another).
+  10 x 10 m ahead of its sensor, :data:`VIEW`) at least ``MIN_VISIBLE`` of the time, and
+  the robots' LiDARs see it (``World.scan``) in at least ``MIN_SEEN`` of the scans sampled
+  once a second; an actor hidden behind another all run is left out.
 * Pillars on a path are removed by the world itself (``hall.pillars``: those 1 m clear of
   every trajectory stay).
 
@@ -50,6 +51,7 @@ from coopmap.scenario.config import (
     WaypointMotion,
 )
 from coopmap.scenario.motion import Trajectory, make_trajectory
+from coopmap.scenario.world import World
 
 __all__ = ["RANDOM_PREFIX", "VIEW", "parse_random_name", "random_scenario", "visible_fraction"]
 
@@ -62,6 +64,10 @@ CLEARANCE = 0.25
 """Least gap between two footprints, and between a footprint and a wall or rack, m."""
 MIN_VISIBLE = 0.5
 """Least fraction of the run an actor's centre spends in some robot's view."""
+MIN_SEEN = 0.25
+"""Least fraction of the sampled scans in which some robot's LiDAR sees an actor (else it
+is left out: hidden behind another object all run)."""
+_SEEN_STEP = 1.0  # s between the scans of that check
 TRIES = 60
 """Draws per actor before it is left out."""
 ATTEMPTS = 8
@@ -96,20 +102,39 @@ def random_scenario(seed: int) -> ScenarioConfig:
     Raises:
         ScenarioError: a negative seed, or no valid draw in ``ATTEMPTS`` sub-seeds.
     """
-    from coopmap.scenario.world import World
-
     if seed < 0:
         raise ScenarioError(f"random scenario seed must be >= 0, got {seed}")
     last: Exception | None = None
     for attempt in range(ATTEMPTS):
         cfg = _draw(seed, attempt)
         try:
-            World(cfg)  # builds the assets and checks every tick
+            world = World(cfg)  # builds the assets and checks every tick
         except ScenarioError as e:
             last = e
             continue
-        return cfg
+        return _seen_only(cfg, world)
     raise ScenarioError(f"random scenario {seed}: no valid draw in {ATTEMPTS} tries ({last})")
+
+
+def _seen_only(cfg: ScenarioConfig, world: World) -> ScenarioConfig:
+    """``cfg`` without the actors that the robots' LiDARs see (``World.scan``: enough BEV
+    cells of returns) in fewer than ``MIN_SEEN`` of the scans at every ``_SEEN_STEP`` s:
+    an object hidden behind another all run is in the view but not in any scan."""
+    times = np.arange(0.0, cfg.duration, _SEEN_STEP)
+    seen: dict[int, int] = {}
+    for t in times:
+        truth = world.truth(float(t))
+        ids: set[int] = set()
+        for r in range(len(cfg.robots)):
+            ids |= {int(i) for i in world.scan(truth, r, segmentation=False).visible.ids}
+        for i in ids:
+            seen[i] = seen.get(i, 0) + 1
+    first = len(cfg.robots) + 1  # the world ids of the actors, in order
+    keep = [a for k, a in enumerate(cfg.actors) if seen.get(first + k, 0) >= MIN_SEEN * len(times)]
+    if len(keep) == len(cfg.actors):
+        return cfg
+    text = cfg.description.replace(f"{len(cfg.actors)} actors", f"{len(keep)} actors")
+    return cfg.model_copy(update={"actors": keep, "description": text})
 
 
 def visible_fraction(

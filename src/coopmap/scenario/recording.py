@@ -32,9 +32,10 @@ import numpy as np
 from coopmap.bev.geometry import BEVGeometry
 from coopmap.boxes import Boxes
 from coopmap.errors import ScenarioError
+from coopmap.scenario.config import ScenarioConfig
 from coopmap.scenario.world import RobotScan
 
-__all__ = ["FORMAT", "DetectionRecorder", "ReplaySource"]
+__all__ = ["FORMAT", "DetectionRecorder", "ReplaySource", "scene_fingerprint"]
 
 FORMAT = "coopmap-detections/1"
 _KEYS = ("meta", "robot", "stamp", "start", "class_map", "cls", "params", "score", "yaw_conf")
@@ -73,9 +74,10 @@ class DetectionRecorder:
         """Forget the frames recorded so far (between two scenarios)."""
         self._frames = []
 
-    def save(self, path: str | Path, scenario: str, seed: int) -> Path:
-        """Write the recorded frames of ``scenario`` (world ``seed``) to ``path`` (.npz,
-        replaced only once complete). Returns the path."""
+    def save(self, path: str | Path, scenario: str, seed: int, scene: str | None = None) -> Path:
+        """Write the recorded frames of ``scenario`` (world ``seed``; ``scene``: its
+        :func:`scene_fingerprint`) to ``path`` (.npz, replaced only once complete).
+        Returns the path."""
         from coopmap.dataset import atomic_write_bytes
 
         path = Path(path)
@@ -87,6 +89,7 @@ class DetectionRecorder:
             "format": FORMAT,
             "scenario": scenario,
             "seed": int(seed),
+            "scene": scene,
             "source": self.name,
             "geometry": self.geometry.model_dump(),
             "frames": len(self._frames),
@@ -108,6 +111,17 @@ class DetectionRecorder:
         return path
 
 
+def scene_fingerprint(config: ScenarioConfig, seed: int) -> str:
+    """A short hash of what a scenario's scans depend on: its hall, robots, actors and
+    tick rate and the world ``seed`` (not its duration, pose error, evaluation or text),
+    so that a recording is refused for an edited scenario of the same name."""
+    import hashlib
+
+    data = config.model_dump(mode="json", include={"hall", "robots", "actors", "rate_hz"})
+    text = json.dumps({**data, "seed": int(seed)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 class ReplaySource:
     """Detections recorded by a :class:`DetectionRecorder`, served again per scan.
 
@@ -115,18 +129,25 @@ class ReplaySource:
         path: the ``.npz`` file.
         scenario, seed: the run's scenario name and world seed; checked against the
             recording's (None: not checked).
+        scene: the run's :func:`scene_fingerprint`; checked against the recording's
+            where both have one.
 
     Raises:
         ScenarioError: the file is missing, not a recording (names the missing field),
             or of another scenario or seed; :meth:`detect` raises it for a scan that was
-            not recorded (a longer run than the recording).
+            not recorded (a longer run than the recording), or for a recording of another
+            version of the scenario (``scene``).
     """
 
     name = "replay"
     needs_segmentation = False
 
     def __init__(
-        self, path: str | Path, scenario: str | None = None, seed: int | None = None
+        self,
+        path: str | Path,
+        scenario: str | None = None,
+        seed: int | None = None,
+        scene: str | None = None,
     ) -> None:
         self.path = Path(path)
         if not self.path.is_file():
@@ -153,6 +174,13 @@ class ReplaySource:
                     f"seed {self.meta['seed']}, this run is {scenario!r} seed {seed}: "
                     "record it again with --save-detections"
                 )
+        recorded = self.meta.get("scene")  # (None: a recording older than the fingerprint)
+        if scene is not None and recorded is not None and recorded != scene:
+            raise ScenarioError(
+                f"{self.path} was recorded for another version of scenario "
+                f"{self.meta['scenario']!r} (its hall, robots, actors or rate changed since): "
+                "record it again with --save-detections"
+            )
         self._geometry = BEVGeometry(**self.meta["geometry"])
         self.recorded_by: str = self.meta["source"]
         start = data["start"]
