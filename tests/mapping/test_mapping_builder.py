@@ -494,3 +494,27 @@ def test_obstacle_cells_are_not_an_instance_footprint(hall: StaticMap) -> None:
             b.step(float(t) + 0.05)
         painted[other_half] = int((b.semantic_grid() == 4).sum())
     assert painted[OBSTACLE] == painted[0] < 0.75 * painted[4]  # half the box, not all of it
+
+
+@pytest.mark.parametrize(("gate", "pulled"), [("instance", False), ("pair", True)])
+def test_a_large_false_box_beside_a_walker_does_not_take_her_instance(
+    hall: StaticMap, gate: str, pulled: bool
+) -> None:
+    # random_8 (a random hall): a lift box (0.8 x 1.3 m, score 0.36) the network put over
+    # a walker and her neighbour, 0.2 m from her instance, beside her own detection 0.1 m
+    # from it; leaving the lift unmatched cost its own 1.05 m ray: it took her instance
+    # (its centre and its class vote) and her own detection was left out
+    cfg = MappingConfig.model_validate({"association": {"unmatched_gate": gate}})
+    b = MapBuilder(hall, cfg)
+    feed(b, lambda t: box(0, 5.0, 3.0, w=0.5, l=0.35), t1=1.5, robots=("r1",))
+    (her,) = objects(b)
+    lift = box(13, 5.0, 2.8, w=0.8, l=1.3, gid=2).with_(score=np.array([0.36], np.float32))
+    frame = synthetic_frame("r1", 1.5, POSES["r1"], box(0, 5.0, 3.1, w=0.5, l=0.35))
+    frame.detections = Boxes.concat(
+        [frame.detections, lift.transform(POSES["r1"].inverse(), "sensor")]
+    )
+    b.submit(frame)
+    b.step(1.55)
+    mine = next(i for i in b.instances if i.id == her.id)
+    assert (mine.y < 3.0) == pulled  # towards the lift's centre, or her detection's
+    assert (mine.class_probability < 1.0) == pulled  # the lift's vote

@@ -164,6 +164,12 @@ class AssociationConfig(StrictModel):
         "largest gated pair's cost at the gate (the solver never takes two poor pairs for one "
         "good one)",
     )
+    unmatched_gate: Literal["pair", "instance"] = Field(
+        default="instance",
+        description="the gate of unmatched_factor's cost: the instance's own (grown) ray, or "
+        "the pair's gate, the larger of the two rays (session 16: a large false box beside a "
+        "walker was the dearer one to leave unmatched and took her instance)",
+    )
     reid_min_probability: float = Field(
         default=0.2,
         ge=0,
