@@ -411,8 +411,8 @@ def match(
     i, slot = i[ok], slot[ok]
     penalty = acfg.class_cost * (1.0 - post[ok]) + acfg.lost_cost * lost_p[ok]
     cost = dist[ok] + penalty
-    # (x the pair's cost at the instance's own grown ray: a box much larger than the
-    # instance, a false lift around a walker, is not the dearer one to leave unmatched)
+    # (x the pair's cost at its gate, or at the instance's own grown ray: see
+    # AssociationConfig.unmatched_gate)
     at = gate[ok] if acfg.unmatched_gate == "pair" else acfg.gate_scale * grown[j[ok]]
     limit = acfg.unmatched_factor * (at + penalty)
     r_all, s_all = _assign(i, slot, cost, limit, det.frame[i], len(det), st.capacity)
@@ -512,9 +512,9 @@ def _assign(
     ``rows``, instance ``slot`` of ``capacity``, ``cost``, source ``src``); a source
     whose detections and instances pair up uniquely needs no solver. A detection may stay
     unmatched (it starts a new object or is a double) at the cost of its largest gated
-    pair's ``limit`` (``association.unmatched_factor`` x that pair's cost at the
-    instance's gate), so the solver never takes two poor pairs for one good one: most
-    matches is not best.
+    pair's ``limit`` (``association.unmatched_factor`` x that pair's cost at its gate,
+    ``association.unmatched_gate``), so the solver never takes two poor pairs for one good
+    one: most matches is not best.
     Returns the matched (rows, slots)."""
     if not len(i):
         return EMPTY, EMPTY

@@ -165,10 +165,11 @@ class AssociationConfig(StrictModel):
         "good one)",
     )
     unmatched_gate: Literal["pair", "instance"] = Field(
-        default="instance",
-        description="the gate of unmatched_factor's cost: the instance's own (grown) ray, or "
-        "the pair's gate, the larger of the two rays (session 16: a large false box beside a "
-        "walker was the dearer one to leave unmatched and took her instance)",
+        default="pair",
+        description="the gate of unmatched_factor's cost: the pair's gate, the larger of the "
+        "two rays, or the instance's own (grown) ray ('instance': a large false box beside a "
+        "walker is no longer the dearer one to leave unmatched, random_8's two switches; but "
+        "a whole box beside a partial one loses to it, random_9's IoU 0.661 -> 0.594)",
     )
     reid_min_probability: float = Field(
         default=0.2,

@@ -27,7 +27,7 @@ association:                 # class-agnostic gating: a class flip never opens a
   class_cost: 0.3            # m added x (1 - posterior of the detection's class)
   lost_cost: 0.3             # m added for a lost instance
   unmatched_factor: 1.0      # a detection stays unmatched at this x its largest gated pair's cost at the gate ...
-  unmatched_gate: instance   # ... the instance's own ray (pair: the larger of the two rays)
+  unmatched_gate: pair       # ... the pair's gate, the larger of the two rays (instance: the instance's own)
   reid_min_probability: 0.2  # a lost instance is re-identified only by a class it holds this likely
   reid_after_birth: true     # a new instance that, once confirmed, is a lost one takes its id
   part_area_ratio: 0.35      # a box of another class, smaller than this x a standing instance and inside it,
