@@ -24,7 +24,8 @@ Scenario = Annotated[
     typer.Option(
         "--scenario",
         "-s",
-        help="paper1, paper2, reid, or a scenario YAML file; a comma list runs each "
+        help="paper1, paper2, reid, hall_* (the shipped ones), random:SEED (a random hall "
+        "drawn from SEED) or a scenario YAML file; a comma list runs each "
         "into OUT/<name>/ and writes one merged Table 3 (paper1,paper2 = the paper's).",
     ),
 ]
@@ -142,6 +143,8 @@ def map_command(
         coopmap map --scenario paper1 --foxglove --out out/live   # watch in Foxglove
 
         coopmap map --scenario my_hall.yaml --detector cnn --weights models/coopmap_fast.pt --out out/cnn
+
+        coopmap map --scenario random:5,random:6,random:7 --detector cnn --out out/random   # random halls
 
         coopmap map --scenario hall_mix --detector cnn --save-detections --out out/cnn   # once
 
