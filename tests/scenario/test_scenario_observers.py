@@ -98,3 +98,35 @@ def test_the_deprecated_gif_keyword_maps_to_the_gif_observer(world: World, tmp_p
             world, make_source("oracle"), tmp_path / "on", progress=False, gif=True
         )
     assert (tmp_path / "on" / "run.gif").is_file() and "run.gif" in result.files
+
+
+def test_instance_picture_marks_lost_instances(monkeypatch: pytest.MonkeyPatch) -> None:
+    # a lost walker is not painted (she was moving), so her id alone would stand on an
+    # empty floor: the label says she is lost
+    import numpy as np
+
+    from coopmap import scenario
+    from coopmap.boxes import Boxes
+    from coopmap.geometry import Pose2D
+    from coopmap.mapping import MapBuilder, StaticMap
+    from coopmap.mapping.synthetic import synthetic_frame
+
+    hall = StaticMap.empty(12.0, 8.0, origin=(-1.0, -1.0))
+    b = MapBuilder(hall)
+    for k in range(40):  # walking +x for 2 s, then the robot looks away for 2 s
+        t = 0.1 * k
+        walker = Boxes([0], [[3.0 + 0.8 * t, 3.0, 0.9, 0.5, 0.35, 1.7, 0.0]], frame="map")
+        pose = Pose2D(0.0, 3.0, 0.0 if t < 2.0 else np.pi)
+        b.submit(synthetic_frame("r1", t, pose, walker))
+        b.step(t + 0.05)
+    seen: list[list[str]] = []
+
+    def capture(img, smap, xy, texts, scale):  # type: ignore[no-untyped-def]
+        seen.append(list(texts))
+        return img
+
+    monkeypatch.setattr(scenario.observers, "draw_labels", capture)
+    scenario.observers.instance_picture(b, hall)
+    people = [i for i in b.instances if i.cls == 0]
+    assert len(people) == 1 and people[0].state == "lost"
+    assert f"{people[0].id} (lost)" in seen[0]

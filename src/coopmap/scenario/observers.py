@@ -69,13 +69,20 @@ class RunObserver(Protocol):
 
 def instance_picture(builder: MapBuilder, static_map: StaticMap) -> np.ndarray:
     """The fused instance map in display orientation, :data:`GIF_SCALE` pixels per cell,
-    each instance's id (a robot's name) written beside it: (H, W, 3) uint8."""
+    each instance's id (a robot's name) written beside it, "(lost)" after it where the
+    instance is lost (a lost one that was moving is not painted, only its label marks
+    where it was last seen): (H, W, 3) uint8."""
     img = for_display(builder.render("instance"))
     img = np.repeat(np.repeat(img, GIF_SCALE, axis=0), GIF_SCALE, axis=1)
     inst = builder.instances
     if inst:
         xy = np.array([[i.x, i.y] for i in inst])
-        texts = [i.robot if i.is_robot and i.robot else str(i.id) for i in inst]
+        texts = [
+            i.robot
+            if i.is_robot and i.robot
+            else f"{i.id}" + (" (lost)" if i.state == "lost" else "")
+            for i in inst
+        ]
         img = draw_labels(img, static_map, xy, texts, scale=GIF_SCALE)
     return img
 
