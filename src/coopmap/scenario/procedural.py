@@ -38,7 +38,7 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from coopmap.boxes import footprint_polygon
-from coopmap.classes import CLASSES, DETECTION_ROBOT, DETECTION_ROBOT_SENSOR_OFFSET
+from coopmap.classes import CLASSES, DETECTION_ROBOT, DETECTION_ROBOT_SENSOR_OFFSET, class_by_name
 from coopmap.errors import ScenarioError
 from coopmap.geometry import Pose2D
 from coopmap.scenario.config import (
@@ -180,9 +180,6 @@ class _Layout:
     standing: list[Polygon] = field(default_factory=list)  # standing footprints
     movers: list[_Mover] = field(default_factory=list)
     views: list[list[Pose2D]] = field(default_factory=list)  # per robot, per view sample
-
-    def blocked(self) -> Polygon:
-        return shapely.union_all([self.obstacles, *self.standing])
 
     def clear_of_movers(self, traj: Trajectory, radius: float) -> bool:
         """No moving body within ``radius`` + its own + ``CLEARANCE`` at any tick."""
@@ -408,7 +405,7 @@ def _actors(layout: _Layout) -> list[ActorSpec]:
 def _standing_actor(
     layout: _Layout, cls: str, view: Polygon, name_of: Callable[[str], str]
 ) -> list[ActorSpec] | None:
-    rng, info = layout.rng, CLASSES[[c.name for c in CLASSES].index(cls)]
+    rng, info = layout.rng, class_by_name(cls)
     radius = _radius(info.id)
     for _ in range(TRIES):
         p = _free_point(layout, radius, near=view)
@@ -434,7 +431,7 @@ def _standing_actor(
 def _moving_actor(
     layout: _Layout, cls: str, view: Polygon, name_of: Callable[[str], str]
 ) -> list[ActorSpec] | None:
-    rng, info = layout.rng, CLASSES[[c.name for c in CLASSES].index(cls)]
+    rng, info = layout.rng, class_by_name(cls)
     radius = _radius(info.id)
     pair = cls == "person" and rng.random() < 0.35
     lo, hi = _MIX[cls][2]
