@@ -28,6 +28,7 @@ from scipy.optimize import linear_sum_assignment
 
 from coopmap.classes import CLASSES
 from coopmap.geometry import wrap_angles
+from coopmap.mapping.class_estimation import class_posterior
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.estimation import coast_dt
 from coopmap.mapping.guard import RateLimitedWarner, sane_arrays, sane_detections
@@ -330,15 +331,6 @@ def part_of_instance(
     return out
 
 
-def _posterior(store: InstanceStore, slots: np.ndarray) -> np.ndarray:
-    """(K, 14) class posteriors of ``slots`` (one-hot of the class before any vote)."""
-    votes = store.cls_votes.take(slots, axis=0)
-    total = votes.sum(axis=1, keepdims=True)
-    onehot = np.eye(votes.shape[1])[store.cls[slots]]
-    out: np.ndarray = np.where(total > 0, votes / np.maximum(total, 1e-12), onehot)
-    return out
-
-
 def posterior_of(store: InstanceStore, slots: np.ndarray, cls: np.ndarray) -> np.ndarray:
     """(K,) the class posterior of instance ``slots[k]`` for class ``cls[k]``."""
     votes = store.cls_votes
@@ -476,7 +468,7 @@ def lost_match(store: InstanceStore, slots: np.ndarray, cfg: MappingConfig) -> n
             np.hypot(*(st.meas_xy.take(c, axis=0) - xy).T),
         )
         # the chance that the two are of one class (the detection's case: a one-hot)
-        post = _posterior(st, c) @ _posterior(st, np.array([s]))[0]
+        post = class_posterior(st, c) @ class_posterior(st, np.array([s]))[0]
         gate = acfg.gate_scale * np.maximum((st.w[s] + st.l[s]) / 2, grown)
         ok = (dist <= gate) & (post >= acfg.reid_min_probability)
         ok &= ~np.isin(c, list(taken))

@@ -21,7 +21,17 @@ from coopmap.classes import NUM_CLASSES
 from coopmap.mapping.config import MappingConfig
 from coopmap.mapping.instances import InstanceStore, unique_slots
 
-__all__ = ["ClassEstimator"]
+__all__ = ["ClassEstimator", "class_posterior"]
+
+
+def class_posterior(store: InstanceStore, slots: np.ndarray) -> np.ndarray:
+    """(M, 14) the class probabilities of instances ``slots`` (M,): their normalised
+    votes (one-hot of their class for robots and instances without votes)."""
+    votes = store.cls_votes[slots]
+    total = votes.sum(axis=1, keepdims=True)
+    onehot = np.eye(NUM_CLASSES)[store.cls[slots]]
+    posterior: np.ndarray = np.where(total > 0, votes / np.maximum(total, 1e-12), onehot)
+    return posterior
 
 
 class ClassEstimator:
@@ -75,12 +85,7 @@ class ClassEstimator:
 
     def posterior(self, slots: np.ndarray) -> np.ndarray:
         """(M, 14) class probabilities (one-hot for robots and instances without votes)."""
-        st = self.store
-        votes = st.cls_votes[slots]
-        total = votes.sum(axis=1, keepdims=True)
-        onehot = np.eye(NUM_CLASSES)[st.cls[slots]]
-        posterior: np.ndarray = np.where(total > 0, votes / np.maximum(total, 1e-12), onehot)
-        return posterior
+        return class_posterior(self.store, slots)
 
     def probability(self, slots: np.ndarray) -> np.ndarray:
         """(M,) the posterior probability of each instance's current class."""
