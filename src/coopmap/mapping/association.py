@@ -385,16 +385,7 @@ def match(
     pxy = _predicted(kx_j, last_seen_j, t_state[j], stamp_i, cfg.coast_time)  # at each stamp
     # the nearer of the prediction and the last fused position: an object that turned
     # round while unseen is behind its prediction, within its grown ray of where it was
-    last, seen = kx_j[:, :, 0], meas.take(j, axis=0)
-    xy_i = det.xy.take(i, axis=0)
-    x_i, y_i = xy_i[:, 0], xy_i[:, 1]
-    dist = np.minimum(
-        np.minimum(
-            np.hypot(x_i - pxy[:, 0], y_i - pxy[:, 1]),
-            np.hypot(x_i - last[:, 0], y_i - last[:, 1]),
-        ),
-        np.hypot(x_i - seen[:, 0], y_i - seen[:, 1]),
-    )
+    dist = _anchor_distance(det.xy.take(i, axis=0), pxy, kx_j[:, :, 0], meas.take(j, axis=0))
     post = posterior_of(st, slot, det.cls[i])
     lost_p = (stamp_i - last_seen_j) > cfg.reid_timeout
     gate = acfg.gate_scale * np.maximum(ray[i], grown[j])
@@ -410,6 +401,23 @@ def match(
     r_all, s_all = _assign(i, slot, cost, limit, det.frame[i], len(det), st.capacity)
     stats["matched"] += len(r_all)
     return Pairs(r_all, s_all, np.zeros(len(r_all), bool))
+
+
+def _anchor_distance(
+    xy: np.ndarray, pred: np.ndarray, last: np.ndarray, seen: np.ndarray
+) -> np.ndarray:
+    """(K,) m from positions ``xy`` ((K, 2) or (2,)) to the nearest of an instance's
+    anchors (K, 2): its prediction ``pred``, its last fused position ``last`` and its
+    last measurement ``seen`` (an object that turned round while unseen is behind its
+    prediction, within its grown ray of where it was)."""
+    x, y = xy[..., 0], xy[..., 1]
+    dist: np.ndarray = np.minimum(
+        np.minimum(
+            np.hypot(x - pred[:, 0], y - pred[:, 1]), np.hypot(x - last[:, 0], y - last[:, 1])
+        ),
+        np.hypot(x - seen[:, 0], y - seen[:, 1]),
+    )
+    return dist
 
 
 def _grown_ray(
@@ -462,11 +470,7 @@ def lost_match(store: InstanceStore, slots: np.ndarray, cfg: MappingConfig) -> n
         ray = (st.w[c] + st.l[c]) / 2
         grown = _grown_ray(kx, ray, t - st.last_seen[c], st.cls[c], cfg)
         pred = _predicted(kx, st.last_seen[c], st.t_state[c], t, cfg.coast_time)
-        xy = st.kx[s, :, 0]
-        dist = np.minimum(
-            np.minimum(np.hypot(*(pred - xy).T), np.hypot(*(kx[:, :, 0] - xy).T)),
-            np.hypot(*(st.meas_xy.take(c, axis=0) - xy).T),
-        )
+        dist = _anchor_distance(st.kx[s, :, 0], pred, kx[:, :, 0], st.meas_xy.take(c, axis=0))
         # the chance that the two are of one class (the detection's case: a one-hot)
         post = class_posterior(st, c) @ class_posterior(st, np.array([s]))[0]
         gate = acfg.gate_scale * np.maximum((st.w[s] + st.l[s]) / 2, grown)

@@ -29,6 +29,7 @@ drawn (:func:`random_scenario` retries up to ``ATTEMPTS`` times, then raises).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -97,11 +98,18 @@ def parse_random_name(name: str) -> int | None:
 
 
 def random_scenario(seed: int) -> ScenarioConfig:
-    """The random hall of ``seed`` (see the module docstring), validated by a world.
+    """The random hall of ``seed`` (see the module docstring), validated by a world; drawn
+    once per process and seed (a few seconds: the world's check and LiDAR scans), a copy
+    each call.
 
     Raises:
         ScenarioError: a negative seed, or no valid draw in ``ATTEMPTS`` sub-seeds.
     """
+    return _random_scenario(seed).model_copy(deep=True)
+
+
+@functools.lru_cache(maxsize=16)
+def _random_scenario(seed: int) -> ScenarioConfig:
     if seed < 0:
         raise ScenarioError(f"random scenario seed must be >= 0, got {seed}")
     last: Exception | None = None
@@ -180,6 +188,12 @@ class _Layout:
     standing: list[Polygon] = field(default_factory=list)  # standing footprints
     movers: list[_Mover] = field(default_factory=list)
     views: list[list[Pose2D]] = field(default_factory=list)  # per robot, per view sample
+    taken: Polygon = field(default_factory=Polygon)  # the union of ``standing``
+
+    def stand(self, foot: Polygon) -> None:
+        """Place a standing footprint (and keep the union of them all)."""
+        self.standing.append(foot)
+        self.taken = shapely.union_all(self.standing)
 
     def clear_of_movers(self, traj: Trajectory, radius: float) -> bool:
         """No moving body within ``radius`` + its own + ``CLEARANCE`` at any tick."""
@@ -252,9 +266,7 @@ def _free_point(layout: _Layout, radius: float, near: Polygon | None = None) -> 
     """A random point ``radius`` + ``CLEARANCE`` clear of walls, racks and standing
     footprints (inside ``near`` when given), or None."""
     room = layout.free.buffer(-(radius + CLEARANCE)).difference(
-        shapely.union_all(layout.standing).buffer(radius + CLEARANCE)
-        if layout.standing
-        else Polygon()
+        layout.taken.buffer(radius + CLEARANCE) if layout.standing else Polygon()
     )
     if near is not None:
         room = room.intersection(near)
@@ -274,9 +286,7 @@ def _path_ok(layout: _Layout, points: list[tuple[float, float]], radius: float, 
     pts = [*points, points[0]] if loop else points
     line = LineString(pts)
     swept = line.buffer(radius + CLEARANCE)
-    return bool(layout.free.contains(swept)) and not swept.intersects(
-        shapely.union_all(layout.standing) if layout.standing else Polygon()
-    )
+    return bool(layout.free.contains(swept)) and not swept.intersects(layout.taken)
 
 
 def _sensor_views(traj: Trajectory, duration: float) -> list[Pose2D]:
@@ -345,7 +355,7 @@ def _robots(layout: _Layout) -> list[RobotSpec]:
             if not layout.clear_of_movers(traj, radius):
                 continue
             if kind == "parked":
-                layout.standing.append(
+                layout.stand(
                     footprint_polygon(DETECTION_ROBOT.dims_max, traj.pose(0.0), CLEARANCE / 2)
                 )
             else:
@@ -422,7 +432,7 @@ def _standing_actor(
             continue
         if visible_fraction(traj, layout.views, layout.duration) < MIN_VISIBLE:
             continue
-        layout.standing.append(foot)
+        layout.stand(foot)
         variant = "stand" if cls == "person" else None
         return [ActorSpec(name=name_of(cls), class_name=cls, motion=motion, variant=variant)]
     return None
